@@ -1,0 +1,43 @@
+# Find vibro's dependencies (all Debian 12 packages). A missing one stops configuration with one
+# message naming the Debian package to install.
+find_package(PkgConfig)
+if(NOT PKG_CONFIG_FOUND)
+  message(FATAL_ERROR "pkg-config not found: install the Debian package 'pkg-config' (apt-get install pkg-config)")
+endif()
+
+macro(vibro_require_pkg var module debpkg)
+  pkg_check_modules(${var} IMPORTED_TARGET ${module})
+  if(NOT ${var}_FOUND)
+    message(FATAL_ERROR "${module} not found: install the Debian package '${debpkg}' (apt-get install ${debpkg})")
+  endif()
+endmacro()
+
+vibro_require_pkg(GSL gsl libgsl-dev)
+vibro_require_pkg(LIBCONFIG libconfig libconfig-dev)
+vibro_require_pkg(CJSON libcjson libcjson-dev)
+
+set(HDF5_PREFER_PARALLEL OFF)
+find_package(HDF5 COMPONENTS C QUIET)
+if(NOT HDF5_FOUND)
+  message(FATAL_ERROR "HDF5 C library not found: install the Debian package 'libhdf5-dev' (apt-get install libhdf5-dev)")
+endif()
+
+find_package(OpenMP COMPONENTS C)
+if(NOT OpenMP_C_FOUND)
+  message(FATAL_ERROR "OpenMP not found: install the Debian package 'libgomp1' (apt-get install libgomp1)")
+endif()
+find_package(Threads REQUIRED)
+
+if(VIBRO_RENDER)
+  vibro_require_pkg(OSMESA osmesa libosmesa6-dev)
+  vibro_require_pkg(PNG libpng libpng-dev)
+  vibro_require_pkg(AVCODEC libavcodec libavcodec-dev)
+  vibro_require_pkg(AVFORMAT libavformat libavformat-dev)
+  vibro_require_pkg(AVUTIL libavutil libavutil-dev)
+  vibro_require_pkg(SWSCALE libswscale libswscale-dev)
+  vibro_require_pkg(FREETYPE freetype2 libfreetype-dev)
+  set(VIBRO_FONT_FILE "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf" CACHE FILEPATH "TrueType font for overlays")
+  if(NOT EXISTS "${VIBRO_FONT_FILE}")
+    message(FATAL_ERROR "font ${VIBRO_FONT_FILE} not found: install the Debian package 'fonts-dejavu-core' (apt-get install fonts-dejavu-core)")
+  endif()
+endif()

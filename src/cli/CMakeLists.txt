@@ -1,0 +1,18 @@
+# The vibro executable: argument parsing, scene loading, engine drivers, progress, exit codes.
+set(VIBRO_CLI_SOURCES main.c util.c cmd_run.c cmd_help.c cmd_demo.c)
+# Engine drivers and subcommands that modules contribute (each defines its vb_run_* / vb_cmd_*).
+foreach(src run_theory.c cmd_theory.c cmd_sweep.c run_cg.c run_dem.c sink.c cmd_render.c)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${src})
+    list(APPEND VIBRO_CLI_SOURCES ${src})
+    string(REGEX REPLACE "\\.c$" "" stem ${src})
+    string(TOUPPER ${stem} stem)
+    list(APPEND VIBRO_CLI_HAVE VIBRO_HAVE_${stem})
+  endif()
+endforeach()
+add_executable(vibro ${VIBRO_CLI_SOURCES})
+target_compile_definitions(vibro PRIVATE ${VIBRO_CLI_HAVE})
+target_link_libraries(vibro PRIVATE vb_io vb_engine PkgConfig::CJSON)
+if(VIBRO_RENDER AND TARGET vb_render)
+  target_link_libraries(vibro PRIVATE vb_render)
+endif()
+vibro_target_defaults(vibro)

@@ -1,0 +1,59 @@
+/* vibro command-line internals shared by the subcommands: run context, progress, JSON summary.
+ * Only src/cli includes this. */
+#ifndef VIBRO_CLI_H
+#define VIBRO_CLI_H
+
+#include <stdio.h>
+#include <cjson/cJSON.h>
+#include "vibro/common.h"
+#include "vibro/scene.h"
+#include "vibro/h5out.h"
+
+/* What `vibro run` hands to an engine driver. The driver runs the scene, writes its results into
+ * ctx->h5 (already created, with /scene written; NULL when output.hdf5 = "none") and fills
+ * ctx->summary with the keys documented in README ("JSON summary"). It returns a vb_status;
+ * on VB_ERR_CANCEL it has written what was produced so far. */
+typedef struct vb_run_ctx {
+    const char *out_dir;   /* output directory ("." by default) */
+    int force;             /* overwrite existing outputs */
+    int json;              /* --json given */
+    int quiet;             /* --quiet: no progress */
+    vb_h5 *h5;             /* results file, or NULL */
+    cJSON *summary;        /* JSON object to fill */
+    vb_err err;            /* runtime error message */
+} vb_run_ctx;
+
+/* Engine drivers (src/cli/run_<engine>.c). */
+int vb_run_cg(const vb_scene *sc, vb_run_ctx *ctx);
+int vb_run_dem(const vb_scene *sc, vb_run_ctx *ctx);
+int vb_run_theory(const vb_scene *sc, vb_run_ctx *ctx);
+
+/* Subcommands (src/cli/cmd_<name>.c): argv[0] is the subcommand name. */
+int vb_cmd_run(int argc, char **argv);
+int vb_cmd_theory(int argc, char **argv);
+int vb_cmd_demo(int argc, char **argv);
+int vb_cmd_help(int argc, char **argv);
+int vb_cmd_sweep(int argc, char **argv);
+
+/* Progress reporting: a bar with rate and ETA on a terminal, periodic log lines otherwise. */
+typedef struct vb_progress {
+    const char *what;
+    double total;          /* total work units (e.g. simulated time) */
+    double t_start, t_last;
+    int tty, quiet;
+    double last_frac;
+} vb_progress;
+void vb_progress_begin(vb_progress *p, const char *what, double total, int quiet);
+/* done: work done so far; rate_label/rate: an extra rate shown (e.g. "coll/s"), may be NULL. */
+void vb_progress_update(vb_progress *p, double done, const char *rate_label, double rate);
+void vb_progress_end(vb_progress *p);
+
+/* Join out_dir and name into buf (name absolute: used as is). */
+void vb_join_path(char *buf, size_t len, const char *dir, const char *name);
+/* Print the JSON object to stdout (one line). */
+void vb_json_print(cJSON *obj);
+
+/* Install SIGINT/SIGTERM handlers that raise vb_cancel_request(). */
+void vb_install_signal_handlers(void);
+
+#endif

@@ -1,0 +1,79 @@
+/* vibro engine core: errors, logging, cancellation, clock, hashing. */
+#include "vibro/common.h"
+
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+int vb_err_set(vb_err *err, int code, const char *fmt, ...) {
+    if (err) {
+        va_list ap;
+        va_start(ap, fmt);
+        vsnprintf(err->msg, sizeof err->msg, fmt, ap);
+        va_end(ap);
+        err->code = code;
+    }
+    return code;
+}
+
+void vb_err_clear(vb_err *err) {
+    if (err) {
+        err->code = VB_OK;
+        err->msg[0] = '\0';
+    }
+}
+
+static void default_log(vb_log_level level, const char *msg, void *user) {
+    (void)user;
+    static const char *names[] = {"debug", "info", "warning", "error"};
+    fprintf(stderr, "vibro: %s%s%s\n", level == VB_LOG_INFO ? "" : names[level],
+            level == VB_LOG_INFO ? "" : ": ", msg);
+}
+
+static vb_log_fn log_fn = default_log;
+static void *log_user = NULL;
+static vb_log_level log_min = VB_LOG_INFO;
+
+void vb_log_set_fn(vb_log_fn fn, void *user) {
+    log_fn = fn ? fn : default_log;
+    log_user = user;
+}
+
+void vb_log_set_level(vb_log_level min_level) { log_min = min_level; }
+
+void vb_log(vb_log_level level, const char *fmt, ...) {
+    if (level < log_min) return;
+    char buf[2048];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(buf, sizeof buf, fmt, ap);
+    va_end(ap);
+    log_fn(level, buf, log_user);
+}
+
+static volatile sig_atomic_t cancel_flag = 0;
+void vb_cancel_request(void) { cancel_flag = 1; }
+int vb_cancel_requested(void) { return cancel_flag != 0; }
+void vb_cancel_reset(void) { cancel_flag = 0; }
+
+double vb_wall_time(void) {
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+void vb_assert_fail(const char *expr, const char *file, int line) {
+    fprintf(stderr, "vibro: internal error: assertion '%s' failed at %s:%d\n", expr, file, line);
+    abort();
+}
+
+uint64_t vb_hash_bytes(uint64_t h, const void *data, size_t n) {
+    const unsigned char *p = data;
+    for (size_t i = 0; i < n; i++) {
+        h ^= p[i];
+        h *= 1099511628211ULL;
+    }
+    return h;
+}

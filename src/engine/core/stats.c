@@ -1,0 +1,135 @@
+/* vibro statistics: time series and steady-state averages.
+ *
+ * Transient: MSER-5 (White, Simulation 69, 323 (1997)): batch the series in groups of 5, and
+ * choose the truncation d (in batches, d <= half of them) minimising
+ *   sum_{j>d} (b_j - mean_d)^2 / (k - d)^2,
+ * i.e. the squared standard error of the retained batch means.
+ * Error: Flyvbjerg & Petersen, J. Chem. Phys. 91, 461 (1989): repeated blocking; each level
+ * halves the sample count, and the error estimate sqrt(var / (n - 1)) rises to a plateau once
+ * blocks are longer than the correlation time. We report the largest estimate among levels that
+ * keep at least 16 blocks (a conservative plateau value). */
+#include "vibro/stats.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+int vb_series_push(vb_series *s, double t, double y) {
+    if (s->n == s->cap) {
+        size_t cap = s->cap ? 2 * s->cap : 256;
+        double *nt = realloc(s->t, cap * sizeof *nt);
+        if (!nt) return -1;
+        s->t = nt;
+        double *ny = realloc(s->y, cap * sizeof *ny);
+        if (!ny) return -1;
+        s->y = ny;
+        s->cap = cap;
+    }
+    s->t[s->n] = t;
+    s->y[s->n] = y;
+    s->n++;
+    return 0;
+}
+
+void vb_series_free(vb_series *s) {
+    free(s->t);
+    free(s->y);
+    memset(s, 0, sizeof *s);
+}
+
+enum { MSER_BATCH = 5, MIN_SAMPLES = 8, MIN_BLOCKS = 16 };
+
+static size_t mser5_start(const double *y, size_t n) {
+    size_t k = n / MSER_BATCH;
+    if (k < 4) return 0;
+    double *b = malloc(k * sizeof *b);
+    if (!b) return 0;
+    for (size_t j = 0; j < k; j++) {
+        double s = 0;
+        for (size_t i = 0; i < MSER_BATCH; i++) s += y[j * MSER_BATCH + i];
+        b[j] = s / MSER_BATCH;
+    }
+    /* suffix sums for O(k) evaluation of every truncation */
+    double best = INFINITY;
+    size_t best_d = 0;
+    double s1 = 0, s2 = 0;
+    double *suf1 = malloc((k + 1) * sizeof *suf1), *suf2 = malloc((k + 1) * sizeof *suf2);
+    if (!suf1 || !suf2) {
+        free(b); free(suf1); free(suf2);
+        return 0;
+    }
+    suf1[k] = suf2[k] = 0;
+    for (size_t j = k; j-- > 0;) {
+        s1 += b[j];
+        s2 += b[j] * b[j];
+        suf1[j] = s1;
+        suf2[j] = s2;
+    }
+    for (size_t d = 0; d <= k / 2; d++) {
+        double m = (double)(k - d);
+        double mean = suf1[d] / m;
+        double ss = suf2[d] - m * mean * mean;
+        if (ss < 0) ss = 0;
+        double v = ss / (m * m);
+        if (v < best) {
+            best = v;
+            best_d = d;
+        }
+    }
+    free(b); free(suf1); free(suf2);
+    return best_d * MSER_BATCH;
+}
+
+void vb_steady_state(const double *t, const double *y, size_t n, double t_transient, vb_steady *out) {
+    memset(out, 0, sizeof *out);
+    out->mean = NAN;
+    out->err = NAN;
+    size_t i0 = 0;
+    if (t_transient >= 0) {
+        while (i0 < n && t[i0] < t_transient) i0++;
+    } else {
+        i0 = mser5_start(y, n);
+    }
+    size_t m = n - i0;
+    if (m == 0) return;
+    out->t_start = t[i0];
+    out->n_used = m;
+    double mean = 0;
+    for (size_t i = i0; i < n; i++) mean += y[i];
+    mean /= (double)m;
+    out->mean = mean;
+    if (m < MIN_SAMPLES) {
+        out->err = NAN;
+        return;
+    }
+    out->ok = 1;
+    double *b = malloc(m * sizeof *b);
+    if (!b) return;
+    memcpy(b, y + i0, m * sizeof *b);
+    size_t nb = m, len = 1;
+    double err_best = 0;
+    size_t len_best = 1;
+    while (nb >= MIN_BLOCKS) {
+        double bm = 0, v = 0;
+        for (size_t i = 0; i < nb; i++) bm += b[i];
+        bm /= (double)nb;
+        for (size_t i = 0; i < nb; i++) v += (b[i] - bm) * (b[i] - bm);
+        v /= (double)nb;
+        double e = sqrt(v / (double)(nb - 1));
+        if (e >= err_best) {
+            err_best = e;
+            len_best = len;
+        }
+        for (size_t i = 0; i < nb / 2; i++) b[i] = 0.5 * (b[2 * i] + b[2 * i + 1]);
+        nb /= 2;
+        len *= 2;
+    }
+    if (len == 1) { /* fewer than 16 samples: plain standard error */
+        double v = 0;
+        for (size_t i = 0; i < m; i++) v += (b[i] - mean) * (b[i] - mean);
+        err_best = sqrt(v / ((double)m * (double)(m - 1)));
+    }
+    free(b);
+    out->err = err_best;
+    out->block_len = len_best;
+}

@@ -1,0 +1,66 @@
+/// vibro engine common definitions: status codes, error buffers, logging, cancellation.
+/// Owned by the engine core. Depends on nothing but the C library.
+#ifndef VIBRO_COMMON_H
+#define VIBRO_COMMON_H
+
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define VB_VERSION_STRING "0.1.0"
+
+/// Status codes; they double as process exit codes in the CLI.
+typedef enum vb_status {
+    VB_OK = 0,          ///< success
+    VB_ERR_RUNTIME = 1, ///< a run failed (NaN, overlap, I/O error, ...)
+    VB_ERR_INPUT = 2,   ///< bad user input or usage
+    VB_ERR_CANCEL = 130 ///< interrupted (SIGINT); what was produced is saved
+} vb_status;
+
+/// An error with a human-readable message; filled by functions that can fail.
+typedef struct vb_err {
+    int code;        ///< vb_status
+    char msg[1024];  ///< message naming field, value, allowed range and unit where relevant
+} vb_err;
+
+/// Set an error (printf-style). Safe with err == NULL. Returns code.
+int vb_err_set(vb_err *err, int code, const char *fmt, ...)
+    __attribute__((format(printf, 3, 4)));
+/// Clear an error buffer.
+void vb_err_clear(vb_err *err);
+
+typedef enum vb_log_level { VB_LOG_DEBUG, VB_LOG_INFO, VB_LOG_WARN, VB_LOG_ERROR } vb_log_level;
+typedef void (*vb_log_fn)(vb_log_level level, const char *msg, void *user);
+/// Libraries never print: they log through this callback (default: stderr, INFO and above).
+void vb_log_set_fn(vb_log_fn fn, void *user);
+void vb_log_set_level(vb_log_level min_level);
+void vb_log(vb_log_level level, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
+
+/// Cooperative cancellation: the CLI's SIGINT handler raises it; long loops in engines poll it
+/// and return VB_ERR_CANCEL with their state intact.
+void vb_cancel_request(void);
+int vb_cancel_requested(void);
+void vb_cancel_reset(void);
+
+/// Monotonic wall clock in seconds.
+double vb_wall_time(void);
+
+/// Programmer-error assertion that stays on in RelWithDebInfo / Release.
+#define VB_ASSERT(c)                                                                    \
+    do {                                                                                \
+        if (!(c)) vb_assert_fail(#c, __FILE__, __LINE__);                               \
+    } while (0)
+void vb_assert_fail(const char *expr, const char *file, int line) __attribute__((noreturn));
+
+/// 64-bit FNV-1a hash over bytes (state hashes for determinism tests).
+uint64_t vb_hash_bytes(uint64_t h, const void *data, size_t n);
+#define VB_HASH_INIT 1469598103934665603ULL
+
+#ifdef __cplusplus
+}
+#endif
+#endif

@@ -1,0 +1,133 @@
+/// vibro scenes: the validated description of one run (engine, physical parameters, duration,
+/// observables, outputs). Parsed from libconfig files plus `--set key=value` overrides, validated
+/// field by field against one schema table (src/io/scene.c), which is also the documentation
+/// printed by `vibro help scene`. Depends on the engine's common header only.
+#ifndef VIBRO_SCENE_H
+#define VIBRO_SCENE_H
+
+#include <stdio.h>
+#include "vibro/common.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+typedef enum vb_engine_kind { VB_ENGINE_CG = 0, VB_ENGINE_DEM = 1, VB_ENGINE_THEORY = 2 } vb_engine_kind;
+
+typedef struct vb_scene_run {
+    double duration;   ///< run length in engine time units (cg: tau-hat; dem: drive periods)
+    long seed;         ///< master random seed
+    double sample_dt;  ///< time between samples of T(t) and other series, engine units
+    double transient;  ///< time discarded before steady-state averages; < 0: automatic detection
+    int threads;       ///< worker threads (0 = all cores)
+    char label[128];   ///< scene label used in output names, panels and logs
+} vb_scene_run;
+
+typedef struct vb_scene_cg {
+    long N;            ///< number of disks
+    double phi;        ///< 2D packing fraction
+    double alpha;      ///< coefficient of restitution
+    double delta;      ///< velocity kick Delta, sigma / tau-hat
+    double gamma;      ///< viscous drag, 1 / tau-hat
+    double tau_s;      ///< synchronization time, tau-hat (INFINITY allowed)
+    double T0;         ///< initial temperature, m sigma^2 / tau-hat^2
+    long seed;         ///< seed (-1: use run.seed)
+    double last_coll;  ///< initial time since last collision of every disk, tau-hat (0: all just collided)
+    double tc;         ///< TC-model duration (Luding-McNamara): collisions of a disk within tc of its last are elastic; 0 = off
+    char neighbour[16];///< "auto", "cells" or "nlist"
+} vb_scene_cg;
+
+typedef struct vb_scene_dem {
+    long N;             ///< number of spheres
+    double phi;         ///< 2D packing fraction pi N sigma^2 / (4 L^2)
+    double h;           ///< plate gap, sigma
+    double A;           ///< drive amplitude, sigma
+    double f;           ///< drive frequency, Hz
+    double sigma;       ///< grain diameter, m
+    double m;           ///< grain mass, kg
+    double E;           ///< Young's modulus, Pa
+    double nu;          ///< Poisson ratio
+    double e_gg;        ///< grain-grain restitution
+    double e_gw;        ///< grain-plate restitution
+    double mu_gg;       ///< grain-grain friction coefficient
+    double mu_gw;       ///< grain-plate friction coefficient
+    double g;           ///< gravity, m/s^2
+    double dt_per_tc;   ///< time step = t_c / dt_per_tc (t_c at peak plate speed)
+    double v0;          ///< initial velocity scale (Gaussian std per component), sigma f
+    double skin;        ///< Verlet skin, sigma
+    double T_absorb;    ///< absorbing threshold on T, m (sigma f)^2
+    long seed;          ///< seed (-1: use run.seed)
+    int phase;          ///< compute vertical phases (needed for s and phase colouring)
+} vb_scene_dem;
+
+typedef struct vb_scene_theory {
+    double phi_min, phi_max, phi_step; ///< packing-fraction grid
+    double alpha, delta, gamma, tau_s; ///< as cg.* (tau_s INFINITY allowed)
+    double m, sigma;                   ///< grain mass and diameter (code units)
+} vb_scene_theory;
+
+typedef struct vb_scene_output {
+    char hdf5[512];     ///< HDF5 results file ("" = <label>.h5; "none" = no file)
+    int trajectory;     ///< store H5MD trajectory at frame times
+    double frame_dt;    ///< time between frames (trajectory / images), engine units; 0 = no frames
+    char png[512];      ///< PNG sequence prefix ("" = none), e.g. "frames/run" -> frames/run_000000.png
+    char mp4[512];      ///< MP4 movie path ("" = none)
+    double fps;         ///< movie frame rate, frames/s
+    int crf;            ///< H.264 constant rate factor
+    char preset[32];    ///< x264 preset
+} vb_scene_output;
+
+typedef struct vb_scene_render {
+    char view[16];      ///< "top", "side", "oblique"
+    char colour[16];    ///< "energy", "phase", "sync", "plain"
+    char scale[16];     ///< energy colour scale: "log" or "linear"
+    double cmin, cmax;  ///< colour range (energy units); cmin >= cmax means automatic
+    int width, height;  ///< image size, pixels (even)
+    int overlay;        ///< draw time / phi / T text and colour bar
+} vb_scene_render;
+
+typedef struct vb_scene {
+    vb_engine_kind engine;
+    vb_scene_run run;
+    vb_scene_cg cg;
+    vb_scene_dem dem;
+    vb_scene_theory theory;
+    vb_scene_output output;
+    vb_scene_render render;
+    char source[512];   ///< scene file path ("" for built-in)
+} vb_scene;
+
+/// A list of validation / parse errors: all errors of a file are collected, then reported.
+typedef struct vb_scene_errors {
+    int n;
+    char msg[64][320];
+} vb_scene_errors;
+
+/// Fill a scene with defaults for the given engine.
+void vb_scene_defaults(vb_scene *sc, vb_engine_kind engine);
+/// Parse a libconfig scene file; collects every problem into errs; returns number of errors.
+int vb_scene_load(vb_scene *sc, const char *path, vb_scene_errors *errs);
+/// Parse a libconfig scene from a string (built-in scenes, tests).
+int vb_scene_load_string(vb_scene *sc, const char *text, const char *name, vb_scene_errors *errs);
+/// Apply one "key=value" override; returns number of errors added.
+int vb_scene_set(vb_scene *sc, const char *assignment, vb_scene_errors *errs);
+/// Check ranges and combinations; returns number of errors added.
+int vb_scene_validate(const vb_scene *sc, vb_scene_errors *errs);
+/// Write the resolved scene (every key of the scene's engine and of run/output/render) in
+/// libconfig syntax; loading it back gives the same scene.
+void vb_scene_write(const vb_scene *sc, FILE *out);
+/// Same, into a malloc'd string (caller frees).
+char *vb_scene_to_string(const vb_scene *sc);
+/// Print the documentation of every key (name, type, default, range, unit, meaning).
+void vb_scene_help(FILE *out);
+/// Effective seed for the scene's engine (section seed, else run.seed).
+long vb_scene_seed(const vb_scene *sc);
+/// Visit every key of the resolved scene that belongs to the scene's engine (for HDF5 attributes).
+typedef void (*vb_scene_visit_fn)(const char *key, int is_number, double num, const char *str, const char *unit, void *user);
+void vb_scene_visit(const vb_scene *sc, vb_scene_visit_fn fn, void *user);
+const char *vb_engine_name(vb_engine_kind k);
+
+#ifdef __cplusplus
+}
+#endif
+#endif

@@ -1,0 +1,1 @@
+# Renderer: add_library(vb_render STATIC ...) (owned by src/render)

@@ -1,0 +1,12 @@
+# Benchmark programs (not tests): each prints a CSV; see README "Benchmarks".
+foreach(b bench_cg bench_dem bench_render)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${b}.c)
+    add_executable(${b} ${b}.c)
+    vibro_target_defaults(${b})
+    if(b STREQUAL "bench_render")
+      target_link_libraries(${b} PRIVATE vb_render vb_engine)
+    else()
+      target_link_libraries(${b} PRIVATE vb_engine)
+    endif()
+  endif()
+endforeach()

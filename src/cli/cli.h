@@ -23,6 +23,24 @@ typedef struct vb_run_ctx {
     vb_err err;            /* runtime error message */
 } vb_run_ctx;
 
+/* Options of one scene run (vibro run, vibro demo). */
+typedef struct vb_run_opts {
+    const char *out_dir;   /* output directory, created if missing ("." default) */
+    int force;             /* overwrite existing outputs */
+    int json;              /* print the JSON summary on stdout */
+    int quiet;             /* no progress output */
+} vb_run_opts;
+
+/* Check the outputs of a validated scene (paths writable, nothing overwritten without force)
+ * without creating anything. Returns VB_OK or VB_ERR_INPUT with err set. */
+int vb_check_outputs(const vb_scene *sc, const vb_run_opts *o, vb_err *err);
+/* Path of the scene's HDF5 file into buf; returns 0 when the scene writes none. */
+int vb_scene_h5_path(const vb_scene *sc, const char *out_dir, char *buf, size_t len);
+/* Run a validated scene: create outputs, dispatch to the engine driver, commit outputs (also
+ * after a runtime error or Ctrl-C, with the status recorded), fill *summary (caller frees with
+ * cJSON_Delete; may be NULL). Returns a vb_status. */
+int vb_run_scene(const vb_scene *sc, const vb_run_opts *o, cJSON **summary);
+
 /* Engine drivers (src/cli/run_<engine>.c). */
 int vb_run_cg(const vb_scene *sc, vb_run_ctx *ctx);
 int vb_run_dem(const vb_scene *sc, vb_run_ctx *ctx);
@@ -34,6 +52,7 @@ int vb_cmd_theory(int argc, char **argv);
 int vb_cmd_demo(int argc, char **argv);
 int vb_cmd_help(int argc, char **argv);
 int vb_cmd_sweep(int argc, char **argv);
+int vb_cmd_render(int argc, char **argv);
 
 /* Progress reporting: a bar with rate and ETA on a terminal, periodic log lines otherwise. */
 typedef struct vb_progress {

@@ -1,0 +1,498 @@
+/* vibro HDF5 output: atomic files (temporary name, rename on commit), the resolved scene,
+ * time series, result attributes, tables, and H5MD 1.1 trajectories. */
+#include "vibro/h5out.h"
+
+#include <errno.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+struct vb_h5 {
+    hid_t file;
+    char final_path[1024];
+    char tmp_path[1100];
+    /* H5MD trajectory state */
+    int traj_open;
+    int traj_dim;
+    size_t traj_n;
+    hsize_t traj_frames;
+    hid_t ds_step[6], ds_time[6], ds_value[6];
+    int ntraj; /* number of time-dependent elements in use */
+};
+
+enum { TRAJ_POS, TRAJ_VEL, TRAJ_SINCE, TRAJ_PHASE, TRAJ_ZFLOOR, TRAJ_T };
+
+static void silence_hdf5(void) {
+    static int done = 0;
+    if (!done) {
+        H5Eset_auto2(H5E_DEFAULT, NULL, NULL);
+        done = 1;
+    }
+}
+
+int vb_h5_check_path(const char *path, int force, vb_err *err) {
+    struct stat st;
+    if (stat(path, &st) == 0 && !force)
+        return vb_err_set(err, VB_ERR_INPUT, "%s: output exists; use --force to overwrite it", path);
+    char dir[1024];
+    snprintf(dir, sizeof dir, "%s", path);
+    char *slash = strrchr(dir, '/');
+    if (slash) {
+        if (slash == dir) slash[1] = '\0';
+        else *slash = '\0';
+        if (stat(dir, &st) != 0 || !S_ISDIR(st.st_mode))
+            return vb_err_set(err, VB_ERR_INPUT, "%s: directory %s does not exist", path, dir);
+        if (access(dir, W_OK) != 0)
+            return vb_err_set(err, VB_ERR_INPUT, "%s: directory %s is not writable", path, dir);
+    }
+    return VB_OK;
+}
+
+static hid_t lcpl(void) {
+    hid_t p = H5Pcreate(H5P_LINK_CREATE);
+    H5Pset_create_intermediate_group(p, 1);
+    return p;
+}
+
+/* Open a group, creating it (and its parents) if missing. */
+static hid_t open_group(hid_t file, const char *path) {
+    if (!strcmp(path, "/") || !path[0]) return H5Gopen2(file, "/", H5P_DEFAULT);
+    htri_t ex = H5Lexists(file, path, H5P_DEFAULT);
+    if (ex > 0) return H5Oopen(file, path, H5P_DEFAULT);
+    /* H5Lexists fails when an intermediate group is missing: create the whole path */
+    hid_t p = lcpl();
+    hid_t g = H5Gcreate2(file, path, p, H5P_DEFAULT, H5P_DEFAULT);
+    H5Pclose(p);
+    return g;
+}
+
+static int attr_string_id(hid_t obj, const char *name, const char *v) {
+    hid_t t = H5Tcopy(H5T_C_S1);
+    H5Tset_size(t, H5T_VARIABLE);
+    H5Tset_cset(t, H5T_CSET_UTF8);
+    hid_t s = H5Screate(H5S_SCALAR);
+    if (H5Aexists(obj, name) > 0) H5Adelete(obj, name);
+    hid_t a = H5Acreate2(obj, name, t, s, H5P_DEFAULT, H5P_DEFAULT);
+    herr_t r = a < 0 ? -1 : H5Awrite(a, t, &v);
+    if (a >= 0) H5Aclose(a);
+    H5Sclose(s);
+    H5Tclose(t);
+    return r < 0 ? -1 : 0;
+}
+
+static int attr_double_id(hid_t obj, const char *name, double v) {
+    hid_t s = H5Screate(H5S_SCALAR);
+    if (H5Aexists(obj, name) > 0) H5Adelete(obj, name);
+    hid_t a = H5Acreate2(obj, name, H5T_NATIVE_DOUBLE, s, H5P_DEFAULT, H5P_DEFAULT);
+    herr_t r = a < 0 ? -1 : H5Awrite(a, H5T_NATIVE_DOUBLE, &v);
+    if (a >= 0) H5Aclose(a);
+    H5Sclose(s);
+    return r < 0 ? -1 : 0;
+}
+
+static int attr_long_id(hid_t obj, const char *name, long v) {
+    hid_t s = H5Screate(H5S_SCALAR);
+    long long w = v;
+    if (H5Aexists(obj, name) > 0) H5Adelete(obj, name);
+    hid_t a = H5Acreate2(obj, name, H5T_NATIVE_LLONG, s, H5P_DEFAULT, H5P_DEFAULT);
+    herr_t r = a < 0 ? -1 : H5Awrite(a, H5T_NATIVE_LLONG, &w);
+    if (a >= 0) H5Aclose(a);
+    H5Sclose(s);
+    return r < 0 ? -1 : 0;
+}
+
+typedef struct { hid_t g; int fail; } visit_ctx;
+
+static void scene_attr(const char *key, int is_number, double num, const char *str, const char *unit, void *user) {
+    visit_ctx *c = user;
+    if (is_number) {
+        if (attr_double_id(c->g, key, num) < 0) c->fail = 1;
+    } else if (attr_string_id(c->g, key, str) < 0) {
+        c->fail = 1;
+    }
+    if (unit && strcmp(unit, "-") != 0) {
+        char uk[300];
+        snprintf(uk, sizeof uk, "%s.unit", key);
+        if (attr_string_id(c->g, uk, unit) < 0) c->fail = 1;
+    }
+}
+
+static int write_scene(vb_h5 *h, const vb_scene *sc) {
+    hid_t root = H5Gopen2(h->file, "/", H5P_DEFAULT);
+    int fail = 0;
+    fail |= attr_string_id(root, "vibro_version", VB_VERSION_STRING);
+    fail |= attr_string_id(root, "engine", vb_engine_name(sc->engine));
+    fail |= attr_string_id(root, "created_by", "vibro " VB_VERSION_STRING);
+    fail |= attr_string_id(root, "layout", "vibro-1: /scene /timeseries /results /tables; H5MD 1.1 in /h5md /particles");
+    H5Gclose(root);
+    hid_t g = open_group(h->file, "/scene");
+    if (g < 0) return -1;
+    visit_ctx c = {g, 0};
+    vb_scene_visit(sc, scene_attr, &c);
+    fail |= c.fail;
+    fail |= attr_string_id(g, "engine", vb_engine_name(sc->engine));
+    fail |= attr_string_id(g, "vibro_version", VB_VERSION_STRING);
+    fail |= attr_long_id(g, "seed", vb_scene_seed(sc));
+    fail |= attr_string_id(g, "source", sc->source);
+    char *text = vb_scene_to_string(sc);
+    if (text) {
+        hid_t t = H5Tcopy(H5T_C_S1);
+        H5Tset_size(t, H5T_VARIABLE);
+        H5Tset_cset(t, H5T_CSET_UTF8);
+        hid_t s = H5Screate(H5S_SCALAR);
+        hid_t d = H5Dcreate2(g, "text", t, s, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT);
+        if (d < 0 || H5Dwrite(d, t, H5S_ALL, H5S_ALL, H5P_DEFAULT, &text) < 0) fail = 1;
+        if (d >= 0) H5Dclose(d);
+        H5Sclose(s);
+        H5Tclose(t);
+        free(text);
+    } else {
+        fail = 1;
+    }
+    H5Gclose(g);
+    return fail ? -1 : 0;
+}
+
+vb_h5 *vb_h5_create(const char *path, int force, const vb_scene *scene, vb_err *err) {
+    silence_hdf5();
+    if (vb_h5_check_path(path, force, err) != VB_OK) return NULL;
+    vb_h5 *h = calloc(1, sizeof *h);
+    if (!h) {
+        vb_err_set(err, VB_ERR_RUNTIME, "%s: out of memory", path);
+        return NULL;
+    }
+    snprintf(h->final_path, sizeof h->final_path, "%s", path);
+    snprintf(h->tmp_path, sizeof h->tmp_path, "%s.tmp-%ld", path, (long)getpid());
+    h->file = H5Fcreate(h->tmp_path, H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT);
+    if (h->file < 0) {
+        vb_err_set(err, VB_ERR_RUNTIME, "%s: cannot create HDF5 file", h->tmp_path);
+        free(h);
+        return NULL;
+    }
+    if (scene && write_scene(h, scene) != 0) {
+        vb_err_set(err, VB_ERR_RUNTIME, "%s: cannot write /scene", h->tmp_path);
+        vb_h5_abort(h);
+        return NULL;
+    }
+    return h;
+}
+
+hid_t vb_h5_file(vb_h5 *h) { return h->file; }
+
+/* Split "a/b/c" into parent group "a/b" and name "c". */
+static hid_t parent_of(vb_h5 *h, const char *path, const char **name) {
+    const char *slash = strrchr(path, '/');
+    if (!slash) {
+        *name = path;
+        return H5Gopen2(h->file, "/", H5P_DEFAULT);
+    }
+    char parent[512];
+    size_t n = (size_t)(slash - path);
+    if (n >= sizeof parent) n = sizeof parent - 1;
+    memcpy(parent, path, n);
+    parent[n] = '\0';
+    *name = slash + 1;
+    return open_group(h->file, n ? parent : "/");
+}
+
+static int write_nd(vb_h5 *h, const char *path, hid_t type, const void *data, int rank, const hsize_t *dims,
+                    const char *unit) {
+    const char *name;
+    hid_t g = parent_of(h, path, &name);
+    if (g < 0) return -1;
+    hid_t s = H5Screate_simple(rank, dims, NULL);
+    hid_t dcpl = H5Pcreate(H5P_DATASET_CREATE);
+    hsize_t total = 1;
+    for (int i = 0; i < rank; i++) total *= dims[i];
+    if (total >= 4096) {
+        hsize_t chunk[2] = {dims[0], rank > 1 ? dims[1] : 1};
+        if (rank == 1 && chunk[0] > 65536) chunk[0] = 65536;
+        if (rank == 2) {
+            while (chunk[0] * chunk[1] > 262144 && chunk[0] > 1) chunk[0] /= 2;
+        }
+        H5Pset_chunk(dcpl, rank, chunk);
+        H5Pset_deflate(dcpl, 1);
+    }
+    if (H5Lexists(g, name, H5P_DEFAULT) > 0) H5Ldelete(g, name, H5P_DEFAULT);
+    hid_t d = H5Dcreate2(g, name, type, s, H5P_DEFAULT, dcpl, H5P_DEFAULT);
+    herr_t r = d < 0 ? -1 : (total ? H5Dwrite(d, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data) : 0);
+    if (d >= 0 && unit) attr_string_id(d, "unit", unit);
+    if (d >= 0) H5Dclose(d);
+    H5Pclose(dcpl);
+    H5Sclose(s);
+    H5Gclose(g);
+    return r < 0 ? -1 : 0;
+}
+
+int vb_h5_write_1d(vb_h5 *h, const char *path, const double *data, size_t n, const char *unit) {
+    hsize_t d = n;
+    return write_nd(h, path, H5T_NATIVE_DOUBLE, data, 1, &d, unit);
+}
+
+int vb_h5_write_1d_long(vb_h5 *h, const char *path, const long *data, size_t n, const char *unit) {
+    long long *tmp = malloc((n ? n : 1) * sizeof *tmp);
+    if (!tmp) return -1;
+    for (size_t i = 0; i < n; i++) tmp[i] = data[i];
+    hsize_t d = n;
+    int r = write_nd(h, path, H5T_NATIVE_LLONG, tmp, 1, &d, unit);
+    free(tmp);
+    return r;
+}
+
+int vb_h5_write_2d(vb_h5 *h, const char *path, const double *data, size_t rows, size_t cols, const char *unit) {
+    hsize_t d[2] = {rows, cols};
+    return write_nd(h, path, H5T_NATIVE_DOUBLE, data, 2, d, unit);
+}
+
+int vb_h5_attr_double(vb_h5 *h, const char *obj, const char *name, double v, const char *unit) {
+    hid_t o = open_group(h->file, obj);
+    if (o < 0) return -1;
+    int r = attr_double_id(o, name, v);
+    if (r == 0 && unit && strcmp(unit, "-")) {
+        char uk[300];
+        snprintf(uk, sizeof uk, "%s.unit", name);
+        r = attr_string_id(o, uk, unit);
+    }
+    H5Oclose(o);
+    return r;
+}
+
+int vb_h5_attr_long(vb_h5 *h, const char *obj, const char *name, long v) {
+    hid_t o = open_group(h->file, obj);
+    if (o < 0) return -1;
+    int r = attr_long_id(o, name, v);
+    H5Oclose(o);
+    return r;
+}
+
+int vb_h5_attr_string(vb_h5 *h, const char *obj, const char *name, const char *v) {
+    hid_t o = open_group(h->file, obj);
+    if (o < 0) return -1;
+    int r = attr_string_id(o, name, v);
+    H5Oclose(o);
+    return r;
+}
+
+/* ---- H5MD ------------------------------------------------------------------------------------- */
+
+/* Create an H5MD time-dependent element: group with extendable step, time and value datasets.
+ * value has shape [frames][inner dims...]. */
+static int traj_element(vb_h5 *h, int slot, const char *group, int rank_inner, const hsize_t *inner, const char *unit) {
+    hid_t g = open_group(h->file, group);
+    if (g < 0) return -1;
+    hsize_t zero[1] = {0}, unl[1] = {H5S_UNLIMITED}, ch1[1] = {256};
+    hid_t dcpl = H5Pcreate(H5P_DATASET_CREATE);
+    H5Pset_chunk(dcpl, 1, ch1);
+    hid_t s = H5Screate_simple(1, zero, unl);
+    h->ds_step[slot] = H5Dcreate2(g, "step", H5T_NATIVE_LLONG, s, H5P_DEFAULT, dcpl, H5P_DEFAULT);
+    h->ds_time[slot] = H5Dcreate2(g, "time", H5T_NATIVE_DOUBLE, s, H5P_DEFAULT, dcpl, H5P_DEFAULT);
+    H5Sclose(s);
+    H5Pclose(dcpl);
+    hsize_t dims[4] = {0}, maxd[4] = {H5S_UNLIMITED}, chunk[4] = {1};
+    for (int i = 0; i < rank_inner; i++) {
+        dims[i + 1] = maxd[i + 1] = chunk[i + 1] = inner[i];
+    }
+    dcpl = H5Pcreate(H5P_DATASET_CREATE);
+    H5Pset_chunk(dcpl, rank_inner + 1, chunk);
+    if (rank_inner > 0 && inner[0] >= 64) H5Pset_deflate(dcpl, 1);
+    s = H5Screate_simple(rank_inner + 1, dims, maxd);
+    h->ds_value[slot] = H5Dcreate2(g, "value", H5T_NATIVE_DOUBLE, s, H5P_DEFAULT, dcpl, H5P_DEFAULT);
+    H5Sclose(s);
+    H5Pclose(dcpl);
+    if (unit) attr_string_id(h->ds_value[slot], "unit", unit);
+    H5Gclose(g);
+    return (h->ds_step[slot] < 0 || h->ds_time[slot] < 0 || h->ds_value[slot] < 0) ? -1 : 0;
+}
+
+static int traj_open(vb_h5 *h, const vb_frame *f) {
+    int dim = f->kind == VB_FRAME_DEM ? 3 : 2;
+    h->traj_dim = dim;
+    h->traj_n = f->n;
+    hid_t g = open_group(h->file, "/h5md");
+    if (g < 0) return -1;
+    {
+        hsize_t two = 2;
+        int ver[2] = {1, 1};
+        hid_t s = H5Screate_simple(1, &two, NULL);
+        hid_t a = H5Acreate2(g, "version", H5T_NATIVE_INT, s, H5P_DEFAULT, H5P_DEFAULT);
+        H5Awrite(a, H5T_NATIVE_INT, ver);
+        H5Aclose(a);
+        H5Sclose(s);
+    }
+    H5Gclose(g);
+    g = open_group(h->file, "/h5md/author");
+    attr_string_id(g, "name", "vibro user");
+    H5Gclose(g);
+    g = open_group(h->file, "/h5md/creator");
+    attr_string_id(g, "name", "vibro");
+    attr_string_id(g, "version", VB_VERSION_STRING);
+    H5Gclose(g);
+
+    g = open_group(h->file, "/particles/all/box");
+    if (g < 0) return -1;
+    {
+        hid_t s = H5Screate(H5S_SCALAR);
+        hid_t a = H5Acreate2(g, "dimension", H5T_NATIVE_INT, s, H5P_DEFAULT, H5P_DEFAULT);
+        H5Awrite(a, H5T_NATIVE_INT, &dim);
+        H5Aclose(a);
+        H5Sclose(s);
+        /* boundary: fixed-length strings, one per dimension */
+        hid_t t = H5Tcopy(H5T_C_S1);
+        H5Tset_size(t, 9);
+        hsize_t nd = (hsize_t)dim;
+        char b[3][9] = {"periodic", "periodic", "none"};
+        s = H5Screate_simple(1, &nd, NULL);
+        a = H5Acreate2(g, "boundary", t, s, H5P_DEFAULT, H5P_DEFAULT);
+        H5Awrite(a, t, b);
+        H5Aclose(a);
+        H5Sclose(s);
+        H5Tclose(t);
+        double edges[3] = {f->lx, f->ly, f->h};
+        s = H5Screate_simple(1, &nd, NULL);
+        hid_t d = H5Dcreate2(g, "edges", H5T_NATIVE_DOUBLE, s, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT);
+        H5Dwrite(d, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, edges);
+        attr_string_id(d, "unit", "sigma");
+        H5Dclose(d);
+        H5Sclose(s);
+    }
+    H5Gclose(g);
+    const char *tunit = f->kind == VB_FRAME_DEM ? "1/f" : "tau-hat";
+    hsize_t inner[2] = {f->n, (hsize_t)dim};
+    int r = 0;
+    r |= traj_element(h, TRAJ_POS, "/particles/all/position", 2, inner, "sigma");
+    r |= traj_element(h, TRAJ_VEL, "/particles/all/velocity", 2, inner,
+                      f->kind == VB_FRAME_DEM ? "sigma f" : "sigma/tau-hat");
+    hsize_t n1[1] = {f->n};
+    if (f->has_since) r |= traj_element(h, TRAJ_SINCE, "/particles/all/time_since_collision", 1, n1, tunit);
+    if (f->has_phase) r |= traj_element(h, TRAJ_PHASE, "/particles/all/phase", 1, n1, "rad");
+    if (f->kind == VB_FRAME_DEM) r |= traj_element(h, TRAJ_ZFLOOR, "/observables/z_floor", 0, NULL, "sigma");
+    r |= traj_element(h, TRAJ_T, "/observables/temperature", 0, NULL,
+                      f->kind == VB_FRAME_DEM ? "m (sigma f)^2" : "m sigma^2/tau-hat^2");
+    hid_t tg = H5Oopen(h->file, "/particles/all/position/time", H5P_DEFAULT);
+    if (tg >= 0) {
+        attr_string_id(tg, "unit", tunit);
+        H5Oclose(tg);
+    }
+    h->traj_open = 1;
+    return r ? -1 : 0;
+}
+
+static int traj_append(vb_h5 *h, int slot, long step, double t, const double *value, hsize_t per_frame) {
+    hsize_t k = h->traj_frames;
+    hsize_t n1 = k + 1;
+    long long st = step;
+    int r = 0;
+    /* step and time */
+    hid_t ds[2] = {h->ds_step[slot], h->ds_time[slot]};
+    for (int i = 0; i < 2; i++) {
+        r |= H5Dset_extent(ds[i], &n1) < 0;
+        hid_t fs = H5Dget_space(ds[i]);
+        hsize_t one = 1;
+        H5Sselect_hyperslab(fs, H5S_SELECT_SET, &k, NULL, &one, NULL);
+        hid_t ms = H5Screate_simple(1, &one, NULL);
+        if (i == 0)
+            r |= H5Dwrite(ds[i], H5T_NATIVE_LLONG, ms, fs, H5P_DEFAULT, &st) < 0;
+        else
+            r |= H5Dwrite(ds[i], H5T_NATIVE_DOUBLE, ms, fs, H5P_DEFAULT, &t) < 0;
+        H5Sclose(ms);
+        H5Sclose(fs);
+    }
+    /* value: extend first dimension */
+    hid_t d = h->ds_value[slot];
+    hid_t fs = H5Dget_space(d);
+    int rank = H5Sget_simple_extent_ndims(fs);
+    hsize_t dims[4];
+    H5Sget_simple_extent_dims(fs, dims, NULL);
+    H5Sclose(fs);
+    dims[0] = n1;
+    r |= H5Dset_extent(d, dims) < 0;
+    fs = H5Dget_space(d);
+    hsize_t start[4] = {k, 0, 0, 0}, count[4];
+    count[0] = 1;
+    for (int i = 1; i < rank; i++) count[i] = dims[i];
+    H5Sselect_hyperslab(fs, H5S_SELECT_SET, start, NULL, count, NULL);
+    hid_t ms = H5Screate_simple(1, &per_frame, NULL);
+    r |= H5Dwrite(d, H5T_NATIVE_DOUBLE, ms, fs, H5P_DEFAULT, value) < 0;
+    H5Sclose(ms);
+    H5Sclose(fs);
+    return r ? -1 : 0;
+}
+
+int vb_h5md_append(vb_h5 *h, const vb_frame *f, long step) {
+    if (!h->traj_open && traj_open(h, f) != 0) return -1;
+    if (f->n != h->traj_n) return -1;
+    int dim = h->traj_dim;
+    size_t n = f->n;
+    double *buf = malloc((n ? n : 1) * (size_t)dim * sizeof *buf);
+    if (!buf) return -1;
+    int r = 0;
+    const double *pc[3] = {f->x, f->y, f->z}, *vc[3] = {f->vx, f->vy, f->vz};
+    for (size_t i = 0; i < n; i++)
+        for (int c = 0; c < dim; c++) buf[i * (size_t)dim + (size_t)c] = pc[c][i];
+    r |= traj_append(h, TRAJ_POS, step, f->t, buf, (hsize_t)(n * (size_t)dim));
+    for (size_t i = 0; i < n; i++)
+        for (int c = 0; c < dim; c++) buf[i * (size_t)dim + (size_t)c] = vc[c][i];
+    r |= traj_append(h, TRAJ_VEL, step, f->t, buf, (hsize_t)(n * (size_t)dim));
+    free(buf);
+    if (h->ds_value[TRAJ_SINCE] > 0) r |= traj_append(h, TRAJ_SINCE, step, f->t, f->since, n);
+    if (h->ds_value[TRAJ_PHASE] > 0) r |= traj_append(h, TRAJ_PHASE, step, f->t, f->phase, n);
+    if (h->ds_value[TRAJ_ZFLOOR] > 0) r |= traj_append(h, TRAJ_ZFLOOR, step, f->t, &f->z_floor, 1);
+    r |= traj_append(h, TRAJ_T, step, f->t, &f->T, 1);
+    h->traj_frames++;
+    return r ? -1 : 0;
+}
+
+static void traj_close(vb_h5 *h) {
+    for (int i = 0; i < 6; i++) {
+        if (h->ds_step[i] > 0) H5Dclose(h->ds_step[i]);
+        if (h->ds_time[i] > 0) H5Dclose(h->ds_time[i]);
+        if (h->ds_value[i] > 0) H5Dclose(h->ds_value[i]);
+        h->ds_step[i] = h->ds_time[i] = h->ds_value[i] = 0;
+    }
+}
+
+int vb_h5_commit(vb_h5 *h, vb_err *err) {
+    if (!h) return VB_OK;
+    traj_close(h);
+    int rc = VB_OK;
+    if (H5Fclose(h->file) < 0) {
+        rc = vb_err_set(err, VB_ERR_RUNTIME, "%s: error closing HDF5 file", h->tmp_path);
+        unlink(h->tmp_path);
+    } else if (rename(h->tmp_path, h->final_path) != 0) {
+        rc = vb_err_set(err, VB_ERR_RUNTIME, "%s: cannot rename into place: %s", h->final_path, strerror(errno));
+        unlink(h->tmp_path);
+    }
+    free(h);
+    return rc;
+}
+
+void vb_h5_abort(vb_h5 *h) {
+    if (!h) return;
+    traj_close(h);
+    H5Fclose(h->file);
+    unlink(h->tmp_path);
+    free(h);
+}
+
+FILE *vb_atomic_open(const char *path, char *tmp_path, size_t tmp_len, vb_err *err) {
+    snprintf(tmp_path, tmp_len, "%s.tmp-%ld", path, (long)getpid());
+    FILE *f = fopen(tmp_path, "wb");
+    if (!f) vb_err_set(err, VB_ERR_RUNTIME, "%s: cannot create: %s", tmp_path, strerror(errno));
+    return f;
+}
+
+int vb_atomic_commit(FILE *f, const char *tmp_path, const char *path, vb_err *err) {
+    int bad = ferror(f);
+    if (fclose(f) != 0 || bad) {
+        unlink(tmp_path);
+        return vb_err_set(err, VB_ERR_RUNTIME, "%s: write error", path);
+    }
+    if (rename(tmp_path, path) != 0) {
+        unlink(tmp_path);
+        return vb_err_set(err, VB_ERR_RUNTIME, "%s: cannot rename into place: %s", path, strerror(errno));
+    }
+    return VB_OK;
+}

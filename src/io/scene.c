@@ -1,0 +1,858 @@
+/* vibro scenes: one schema table drives parsing (libconfig files and --set overrides),
+ * validation, the resolved-scene writer and `vibro help scene`.
+ *
+ * Every key is "<section>.<name>" with a type, a range (open or closed ends, infinity allowed or
+ * not), a unit and a one-line meaning. Keys of an engine section (cg, dem, theory) are accepted
+ * only when the scene's engine is that engine. All problems of a file are collected, so a user
+ * sees every error at once. */
+#include "vibro/scene.h"
+
+#include <ctype.h>
+#include <errno.h>
+#include <libconfig.h>
+#include <math.h>
+#include <stddef.h>
+#include <stdlib.h>
+#include <string.h>
+
+typedef enum { T_INT, T_FLOAT, T_BOOL, T_STRING, T_ENUM } ftype;
+
+enum { SEC_ANY = 0, SEC_CG = 1, SEC_DEM = 2, SEC_THEORY = 3 };
+
+typedef struct field {
+    const char *key;
+    ftype type;
+    size_t off;
+    size_t size;        /* strings: buffer size */
+    double lo, hi;      /* numeric range */
+    char lo_open, hi_open;
+    char allow_inf;     /* float may be +infinity ("inf") */
+    int sec;            /* SEC_*: engine the key belongs to */
+    const char *unit;
+    const char *choices;/* enum: '|'-separated */
+    const char *doc;
+} field;
+
+#define OFF(m) offsetof(vb_scene, m)
+#define SZ(m) sizeof(((vb_scene *)0)->m)
+#define BIG 1e300
+
+/* Close packing of equal disks in the plane, pi / (2 sqrt 3). */
+#define PHI_HEX 0.9068996821171089
+
+static const field fields[] = {
+    /* run */
+    {"run.duration", T_FLOAT, OFF(run.duration), 0, 0, 1e12, 1, 0, 0, SEC_ANY, "engine time (cg: tau-hat, dem: drive periods)", NULL,
+     "simulated time of the run (default: cg 2000, dem 200)"},
+    {"run.seed", T_INT, OFF(run.seed), 0, 0, 4294967295.0, 0, 0, 0, SEC_ANY, "-", NULL, "master random seed (default 1)"},
+    {"run.sample_dt", T_FLOAT, OFF(run.sample_dt), 0, 0, 1e12, 1, 0, 0, SEC_ANY, "engine time", NULL,
+     "interval between samples of T(t) and other time series (default: cg 1, dem 0.25)"},
+    {"run.transient", T_FLOAT, OFF(run.transient), 0, -1, 1e12, 0, 0, 0, SEC_ANY, "engine time", NULL,
+     "time excluded from steady-state averages; -1 = automatic (MSER-5) (default -1)"},
+    {"run.threads", T_INT, OFF(run.threads), 0, 0, 1024, 0, 0, 0, SEC_ANY, "-", NULL, "worker threads, 0 = all cores (default 0)"},
+    {"run.label", T_STRING, OFF(run.label), SZ(run.label), 0, 0, 0, 0, 0, SEC_ANY, "-", NULL,
+     "label of the run: output file stem, panel title (default: scene file stem)"},
+    /* coarse-grained engine */
+    {"cg.N", T_INT, OFF(cg.N), 0, 2, 1e8, 0, 0, 0, SEC_CG, "disks", NULL, "number of disks (default 2000)"},
+    {"cg.phi", T_FLOAT, OFF(cg.phi), 0, 0, PHI_HEX, 1, 1, 0, SEC_CG, "-", NULL,
+     "2D packing fraction pi N sigma^2 / (4 L^2), below hexagonal close packing (default 0.3)"},
+    {"cg.alpha", T_FLOAT, OFF(cg.alpha), 0, 0, 1, 0, 0, 0, SEC_CG, "-", NULL, "coefficient of normal restitution (default 0.95)"},
+    {"cg.delta", T_FLOAT, OFF(cg.delta), 0, 0, 1e6, 0, 0, 0, SEC_CG, "sigma/tau-hat", NULL, "velocity kick Delta at active collisions (default 0.025)"},
+    {"cg.gamma", T_FLOAT, OFF(cg.gamma), 0, 0, 1e6, 0, 0, 0, SEC_CG, "1/tau-hat", NULL, "viscous drag rate between collisions (default 0.01)"},
+    {"cg.tau_s", T_FLOAT, OFF(cg.tau_s), 0, 0, BIG, 0, 0, 1, SEC_CG, "tau-hat", NULL,
+     "synchronization time; \"inf\" = no synchronization (default inf)"},
+    {"cg.T0", T_FLOAT, OFF(cg.T0), 0, 0, 1e12, 0, 0, 0, SEC_CG, "m sigma^2/tau-hat^2", NULL, "initial temperature (default 0.01)"},
+    {"cg.seed", T_INT, OFF(cg.seed), 0, -1, 4294967295.0, 0, 0, 0, SEC_CG, "-", NULL, "seed of the cg run; -1 = run.seed (default -1)"},
+    {"cg.last_coll", T_FLOAT, OFF(cg.last_coll), 0, 0, BIG, 0, 0, 1, SEC_CG, "tau-hat", NULL,
+     "initial time since every disk's last collision; 0 = all just collided, inf = never (default 0)"},
+    {"cg.tc", T_FLOAT, OFF(cg.tc), 0, 0, 1e12, 0, 0, 0, SEC_CG, "tau-hat", NULL,
+     "TC model (Luding-McNamara): a collision within tc of a disk's previous one is elastic; 0 = off (default 0)"},
+    {"cg.neighbour", T_ENUM, OFF(cg.neighbour), SZ(cg.neighbour), 0, 0, 0, 0, 0, SEC_CG, "-", "auto|cells|nlist",
+     "neighbour structure: cell crossings, neighbour lists, or chosen from phi (default auto)"},
+    /* DEM engine */
+    {"dem.N", T_INT, OFF(dem.N), 0, 1, 1e7, 0, 0, 0, SEC_DEM, "grains", NULL, "number of spheres (default 1000)"},
+    {"dem.phi", T_FLOAT, OFF(dem.phi), 0, 0, 0.8, 1, 0, 0, SEC_DEM, "-", NULL, "2D packing fraction pi N sigma^2 / (4 L^2) (default 0.3)"},
+    {"dem.h", T_FLOAT, OFF(dem.h), 0, 1, 2, 1, 1, 0, SEC_DEM, "sigma", NULL, "plate gap; a monolayer needs 1 < h < 2 (default 1.88)"},
+    {"dem.A", T_FLOAT, OFF(dem.A), 0, 0, 10, 0, 0, 0, SEC_DEM, "sigma", NULL, "drive amplitude of both plates (default 0.105)"},
+    {"dem.f", T_FLOAT, OFF(dem.f), 0, 0, 1e5, 1, 0, 0, SEC_DEM, "Hz", NULL, "drive frequency (default 53)"},
+    {"dem.sigma", T_FLOAT, OFF(dem.sigma), 0, 0, 1, 1, 0, 0, SEC_DEM, "m", NULL, "grain diameter (default 2.5e-3)"},
+    {"dem.m", T_FLOAT, OFF(dem.m), 0, 0, 1e3, 1, 0, 0, SEC_DEM, "kg", NULL, "grain mass (default 6.54e-5)"},
+    {"dem.E", T_FLOAT, OFF(dem.E), 0, 1e3, 1e13, 0, 0, 0, SEC_DEM, "Pa", NULL, "Young's modulus of grains and plates (default 2e11)"},
+    {"dem.nu", T_FLOAT, OFF(dem.nu), 0, -1, 0.5, 1, 1, 0, SEC_DEM, "-", NULL, "Poisson ratio (default 0.3)"},
+    {"dem.e_gg", T_FLOAT, OFF(dem.e_gg), 0, 0, 1, 1, 0, 0, SEC_DEM, "-", NULL, "grain-grain restitution of a head-on impact (default 0.9)"},
+    {"dem.e_gw", T_FLOAT, OFF(dem.e_gw), 0, 0, 1, 1, 0, 0, SEC_DEM, "-", NULL, "grain-plate restitution of a head-on impact (default 0.9)"},
+    {"dem.mu_gg", T_FLOAT, OFF(dem.mu_gg), 0, 0, 10, 0, 0, 0, SEC_DEM, "-", NULL, "grain-grain Coulomb friction coefficient (default 0.3)"},
+    {"dem.mu_gw", T_FLOAT, OFF(dem.mu_gw), 0, 0, 10, 0, 0, 0, SEC_DEM, "-", NULL, "grain-plate Coulomb friction coefficient (default 0.3)"},
+    {"dem.g", T_FLOAT, OFF(dem.g), 0, 0, 1e4, 0, 0, 0, SEC_DEM, "m/s^2", NULL, "gravity (default 9.81)"},
+    {"dem.dt_per_tc", T_FLOAT, OFF(dem.dt_per_tc), 0, 5, 1e4, 0, 0, 0, SEC_DEM, "steps per contact time", NULL,
+     "time step = t_c / dt_per_tc, t_c = Hertz contact time at the peak plate speed (default 30)"},
+    {"dem.v0", T_FLOAT, OFF(dem.v0), 0, 0, 1e3, 0, 0, 0, SEC_DEM, "sigma f", NULL, "std of each initial velocity component (default 1)"},
+    {"dem.skin", T_FLOAT, OFF(dem.skin), 0, 0, 1, 1, 0, 0, SEC_DEM, "sigma", NULL, "Verlet skin of the neighbour list (default 0.1)"},
+    {"dem.T_absorb", T_FLOAT, OFF(dem.T_absorb), 0, 0, 1e6, 1, 0, 0, SEC_DEM, "m (sigma f)^2", NULL,
+     "absorbing threshold: T below it until the end of the run (default 1e-6)"},
+    {"dem.seed", T_INT, OFF(dem.seed), 0, -1, 4294967295.0, 0, 0, 0, SEC_DEM, "-", NULL, "seed of the DEM run; -1 = run.seed (default -1)"},
+    {"dem.phase", T_BOOL, OFF(dem.phase), 0, 0, 0, 0, 0, 0, SEC_DEM, "-", NULL,
+     "compute vertical phases and the synchronization degree s (default true)"},
+    /* kinetic theory */
+    {"theory.phi_min", T_FLOAT, OFF(theory.phi_min), 0, 0, PHI_HEX, 1, 1, 0, SEC_THEORY, "-", NULL, "first packing fraction (default 0.02)"},
+    {"theory.phi_max", T_FLOAT, OFF(theory.phi_max), 0, 0, PHI_HEX, 1, 1, 0, SEC_THEORY, "-", NULL, "last packing fraction (default 0.8)"},
+    {"theory.phi_step", T_FLOAT, OFF(theory.phi_step), 0, 0, 1, 1, 0, 0, SEC_THEORY, "-", NULL, "packing-fraction step (default 0.005)"},
+    {"theory.alpha", T_FLOAT, OFF(theory.alpha), 0, 0, 1, 0, 1, 0, SEC_THEORY, "-", NULL, "coefficient of restitution (default 0.95)"},
+    {"theory.delta", T_FLOAT, OFF(theory.delta), 0, 0, 1e6, 1, 0, 0, SEC_THEORY, "sigma/tau-hat", NULL, "velocity kick Delta (default 0.025)"},
+    {"theory.gamma", T_FLOAT, OFF(theory.gamma), 0, 0, 1e6, 0, 0, 0, SEC_THEORY, "1/tau-hat", NULL, "viscous drag rate (default 0.01)"},
+    {"theory.tau_s", T_FLOAT, OFF(theory.tau_s), 0, 0, BIG, 1, 0, 1, SEC_THEORY, "tau-hat", NULL, "synchronization time; \"inf\" allowed (default inf)"},
+    {"theory.m", T_FLOAT, OFF(theory.m), 0, 0, 1e12, 1, 0, 0, SEC_THEORY, "m", NULL, "grain mass (default 1)"},
+    {"theory.sigma", T_FLOAT, OFF(theory.sigma), 0, 0, 1e12, 1, 0, 0, SEC_THEORY, "sigma", NULL, "grain diameter (default 1)"},
+    /* outputs */
+    {"output.hdf5", T_STRING, OFF(output.hdf5), SZ(output.hdf5), 0, 0, 0, 0, 0, SEC_ANY, "path", NULL,
+     "HDF5 results file, relative to -o DIR; \"\" = <label>.h5, \"none\" = no file (default \"\")"},
+    {"output.trajectory", T_BOOL, OFF(output.trajectory), 0, 0, 0, 0, 0, 0, SEC_ANY, "-", NULL,
+     "store an H5MD trajectory at frame times in the HDF5 file (default false)"},
+    {"output.frame_dt", T_FLOAT, OFF(output.frame_dt), 0, 0, 1e12, 0, 0, 0, SEC_ANY, "engine time", NULL,
+     "interval between frames (trajectory, PNG, MP4); 0 = no frames (default 0)"},
+    {"output.png", T_STRING, OFF(output.png), SZ(output.png), 0, 0, 0, 0, 0, SEC_ANY, "path prefix", NULL,
+     "PNG sequence prefix, e.g. \"frames/run\" gives frames/run_000000.png; \"\" = none (default \"\")"},
+    {"output.mp4", T_STRING, OFF(output.mp4), SZ(output.mp4), 0, 0, 0, 0, 0, SEC_ANY, "path", NULL,
+     "H.264 MP4 movie file; \"\" = none (default \"\")"},
+    {"output.fps", T_FLOAT, OFF(output.fps), 0, 0, 240, 1, 0, 0, SEC_ANY, "frames/s", NULL, "movie frame rate (default 30)"},
+    {"output.crf", T_INT, OFF(output.crf), 0, 0, 51, 0, 0, 0, SEC_ANY, "-", NULL, "H.264 constant rate factor, lower = better (default 20)"},
+    {"output.preset", T_ENUM, OFF(output.preset), SZ(output.preset), 0, 0, 0, 0, 0, SEC_ANY, "-",
+     "ultrafast|superfast|veryfast|faster|fast|medium|slow|slower|veryslow", "x264 preset (default veryfast)"},
+    /* rendering */
+    {"render.view", T_ENUM, OFF(render.view), SZ(render.view), 0, 0, 0, 0, 0, SEC_ANY, "-", "top|side|oblique",
+     "camera: top (x-y), side (x-z slab with plates), oblique perspective (default top)"},
+    {"render.colour", T_ENUM, OFF(render.colour), SZ(render.colour), 0, 0, 0, 0, 0, SEC_ANY, "-", "energy|phase|sync|plain",
+     "grain colouring: horizontal kinetic energy, vertical phase (dem), synchronization state (cg), plain (default energy)"},
+    {"render.scale", T_ENUM, OFF(render.scale), SZ(render.scale), 0, 0, 0, 0, 0, SEC_ANY, "-", "log|linear",
+     "energy colour scale (default log)"},
+    {"render.cmin", T_FLOAT, OFF(render.cmin), 0, 0, BIG, 0, 0, 0, SEC_ANY, "energy unit", NULL,
+     "lower end of the energy colour range; cmin >= cmax = automatic (default 0)"},
+    {"render.cmax", T_FLOAT, OFF(render.cmax), 0, 0, BIG, 0, 0, 0, SEC_ANY, "energy unit", NULL,
+     "upper end of the energy colour range (default 0 = automatic)"},
+    {"render.width", T_INT, OFF(render.width), 0, 16, 8192, 0, 0, 0, SEC_ANY, "pixels", NULL, "image width, even (default 1280)"},
+    {"render.height", T_INT, OFF(render.height), 0, 16, 8192, 0, 0, 0, SEC_ANY, "pixels", NULL, "image height, even (default 720)"},
+    {"render.overlay", T_BOOL, OFF(render.overlay), 0, 0, 0, 0, 0, 0, SEC_ANY, "-", NULL,
+     "draw time, phi, T, label, scale bar and colour bar (default true)"},
+};
+static const int nfields = (int)(sizeof fields / sizeof fields[0]);
+
+static const char *sec_name[] = {"", "cg", "dem", "theory"};
+
+const char *vb_engine_name(vb_engine_kind k) {
+    switch (k) {
+    case VB_ENGINE_CG: return "cg";
+    case VB_ENGINE_DEM: return "dem";
+    case VB_ENGINE_THEORY: return "theory";
+    }
+    return "?";
+}
+
+static int engine_sec(vb_engine_kind k) { return k == VB_ENGINE_CG ? SEC_CG : k == VB_ENGINE_DEM ? SEC_DEM : SEC_THEORY; }
+
+void vb_scene_defaults(vb_scene *sc, vb_engine_kind engine) {
+    memset(sc, 0, sizeof *sc);
+    sc->engine = engine;
+    sc->run.duration = engine == VB_ENGINE_DEM ? 200.0 : 2000.0;
+    sc->run.seed = 1;
+    sc->run.sample_dt = engine == VB_ENGINE_DEM ? 0.25 : 1.0;
+    sc->run.transient = -1;
+    sc->run.threads = 0;
+
+    sc->cg.N = 2000;
+    sc->cg.phi = 0.3;
+    sc->cg.alpha = 0.95;
+    sc->cg.delta = 0.025;
+    sc->cg.gamma = 0.01;
+    sc->cg.tau_s = INFINITY;
+    sc->cg.T0 = 0.01;
+    sc->cg.seed = -1;
+    sc->cg.last_coll = 0;
+    sc->cg.tc = 0;
+    strcpy(sc->cg.neighbour, "auto");
+
+    sc->dem.N = 1000;
+    sc->dem.phi = 0.3;
+    sc->dem.h = 1.88;
+    sc->dem.A = 0.105;
+    sc->dem.f = 53.0;
+    sc->dem.sigma = 2.5e-3;
+    sc->dem.m = 6.54e-5;
+    sc->dem.E = 2e11;
+    sc->dem.nu = 0.3;
+    sc->dem.e_gg = 0.9;
+    sc->dem.e_gw = 0.9;
+    sc->dem.mu_gg = 0.3;
+    sc->dem.mu_gw = 0.3;
+    sc->dem.g = 9.81;
+    sc->dem.dt_per_tc = 30;
+    sc->dem.v0 = 1.0;
+    sc->dem.skin = 0.1;
+    sc->dem.T_absorb = 1e-6;
+    sc->dem.seed = -1;
+    sc->dem.phase = 1;
+
+    sc->theory.phi_min = 0.02;
+    sc->theory.phi_max = 0.8;
+    sc->theory.phi_step = 0.005;
+    sc->theory.alpha = 0.95;
+    sc->theory.delta = 0.025;
+    sc->theory.gamma = 0.01;
+    sc->theory.tau_s = INFINITY;
+    sc->theory.m = 1;
+    sc->theory.sigma = 1;
+
+    sc->output.fps = 30;
+    sc->output.crf = 20;
+    strcpy(sc->output.preset, "veryfast");
+    strcpy(sc->render.view, "top");
+    strcpy(sc->render.colour, "energy");
+    strcpy(sc->render.scale, "log");
+    sc->render.width = 1280;
+    sc->render.height = 720;
+    sc->render.overlay = 1;
+}
+
+long vb_scene_seed(const vb_scene *sc) {
+    if (sc->engine == VB_ENGINE_CG && sc->cg.seed >= 0) return sc->cg.seed;
+    if (sc->engine == VB_ENGINE_DEM && sc->dem.seed >= 0) return sc->dem.seed;
+    return sc->run.seed;
+}
+
+/* ---- errors ---------------------------------------------------------------------------- */
+
+static void add_err(vb_scene_errors *e, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
+static void add_err(vb_scene_errors *e, const char *fmt, ...) {
+    if (!e) return;
+    if (e->n < (int)(sizeof e->msg / sizeof e->msg[0])) {
+        va_list ap;
+        va_start(ap, fmt);
+        vsnprintf(e->msg[e->n], sizeof e->msg[0], fmt, ap);
+        va_end(ap);
+    }
+    e->n++;
+}
+
+/* ---- lookup and suggestions ------------------------------------------------------------ */
+
+static const field *find_field(const char *key) {
+    for (int i = 0; i < nfields; i++)
+        if (strcmp(fields[i].key, key) == 0) return &fields[i];
+    return NULL;
+}
+
+/* Levenshtein distance, case-insensitive (keys are short: a 64 x 64 table suffices). */
+static int edit_distance(const char *a, const char *b) {
+    int la = (int)strlen(a), lb = (int)strlen(b);
+    if (la > 63) la = 63;
+    if (lb > 63) lb = 63;
+    int d[64][64];
+    for (int i = 0; i <= la; i++) d[i][0] = i;
+    for (int j = 0; j <= lb; j++) d[0][j] = j;
+    for (int i = 1; i <= la; i++)
+        for (int j = 1; j <= lb; j++) {
+            int c = tolower((unsigned char)a[i - 1]) != tolower((unsigned char)b[j - 1]);
+            int v = d[i - 1][j] + 1;
+            if (d[i][j - 1] + 1 < v) v = d[i][j - 1] + 1;
+            if (d[i - 1][j - 1] + c < v) v = d[i - 1][j - 1] + c;
+            d[i][j] = v;
+        }
+    return d[la][lb];
+}
+
+static const char *nearest_key(const char *key) {
+    const char *best = NULL;
+    int bd = 1 << 30;
+    for (int i = 0; i < nfields; i++) {
+        int dd = edit_distance(key, fields[i].key);
+        /* a right name in the wrong section ("cg.h" for "dem.h") counts as close */
+        const char *dot = strchr(key, '.'), *fdot = strchr(fields[i].key, '.');
+        if (dot && fdot && strcmp(dot, fdot) == 0 && dd > 2) dd = 2;
+        if (dd < bd) {
+            bd = dd;
+            best = fields[i].key;
+        }
+    }
+    /* close enough: at most two edits, or a third of the key; never a rewrite of the whole name */
+    size_t len = strlen(key);
+    const char *dot = strchr(key, '.');
+    size_t name_len = dot ? strlen(dot + 1) : len;
+    int close = bd <= 2 || (size_t)bd * 3 <= len;
+    return (close && (size_t)bd < name_len) ? best : NULL;
+}
+
+static void unknown_key(vb_scene_errors *e, const char *where, const char *key) {
+    const char *near = nearest_key(key);
+    if (near)
+        add_err(e, "%s%s: unknown key; did you mean '%s'? (see 'vibro help scene')", where, key, near);
+    else
+        add_err(e, "%s%s: unknown key (see 'vibro help scene' for the valid keys)", where, key);
+}
+
+/* ---- range description ----------------------------------------------------------------- */
+
+static void fmt_num(char *buf, size_t n, double v) {
+    if (isinf(v))
+        snprintf(buf, n, "%sinf", v < 0 ? "-" : "");
+    else if (v >= BIG)
+        snprintf(buf, n, "inf");
+    else
+        snprintf(buf, n, "%.10g", v);
+}
+
+static void describe_range(const field *f, char *buf, size_t n) {
+    if (f->type == T_ENUM) {
+        snprintf(buf, n, "one of %s", f->choices);
+        return;
+    }
+    if (f->type == T_BOOL) {
+        snprintf(buf, n, "true or false");
+        return;
+    }
+    char lo[32], hi[32];
+    fmt_num(lo, sizeof lo, f->lo);
+    fmt_num(hi, sizeof hi, f->allow_inf ? INFINITY : f->hi);
+    const char *what = f->type == T_INT ? "an integer" : "a number";
+    snprintf(buf, n, "%s in %c%s, %s%c", what, f->lo_open ? '(' : '[', lo, hi,
+             (f->hi_open || (!f->allow_inf && f->hi >= BIG)) ? ')' : ']');
+}
+
+static void range_error(vb_scene_errors *e, const char *where, const field *f, const char *value) {
+    char r[200];
+    describe_range(f, r, sizeof r);
+    if (f->unit && strcmp(f->unit, "-") != 0)
+        add_err(e, "%s%s = %s: must be %s (unit: %s)", where, f->key, value, r, f->unit);
+    else
+        add_err(e, "%s%s = %s: must be %s (dimensionless)", where, f->key, value, r);
+}
+
+/* ---- assigning values ------------------------------------------------------------------ */
+
+static int check_number(const field *f, double v) {
+    if (isnan(v)) return 0;
+    if (isinf(v)) return v > 0 && f->allow_inf;
+    if (f->lo_open ? !(v > f->lo) : !(v >= f->lo)) return 0;
+    double hi = f->hi;
+    if (f->hi_open ? !(v < hi) : !(v <= hi)) return 0;
+    return 1;
+}
+
+static void store_number(vb_scene *sc, const field *f, double v) {
+    char *base = (char *)sc + f->off;
+    if (f->type == T_INT) {
+        if (f->off == OFF(render.width) || f->off == OFF(render.height) || f->off == OFF(run.threads) ||
+            f->off == OFF(output.crf))
+            *(int *)base = (int)v;
+        else
+            *(long *)base = (long)v;
+    } else if (f->type == T_BOOL) {
+        *(int *)base = v != 0;
+    } else {
+        *(double *)base = v;
+    }
+}
+
+static double load_number(const vb_scene *sc, const field *f) {
+    const char *base = (const char *)sc + f->off;
+    if (f->type == T_INT) {
+        if (f->off == OFF(render.width) || f->off == OFF(render.height) || f->off == OFF(run.threads) ||
+            f->off == OFF(output.crf))
+            return *(const int *)base;
+        return (double)*(const long *)base;
+    }
+    if (f->type == T_BOOL) return *(const int *)base;
+    return *(const double *)base;
+}
+
+static int enum_ok(const field *f, const char *v) {
+    const char *p = f->choices;
+    size_t n = strlen(v);
+    while (p && *p) {
+        const char *bar = strchr(p, '|');
+        size_t len = bar ? (size_t)(bar - p) : strlen(p);
+        if (len == n && strncmp(p, v, n) == 0) return 1;
+        p = bar ? bar + 1 : NULL;
+    }
+    return 0;
+}
+
+/* Assign a value given as text (from --set). */
+static int assign_text(vb_scene *sc, const field *f, const char *text, const char *where, vb_scene_errors *e) {
+    char *end = NULL;
+    switch (f->type) {
+    case T_INT: {
+        errno = 0;
+        double v = strtod(text, &end);
+        if (end == text || *end || errno || v != floor(v)) {
+            range_error(e, where, f, text);
+            return 1;
+        }
+        if (!check_number(f, v)) {
+            range_error(e, where, f, text);
+            return 1;
+        }
+        store_number(sc, f, v);
+        return 0;
+    }
+    case T_FLOAT: {
+        double v;
+        if (strcmp(text, "inf") == 0 || strcmp(text, "infinity") == 0 || strcmp(text, "Inf") == 0) {
+            v = INFINITY;
+        } else {
+            errno = 0;
+            v = strtod(text, &end);
+            if (end == text || *end || errno || !isfinite(v)) {
+                range_error(e, where, f, text);
+                return 1;
+            }
+        }
+        if (!check_number(f, v)) {
+            range_error(e, where, f, text);
+            return 1;
+        }
+        store_number(sc, f, v);
+        return 0;
+    }
+    case T_BOOL: {
+        int v;
+        if (!strcmp(text, "true") || !strcmp(text, "1") || !strcmp(text, "yes") || !strcmp(text, "on"))
+            v = 1;
+        else if (!strcmp(text, "false") || !strcmp(text, "0") || !strcmp(text, "no") || !strcmp(text, "off"))
+            v = 0;
+        else {
+            range_error(e, where, f, text);
+            return 1;
+        }
+        store_number(sc, f, v);
+        return 0;
+    }
+    case T_ENUM:
+        if (!enum_ok(f, text)) {
+            range_error(e, where, f, text);
+            return 1;
+        }
+        /* fall through */
+    case T_STRING: {
+        if (strlen(text) >= f->size) {
+            add_err(e, "%s%s: value is %zu characters long; at most %zu allowed", where, f->key, strlen(text), f->size - 1);
+            return 1;
+        }
+        char *dst = (char *)sc + f->off;
+        strcpy(dst, text);
+        return 0;
+    }
+    }
+    return 1;
+}
+
+/* Assign a value from a libconfig setting (type-checked). */
+static int assign_setting(vb_scene *sc, const field *f, config_setting_t *s, const char *where, vb_scene_errors *e) {
+    int t = config_setting_type(s);
+    char shown[128];
+    switch (t) {
+    case CONFIG_TYPE_INT:
+    case CONFIG_TYPE_INT64:
+        snprintf(shown, sizeof shown, "%lld", (long long)config_setting_get_int64(s));
+        if (f->type == T_INT || f->type == T_FLOAT) {
+            double v = (double)config_setting_get_int64(s);
+            if (!check_number(f, v)) {
+                range_error(e, where, f, shown);
+                return 1;
+            }
+            store_number(sc, f, v);
+            return 0;
+        }
+        break;
+    case CONFIG_TYPE_FLOAT: {
+        double v = config_setting_get_float(s);
+        snprintf(shown, sizeof shown, "%.10g", v);
+        if (f->type == T_FLOAT) {
+            if (!check_number(f, v)) {
+                range_error(e, where, f, shown);
+                return 1;
+            }
+            store_number(sc, f, v);
+            return 0;
+        }
+        if (f->type == T_INT) {
+            range_error(e, where, f, shown);
+            return 1;
+        }
+        break;
+    }
+    case CONFIG_TYPE_BOOL:
+        snprintf(shown, sizeof shown, "%s", config_setting_get_bool(s) ? "true" : "false");
+        if (f->type == T_BOOL) {
+            store_number(sc, f, config_setting_get_bool(s));
+            return 0;
+        }
+        break;
+    case CONFIG_TYPE_STRING: {
+        const char *v = config_setting_get_string(s);
+        snprintf(shown, sizeof shown, "\"%.100s\"", v);
+        if (f->type == T_STRING || f->type == T_ENUM) return assign_text(sc, f, v, where, e);
+        if (f->type == T_FLOAT && f->allow_inf) return assign_text(sc, f, v, where, e);
+        break;
+    }
+    default:
+        snprintf(shown, sizeof shown, "(a list, array or group)");
+        break;
+    }
+    char r[200];
+    describe_range(f, r, sizeof r);
+    if (f->type == T_STRING) snprintf(r, sizeof r, "a string in double quotes");
+    add_err(e, "%s%s = %s: wrong type; must be %s", where, f->key, shown, r);
+    return 1;
+}
+
+static int section_allowed(const vb_scene *sc, const field *f, const char *where, vb_scene_errors *e) {
+    if (f->sec == SEC_ANY || f->sec == engine_sec(sc->engine)) return 1;
+    add_err(e, "%s%s: key of engine '%s', but this scene's engine is '%s'", where, f->key, sec_name[f->sec],
+            vb_engine_name(sc->engine));
+    return 0;
+}
+
+/* ---- loading ------------------------------------------------------------------------------ */
+
+static int parse_engine(const char *v, vb_engine_kind *k) {
+    if (!strcmp(v, "cg")) *k = VB_ENGINE_CG;
+    else if (!strcmp(v, "dem")) *k = VB_ENGINE_DEM;
+    else if (!strcmp(v, "theory")) *k = VB_ENGINE_THEORY;
+    else return 0;
+    return 1;
+}
+
+static int load_config(vb_scene *sc, config_t *cfg, const char *name, vb_scene_errors *e) {
+    int before = e ? e->n : 0;
+    config_setting_t *root = config_root_setting(cfg);
+    vb_engine_kind kind = VB_ENGINE_CG;
+    const char *ev = NULL;
+    config_setting_t *es = config_setting_get_member(root, "engine");
+    if (!es) {
+        add_err(e, "%s: missing key 'engine' (one of cg, dem, theory)", name);
+    } else if (config_setting_type(es) != CONFIG_TYPE_STRING || !(ev = config_setting_get_string(es)) ||
+               !parse_engine(ev, &kind)) {
+        add_err(e, "%s:%d: engine = %s: must be one of \"cg\", \"dem\", \"theory\"", name, config_setting_source_line(es),
+                ev ? ev : "(not a string)");
+    }
+    char keep_source[sizeof sc->source];
+    snprintf(keep_source, sizeof keep_source, "%s", sc->source);
+    vb_scene_defaults(sc, kind);
+    snprintf(sc->source, sizeof sc->source, "%s", keep_source);
+
+    int n = config_setting_length(root);
+    for (int i = 0; i < n; i++) {
+        config_setting_t *s = config_setting_get_elem(root, (unsigned)i);
+        const char *sname = config_setting_name(s);
+        char where[600];
+        snprintf(where, sizeof where, "%s:%d: ", name, config_setting_source_line(s));
+        if (!strcmp(sname, "engine")) continue;
+        if (config_setting_type(s) != CONFIG_TYPE_GROUP) {
+            unknown_key(e, where, sname);
+            continue;
+        }
+        int m = config_setting_length(s);
+        for (int j = 0; j < m; j++) {
+            config_setting_t *c = config_setting_get_elem(s, (unsigned)j);
+            char key[256];
+            snprintf(key, sizeof key, "%s.%s", sname, config_setting_name(c));
+            snprintf(where, sizeof where, "%s:%d: ", name, config_setting_source_line(c));
+            const field *f = find_field(key);
+            if (!f) {
+                unknown_key(e, where, key);
+                continue;
+            }
+            if (!section_allowed(sc, f, where, e)) continue;
+            assign_setting(sc, f, c, where, e);
+        }
+    }
+    return e ? e->n - before : 0;
+}
+
+static void default_label(vb_scene *sc, const char *path) {
+    if (sc->run.label[0]) return;
+    const char *b = strrchr(path, '/');
+    b = b ? b + 1 : path;
+    snprintf(sc->run.label, sizeof sc->run.label, "%s", b);
+    char *dot = strrchr(sc->run.label, '.');
+    if (dot && dot != sc->run.label) *dot = '\0';
+}
+
+int vb_scene_load(vb_scene *sc, const char *path, vb_scene_errors *e) {
+    config_t cfg;
+    config_init(&cfg);
+    int before = e ? e->n : 0;
+    FILE *fp = fopen(path, "r");
+    if (!fp) {
+        add_err(e, "%s: cannot open scene file: %s", path, strerror(errno));
+        config_destroy(&cfg);
+        return 1;
+    }
+    if (!config_read(&cfg, fp)) {
+        add_err(e, "%s:%d: syntax error: %s", path, config_error_line(&cfg), config_error_text(&cfg));
+        fclose(fp);
+        config_destroy(&cfg);
+        return 1;
+    }
+    fclose(fp);
+    snprintf(sc->source, sizeof sc->source, "%s", path);
+    load_config(sc, &cfg, path, e);
+    snprintf(sc->source, sizeof sc->source, "%s", path);
+    default_label(sc, path);
+    config_destroy(&cfg);
+    return e ? e->n - before : 0;
+}
+
+int vb_scene_load_string(vb_scene *sc, const char *text, const char *name, vb_scene_errors *e) {
+    config_t cfg;
+    config_init(&cfg);
+    int before = e ? e->n : 0;
+    if (!config_read_string(&cfg, text)) {
+        add_err(e, "%s:%d: syntax error: %s", name, config_error_line(&cfg), config_error_text(&cfg));
+        config_destroy(&cfg);
+        return 1;
+    }
+    sc->source[0] = '\0';
+    load_config(sc, &cfg, name, e);
+    default_label(sc, name);
+    config_destroy(&cfg);
+    return e ? e->n - before : 0;
+}
+
+int vb_scene_set(vb_scene *sc, const char *assignment, vb_scene_errors *e) {
+    char where[400];
+    snprintf(where, sizeof where, "--set %.300s: ", assignment);
+    const char *eq = strchr(assignment, '=');
+    if (!eq || eq == assignment) {
+        add_err(e, "--set %s: expected key=value (e.g. --set cg.phi=0.4)", assignment);
+        return 1;
+    }
+    char key[256];
+    size_t kl = (size_t)(eq - assignment);
+    if (kl >= sizeof key) kl = sizeof key - 1;
+    memcpy(key, assignment, kl);
+    key[kl] = '\0';
+    const char *val = eq + 1;
+    if (!strcmp(key, "engine")) {
+        add_err(e, "--set engine=...: the engine is fixed by the scene file; use a scene of that engine");
+        return 1;
+    }
+    const field *f = find_field(key);
+    if (!f) {
+        unknown_key(e, "--set ", key);
+        return 1;
+    }
+    if (!section_allowed(sc, f, "--set ", e)) return 1;
+    /* strip surrounding quotes of string values */
+    char buf[600];
+    snprintf(buf, sizeof buf, "%s", val);
+    size_t bl = strlen(buf);
+    if (bl >= 2 && buf[0] == '"' && buf[bl - 1] == '"') {
+        buf[bl - 1] = '\0';
+        memmove(buf, buf + 1, bl - 1);
+    }
+    return assign_text(sc, f, buf, "--set ", e);
+}
+
+/* ---- validation of combinations ------------------------------------------------------------ */
+
+static int ends_with(const char *s, const char *suf) {
+    size_t a = strlen(s), b = strlen(suf);
+    return a >= b && strcmp(s + a - b, suf) == 0;
+}
+
+int vb_scene_validate(const vb_scene *sc, vb_scene_errors *e) {
+    int before = e ? e->n : 0;
+    /* every field again (defaults and programmatic edits included) */
+    for (int i = 0; i < nfields; i++) {
+        const field *f = &fields[i];
+        if (f->sec != SEC_ANY && f->sec != engine_sec(sc->engine)) continue;
+        if (f->type == T_INT || f->type == T_FLOAT) {
+            double v = load_number(sc, f);
+            if (!check_number(f, v)) {
+                char s[64];
+                fmt_num(s, sizeof s, v);
+                range_error(e, "", f, s);
+            }
+        } else if (f->type == T_ENUM) {
+            const char *v = (const char *)sc + f->off;
+            if (!enum_ok(f, v)) range_error(e, "", f, v);
+        }
+    }
+    const vb_scene_run *r = &sc->run;
+    if (r->sample_dt > r->duration)
+        add_err(e, "run.sample_dt = %g: must not exceed run.duration = %g (engine time units)", r->sample_dt, r->duration);
+    if (r->duration / r->sample_dt > 1e8)
+        add_err(e, "run.sample_dt = %g: gives %.3g samples over run.duration = %g; at most 1e8 allowed", r->sample_dt,
+                r->duration / r->sample_dt, r->duration);
+    if (sc->engine == VB_ENGINE_CG) {
+        double L = sqrt(M_PI * (double)sc->cg.N / (4.0 * sc->cg.phi));
+        if (L < 2.0)
+            add_err(e, "cg.N = %ld with cg.phi = %g: box side L = sqrt(pi N / (4 phi)) = %.3g sigma; must be at least 2 sigma "
+                    "(more disks or lower phi)", sc->cg.N, sc->cg.phi, L);
+        if (sc->cg.delta == 0 && sc->cg.alpha < 1 && sc->cg.tc == 0)
+            vb_log(VB_LOG_DEBUG, "cg.delta = 0 with cg.alpha < 1: purely dissipative collisions; cg.tc guards against "
+                                 "inelastic collapse");
+    }
+    if (sc->engine == VB_ENGINE_DEM) {
+        double L = sqrt(M_PI * (double)sc->dem.N / (4.0 * sc->dem.phi));
+        if (L < 3.0)
+            add_err(e, "dem.N = %ld with dem.phi = %g: box side L = sqrt(pi N / (4 phi)) = %.3g sigma; must be at least 3 sigma "
+                    "(more grains or lower phi)", sc->dem.N, sc->dem.phi, L);
+        if (2 * sc->dem.A >= 10.0)
+            add_err(e, "dem.A = %g: must be below 5 sigma", sc->dem.A);
+    }
+    if (sc->engine == VB_ENGINE_THEORY) {
+        const vb_scene_theory *t = &sc->theory;
+        if (t->phi_min > t->phi_max)
+            add_err(e, "theory.phi_min = %g: must not exceed theory.phi_max = %g", t->phi_min, t->phi_max);
+        else if ((t->phi_max - t->phi_min) / t->phi_step > 1e6)
+            add_err(e, "theory.phi_step = %g: gives more than 1e6 points between phi_min and phi_max; at most 1e6 allowed",
+                    t->phi_step);
+    }
+    const vb_scene_output *o = &sc->output;
+    int frames_wanted = o->trajectory || o->png[0] || o->mp4[0];
+    if (frames_wanted && sc->engine == VB_ENGINE_THEORY)
+        add_err(e, "output.trajectory/png/mp4: the theory engine has no grains; remove these outputs");
+    else if (frames_wanted && o->frame_dt <= 0)
+        add_err(e, "output.frame_dt = %g: must be > 0 (engine time units) when output.trajectory, output.png or output.mp4 is set",
+                o->frame_dt);
+    else if (frames_wanted && r->duration / o->frame_dt > 1e6)
+        add_err(e, "output.frame_dt = %g: gives %.3g frames over run.duration = %g; at most 1e6 allowed", o->frame_dt,
+                r->duration / o->frame_dt, r->duration);
+    if (o->trajectory && !strcmp(o->hdf5, "none"))
+        add_err(e, "output.trajectory = true: needs an HDF5 file, but output.hdf5 = \"none\"");
+    if (o->mp4[0] && !ends_with(o->mp4, ".mp4"))
+        add_err(e, "output.mp4 = \"%s\": must end in .mp4", o->mp4);
+    if (o->hdf5[0] && strcmp(o->hdf5, "none") && !ends_with(o->hdf5, ".h5") && !ends_with(o->hdf5, ".hdf5"))
+        add_err(e, "output.hdf5 = \"%s\": must end in .h5 or .hdf5 (or be \"none\")", o->hdf5);
+    const vb_scene_render *rd = &sc->render;
+    if (rd->width % 2)
+        add_err(e, "render.width = %d: must be even (H.264 with 4:2:0 chroma needs even sizes) (unit: pixels)", rd->width);
+    if (rd->height % 2)
+        add_err(e, "render.height = %d: must be even (H.264 with 4:2:0 chroma needs even sizes) (unit: pixels)", rd->height);
+    if (o->png[0] || o->mp4[0]) {
+        if (!strcmp(rd->colour, "phase") && sc->engine != VB_ENGINE_DEM)
+            add_err(e, "render.colour = \"phase\": vertical phases exist only for engine dem (this scene: %s)",
+                    vb_engine_name(sc->engine));
+        if (!strcmp(rd->colour, "sync") && sc->engine != VB_ENGINE_CG)
+            add_err(e, "render.colour = \"sync\": the synchronization state exists only for engine cg (this scene: %s)",
+                    vb_engine_name(sc->engine));
+        if (!strcmp(rd->colour, "phase") && sc->engine == VB_ENGINE_DEM && !sc->dem.phase)
+            add_err(e, "render.colour = \"phase\": needs dem.phase = true");
+        if (!strcmp(rd->view, "side") && sc->engine == VB_ENGINE_CG)
+            add_err(e, "render.view = \"side\": the cg engine is two-dimensional; use \"top\"");
+        if (rd->cmin < rd->cmax && !strcmp(rd->scale, "log") && rd->cmin <= 0)
+            add_err(e, "render.cmin = %g: must be > 0 with render.scale = \"log\" (energy unit)", rd->cmin);
+    }
+    return e ? e->n - before : 0;
+}
+
+/* ---- writing ------------------------------------------------------------------------------- */
+
+static int key_applies(const vb_scene *sc, const field *f) {
+    if (f->sec != SEC_ANY) return f->sec == engine_sec(sc->engine);
+    if (sc->engine == VB_ENGINE_THEORY) return strncmp(f->key, "run.", 4) == 0 || !strcmp(f->key, "output.hdf5");
+    return 1;
+}
+
+static void write_value(FILE *out, const vb_scene *sc, const field *f) {
+    if (f->type == T_STRING || f->type == T_ENUM) {
+        const char *v = (const char *)sc + f->off;
+        fputc('"', out);
+        for (const char *p = v; *p; p++) {
+            if (*p == '"' || *p == '\\') fputc('\\', out);
+            fputc(*p, out);
+        }
+        fputc('"', out);
+    } else if (f->type == T_BOOL) {
+        fputs(load_number(sc, f) != 0 ? "true" : "false", out);
+    } else if (f->type == T_INT) {
+        fprintf(out, "%ld", (long)load_number(sc, f));
+    } else {
+        double v = load_number(sc, f);
+        if (isinf(v)) {
+            fputs("\"inf\"", out);
+        } else {
+            /* shortest representation that reads back to the same double */
+            char b[64];
+            for (int prec = 15; prec <= 17; prec++) {
+                snprintf(b, sizeof b, "%.*g", prec, v);
+                if (strtod(b, NULL) == v) break;
+            }
+            if (!strpbrk(b, ".eEn")) strcat(b, ".0");
+            fputs(b, out);
+        }
+    }
+}
+
+void vb_scene_write(const vb_scene *sc, FILE *out) {
+    fprintf(out, "# vibro %s resolved scene%s%s\n", VB_VERSION_STRING, sc->source[0] ? " from " : "", sc->source);
+    fprintf(out, "engine = \"%s\";\n", vb_engine_name(sc->engine));
+    const char *cur = NULL;
+    size_t curlen = 0;
+    for (int i = 0; i < nfields; i++) {
+        const field *f = &fields[i];
+        if (!key_applies(sc, f)) continue;
+        const char *dot = strchr(f->key, '.');
+        size_t sl = (size_t)(dot - f->key);
+        if (!cur || sl != curlen || strncmp(cur, f->key, sl) != 0) {
+            if (cur) fputs("};\n", out);
+            fprintf(out, "%.*s = {\n", (int)sl, f->key);
+            cur = f->key;
+            curlen = sl;
+        }
+        fprintf(out, "  %s = ", dot + 1);
+        write_value(out, sc, f);
+        fputs(";\n", out);
+    }
+    if (cur) fputs("};\n", out);
+}
+
+char *vb_scene_to_string(const vb_scene *sc) {
+    char *buf = NULL;
+    size_t len = 0;
+    FILE *m = open_memstream(&buf, &len);
+    if (!m) return NULL;
+    vb_scene_write(sc, m);
+    fclose(m);
+    return buf;
+}
+
+void vb_scene_visit(const vb_scene *sc, vb_scene_visit_fn fn, void *user) {
+    for (int i = 0; i < nfields; i++) {
+        const field *f = &fields[i];
+        if (!key_applies(sc, f)) continue;
+        if (f->type == T_STRING || f->type == T_ENUM)
+            fn(f->key, 0, 0, (const char *)sc + f->off, f->unit, user);
+        else
+            fn(f->key, 1, load_number(sc, f), NULL, f->unit, user);
+    }
+}
+
+void vb_scene_help(FILE *out) {
+    fputs("vibro scene files (libconfig syntax)\n\n"
+          "A scene names its engine and groups its keys in sections:\n\n"
+          "  engine = \"cg\";            # cg (event-driven hard disks), dem (3D spheres between plates), theory\n"
+          "  run = { duration = 5000.0; seed = 7; };\n"
+          "  cg  = { N = 20000; phi = 0.3; tau_s = \"inf\"; };\n"
+          "  output = { hdf5 = \"run.h5\"; };\n\n"
+          "Every key can be overridden on the command line: vibro run SCENE --set cg.phi=0.35\n"
+          "Keys of an engine section are accepted only in scenes of that engine. Numbers with an infinite\n"
+          "allowed value take the string \"inf\". Units: cg uses sigma = m = 1 and the time unit tau-hat;\n"
+          "dem uses grain diameters (sigma), drive periods (1/f) and grain masses (m), except where a key\n"
+          "states an SI unit.\n\n",
+          out);
+    const char *cur = "";
+    for (int i = 0; i < nfields; i++) {
+        const field *f = &fields[i];
+        const char *dot = strchr(f->key, '.');
+        if (strncmp(cur, f->key, (size_t)(dot - f->key) + 1) != 0) {
+            fprintf(out, "[%.*s]\n", (int)(dot - f->key), f->key);
+            cur = f->key;
+        }
+        char r[200];
+        describe_range(f, r, sizeof r);
+        if (f->type == T_STRING) snprintf(r, sizeof r, "a string");
+        fprintf(out, "  %-20s %s\n  %-20s   %s; unit: %s\n", f->key, f->doc, "", r, f->unit);
+    }
+}

@@ -58,7 +58,7 @@ void vb_assert_fail(const char *expr, const char *file, int line) __attribute__(
 
 /// 64-bit FNV-1a hash over bytes (state hashes for determinism tests).
 uint64_t vb_hash_bytes(uint64_t h, const void *data, size_t n);
-#define VB_HASH_INIT 1469598103934665603ULL
+#define VB_HASH_INIT 14695981039346656037ULL
 
 #ifdef __cplusplus
 }

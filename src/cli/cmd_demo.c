@@ -1,0 +1,187 @@
+/* vibro demo: run the built-in demonstration scenes and print a table of what they produced.
+ * The scenes are compiled in, so the demo needs nothing but the binary. */
+#include <getopt.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "cli.h"
+
+typedef struct demo_scene {
+    const char *name;
+    const char *what;
+    const char *text;
+} demo_scene;
+
+/* Coarse-grained model with the paper's Fig. 3 parameters (Delta = 0.025, gamma = 0.01,
+ * alpha = 0.95): the mean-free-path estimate puts phi_c near 0.09. */
+static const demo_scene scenes[] = {
+    {"theory_fig3", "kinetic theory, Fig. 3 parameters, tau_s = inf",
+     "engine = \"theory\"; run = { label = \"theory_fig3\"; };"
+     "theory = { phi_min = 0.02; phi_max = 0.8; phi_step = 0.01; alpha = 0.95; delta = 0.025; gamma = 0.01; tau_s = \"inf\"; };"},
+    {"theory_fig3_tau10", "kinetic theory, Fig. 3 parameters, tau_s = 10",
+     "engine = \"theory\"; run = { label = \"theory_fig3_tau10\"; };"
+     "theory = { phi_min = 0.02; phi_max = 0.8; phi_step = 0.01; alpha = 0.95; delta = 0.025; gamma = 0.01; tau_s = 10.0; };"},
+    {"cg_absorbing", "cg below phi_c (phi = 0.05): activity dies out",
+     "engine = \"cg\"; run = { label = \"cg_absorbing\"; duration = 2000.0; seed = 11; sample_dt = 2.0; };"
+     "cg = { N = 2000; phi = 0.05; alpha = 0.95; delta = 0.025; gamma = 0.01; tau_s = \"inf\"; T0 = 0.05; };"},
+    {"cg_active", "cg above phi_c (phi = 0.25): active steady state",
+     "engine = \"cg\"; run = { label = \"cg_active\"; duration = 2000.0; seed = 11; sample_dt = 2.0; };"
+     "cg = { N = 2000; phi = 0.25; alpha = 0.95; delta = 0.025; gamma = 0.01; tau_s = \"inf\"; T0 = 0.05; };"},
+    {"dem_dilute", "DEM at phi = 0.05, h = 1.88, A = 0.105",
+     "engine = \"dem\"; run = { label = \"dem_dilute\"; duration = 60.0; seed = 5; };"
+     "dem = { N = 400; phi = 0.05; h = 1.88; A = 0.105; };"},
+    {"dem_dense", "DEM at phi = 0.45, h = 1.88, A = 0.105",
+     "engine = \"dem\"; run = { label = \"dem_dense\"; duration = 60.0; seed = 5; };"
+     "dem = { N = 400; phi = 0.45; h = 1.88; A = 0.105; };"},
+};
+
+static const char *demo_usage =
+    "usage: vibro demo [-o DIR] [--quality draft|paper] [--force] [--quiet] [--list]\n"
+    "\n"
+    "Run the built-in demonstration scenes (theory, coarse-grained and DEM runs) and print a\n"
+    "table of their outputs and key numbers.\n"
+    "\n"
+    "  -o, --out DIR      output directory (default vibro-demo)\n"
+    "      --quality Q    draft (default: minutes on 2 cores) or paper (N and duration x 10)\n"
+    "  -f, --force        overwrite existing outputs\n"
+    "  -q, --quiet        no progress output\n"
+    "      --list         list the scenes and exit\n"
+    "      --scene NAME   run only this scene (repeatable)\n";
+
+static int scene_for_quality(vb_scene *sc, const demo_scene *d, int paper) {
+    vb_scene_errors *e = calloc(1, sizeof *e);
+    vb_scene_defaults(sc, VB_ENGINE_CG);
+    vb_scene_load_string(sc, d->text, d->name, e);
+    if (paper && e->n == 0) {
+        if (sc->engine == VB_ENGINE_CG) {
+            sc->cg.N *= 10;
+            sc->run.duration *= 5;
+        } else if (sc->engine == VB_ENGINE_DEM) {
+            sc->dem.N = 1000;
+            sc->run.duration *= 5;
+        }
+    }
+    if (e->n == 0) vb_scene_validate(sc, e);
+    int n = e->n;
+    for (int i = 0; i < n && i < 64; i++) fprintf(stderr, "vibro demo: built-in scene %s: %s\n", d->name, e->msg[i]);
+    free(e);
+    return n;
+}
+
+static double num(cJSON *o, const char *k) {
+    cJSON *v = o ? cJSON_GetObjectItem(o, k) : NULL;
+    return cJSON_IsNumber(v) ? v->valuedouble : NAN;
+}
+
+int vb_cmd_demo(int argc, char **argv) {
+    static const struct option longopts[] = {{"out", required_argument, 0, 'o'},   {"quality", required_argument, 0, 'Q'},
+                                             {"force", no_argument, 0, 'f'},       {"quiet", no_argument, 0, 'q'},
+                                             {"list", no_argument, 0, 'L'},        {"scene", required_argument, 0, 'S'},
+                                             {"help", no_argument, 0, 'h'},        {0, 0, 0, 0}};
+    vb_run_opts o = {"vibro-demo", 0, 0, 0};
+    int paper = 0, list = 0, bad = 0;
+    const char *only[16];
+    int nonly = 0;
+    optind = 1;
+    opterr = 0;
+    int c;
+    while ((c = getopt_long(argc, argv, "o:fqh", longopts, NULL)) != -1) {
+        switch (c) {
+        case 'o': o.out_dir = optarg; break;
+        case 'f': o.force = 1; break;
+        case 'q': o.quiet = 1; break;
+        case 'L': list = 1; break;
+        case 'S':
+            if (nonly < 16) only[nonly++] = optarg;
+            break;
+        case 'Q':
+            if (!strcmp(optarg, "paper")) paper = 1;
+            else if (!strcmp(optarg, "draft")) paper = 0;
+            else {
+                fprintf(stderr, "vibro demo: --quality %s: must be draft or paper\n", optarg);
+                bad++;
+            }
+            break;
+        case 'h': fputs(demo_usage, stdout); return 0;
+        default:
+            fprintf(stderr, "vibro demo: %s: unknown option or missing value\n", argv[optind - 1]);
+            bad++;
+        }
+    }
+    if (optind < argc) {
+        fprintf(stderr, "vibro demo: unexpected argument '%s'\n", argv[optind]);
+        bad++;
+    }
+    int nsc = (int)(sizeof scenes / sizeof scenes[0]);
+    for (int k = 0; k < nonly; k++) {
+        int found = 0;
+        for (int i = 0; i < nsc; i++) found |= !strcmp(only[k], scenes[i].name);
+        if (!found) {
+            fprintf(stderr, "vibro demo: --scene %s: no such built-in scene (see --list)\n", only[k]);
+            bad++;
+        }
+    }
+    if (bad) {
+        fputs(demo_usage, stderr);
+        return VB_ERR_INPUT;
+    }
+    if (list) {
+        for (int i = 0; i < nsc; i++) printf("%-20s %s\n", scenes[i].name, scenes[i].what);
+        return 0;
+    }
+    /* validate every scene and every output before running anything */
+    vb_scene *sc = calloc((size_t)nsc, sizeof *sc);
+    int *want = calloc((size_t)nsc, sizeof *want);
+    for (int i = 0; i < nsc; i++) {
+        want[i] = nonly == 0;
+        for (int k = 0; k < nonly; k++) want[i] |= !strcmp(only[k], scenes[i].name);
+        if (!want[i]) continue;
+        if (scene_for_quality(&sc[i], &scenes[i], paper)) bad++;
+        vb_err err;
+        vb_err_clear(&err);
+        if (!bad && vb_check_outputs(&sc[i], &o, &err) != VB_OK) {
+            fprintf(stderr, "vibro demo: %s\n", err.msg);
+            bad++;
+        }
+    }
+    if (bad) {
+        free(sc);
+        free(want);
+        return VB_ERR_INPUT;
+    }
+    vb_install_signal_handlers();
+    cJSON **res = calloc((size_t)nsc, sizeof *res);
+    int rcs[64] = {0}, worst = VB_OK;
+    double t0 = vb_wall_time();
+    for (int i = 0; i < nsc && !vb_cancel_requested(); i++) {
+        if (!want[i]) continue;
+        if (!o.quiet) fprintf(stderr, "vibro demo: [%d/%d] %s: %s\n", i + 1, nsc, scenes[i].name, scenes[i].what);
+        rcs[i] = vb_run_scene(&sc[i], &o, &res[i]);
+        if (rcs[i] != VB_OK && worst == VB_OK) worst = rcs[i];
+    }
+    printf("\nvibro demo (%s quality) in %s, %.0f s\n\n", paper ? "paper" : "draft", o.out_dir, vb_wall_time() - t0);
+    printf("%-20s %-7s %-11s %-12s %-10s %-9s %s\n", "scene", "engine", "status", "T_ss", "T_ss_err", "absorbing", "other");
+    for (int i = 0; i < nsc; i++) {
+        if (!want[i]) continue;
+        cJSON *r = res[i];
+        cJSON *st = r ? cJSON_GetObjectItem(r, "status") : NULL;
+        cJSON *ab = r ? cJSON_GetObjectItem(r, "absorbing") : NULL;
+        char other[160] = "";
+        if (sc[i].engine == VB_ENGINE_THEORY)
+            snprintf(other, sizeof other, "phi_c_mfp=%.4g phi_star=%.4g", num(r, "phi_c_mfp"), num(r, "phi_star"));
+        else if (sc[i].engine == VB_ENGINE_CG)
+            snprintf(other, sizeof other, "%.3g coll/s", num(r, "collisions_per_s"));
+        else
+            snprintf(other, sizeof other, "s=%.3g  %.3g grain-steps/s", num(r, "s"), num(r, "grain_steps_per_s"));
+        printf("%-20s %-7s %-11s %-12.5g %-10.3g %-9s %s\n", scenes[i].name, vb_engine_name(sc[i].engine),
+               cJSON_IsString(st) ? st->valuestring : "not run", num(r, "T_ss"), num(r, "T_ss_err"),
+               cJSON_IsBool(ab) ? (cJSON_IsTrue(ab) ? "yes" : "no") : "-", other);
+        cJSON_Delete(r);
+    }
+    free(res);
+    free(sc);
+    free(want);
+    return vb_cancel_requested() ? VB_ERR_CANCEL : worst;
+}

@@ -1,0 +1,77 @@
+/* vibro help: scene keys, JSON summary keys, output layout, units, exit codes. */
+#include <stdio.h>
+#include <string.h>
+
+#include "cli.h"
+
+static const char *topics = "help topics: scene, json, output, units, exit\n";
+
+static const char *json_help =
+    "JSON summary (vibro run ... --json): one object on one line of stdout.\n"
+    "\n"
+    "All engines:\n"
+    "  engine          \"cg\", \"dem\" or \"theory\"\n"
+    "  label           run label (scene run.label or file stem)\n"
+    "  seed            effective random seed\n"
+    "  status          \"ok\", \"interrupted\" or \"failed\" (then also \"error\": message)\n"
+    "  wall_s          wall-clock time of the run, s\n"
+    "  hdf5            path of the HDF5 results file (absent when output.hdf5 = \"none\")\n"
+    "  T_ss, T_ss_err  steady-state horizontal temperature and its one-sigma error\n"
+    "                  (cg: m sigma^2/tau-hat^2; dem: m (sigma f)^2)\n"
+    "  absorbing       true when the run ended in the absorbing state\n"
+    "cg: collisions, collisions_per_s, t_absorbing (tau-hat; null when active), and engine extras\n"
+    "dem: s (synchronization degree), grain_steps_per_s, and engine extras\n"
+    "theory: phi_c_mfp, phi_star and the branch table (see vibro theory --help)\n";
+
+static const char *output_help =
+    "HDF5 output layout (one file per run, h5dump / h5py readable):\n"
+    "\n"
+    "  /                     attrs vibro_version, engine, layout\n"
+    "  /scene                attrs: every resolved key (e.g. \"cg.phi\"), \"<key>.unit\" strings,\n"
+    "                        seed, vibro_version, source; dataset text = resolved scene (libconfig)\n"
+    "  /timeseries/<name>    1D datasets sampled every run.sample_dt (t first), attr unit\n"
+    "  /results              attrs: T_ss, T_ss_err, absorbing, status, wall_s, engine results\n"
+    "  /tables/<name>/<col>  tables (sweeps, theory branches): 1D columns of equal length\n"
+    "  /h5md, /particles/all H5MD 1.1 trajectory (position, velocity, box, per-grain scalars)\n"
+    "  /observables          H5MD observables (temperature, plate height) at frame times\n"
+    "\n"
+    "Files are written under a temporary name and renamed when complete; an existing file is\n"
+    "never overwritten without --force. After an error or Ctrl-C the file holds what was\n"
+    "produced, with /results status = \"failed\" or \"interrupted\".\n";
+
+static const char *units_help =
+    "Units\n"
+    "  cg:     sigma = m = 1; time unit tau-hat (the paper's). T in m sigma^2 / tau-hat^2.\n"
+    "  dem:    lengths in grain diameters sigma, times in drive periods 1/f, masses in m;\n"
+    "          energy unit m (sigma f)^2 (1.15e-6 J for sigma = 2.5 mm, f = 53 Hz, m = 6.54e-5 kg).\n"
+    "          Material keys are SI (dem.E in Pa, dem.sigma in m, dem.m in kg, dem.f in Hz).\n"
+    "  T is the mean horizontal kinetic energy per grain, (m/2)<vx^2 + vy^2>.\n"
+    "  phi is the 2D packing fraction pi N sigma^2 / (4 L^2) of the square periodic base L x L.\n";
+
+static const char *exit_help =
+    "Exit status\n"
+    "  0    success\n"
+    "  1    runtime failure (the outputs hold what was produced, status \"failed\")\n"
+    "  2    bad usage or bad input: every problem is reported, nothing is run or written\n"
+    "  130  interrupted by Ctrl-C / SIGTERM (outputs saved, status \"interrupted\")\n";
+
+int vb_cmd_help(int argc, char **argv) {
+    if (argc < 2) {
+        fputs("vibro " VB_VERSION_STRING ": simulator and headless renderer of vibrated quasi-2D granular layers.\n\n", stdout);
+        fputs("Run 'vibro --help' for the commands, 'vibro <command> --help' for their options.\n", stdout);
+        fputs(topics, stdout);
+        return 0;
+    }
+    const char *t = argv[1];
+    if (!strcmp(t, "scene")) vb_scene_help(stdout);
+    else if (!strcmp(t, "json")) fputs(json_help, stdout);
+    else if (!strcmp(t, "output")) fputs(output_help, stdout);
+    else if (!strcmp(t, "units")) fputs(units_help, stdout);
+    else if (!strcmp(t, "exit")) fputs(exit_help, stdout);
+    else if (!strcmp(t, "--help") || !strcmp(t, "-h")) fputs(topics, stdout);
+    else {
+        fprintf(stderr, "vibro help: unknown topic '%s'; %s", t, topics);
+        return VB_ERR_INPUT;
+    }
+    return 0;
+}

@@ -1,0 +1,228 @@
+/* vibro run: load a scene, apply --set overrides, validate everything, then run it. */
+#include <errno.h>
+#include <getopt.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+
+#include "cli.h"
+
+static const char *run_usage =
+    "usage: vibro run SCENE [--set KEY=VALUE]... [-o DIR] [--json] [--force] [--quiet] [--print-scene]\n"
+    "\n"
+    "Run one scene file (libconfig syntax; see 'vibro help scene' for every key).\n"
+    "\n"
+    "  -s, --set KEY=VALUE  override a scene key, e.g. --set cg.phi=0.35 (repeatable)\n"
+    "  -o, --out DIR        directory for the outputs (created if missing; default .)\n"
+    "      --json           print a one-line JSON summary on stdout at the end ('vibro help json')\n"
+    "  -f, --force          overwrite existing output files\n"
+    "  -q, --quiet          no progress output\n"
+    "      --print-scene    print the resolved scene (defaults and overrides applied) and exit\n"
+    "  -h, --help           this help\n"
+    "\n"
+    "Exit status: 0 success, 1 runtime failure, 2 bad usage or bad input (nothing written),\n"
+    "130 interrupted (the outputs hold what was produced).\n";
+
+static int mkdir_p(const char *dir) {
+    char buf[1024];
+    snprintf(buf, sizeof buf, "%s", dir);
+    for (char *p = buf + 1; *p; p++) {
+        if (*p == '/') {
+            *p = '\0';
+            if (mkdir(buf, 0777) != 0 && errno != EEXIST) return -1;
+            *p = '/';
+        }
+    }
+    if (mkdir(buf, 0777) != 0 && errno != EEXIST) return -1;
+    return 0;
+}
+
+int vb_scene_h5_path(const vb_scene *sc, const char *out_dir, char *buf, size_t len) {
+    if (!strcmp(sc->output.hdf5, "none")) return 0;
+    char name[600];
+    if (sc->output.hdf5[0])
+        snprintf(name, sizeof name, "%s", sc->output.hdf5);
+    else
+        snprintf(name, sizeof name, "%s.h5", sc->run.label[0] ? sc->run.label : "vibro");
+    vb_join_path(buf, len, out_dir, name);
+    return 1;
+}
+
+/* Check a path's parent relative to a directory that may not exist yet (it will be created). */
+static int check_one(const char *path, const vb_run_opts *o, vb_err *err) {
+    struct stat st;
+    if (stat(o->out_dir, &st) != 0) return VB_OK; /* fresh directory: nothing can be overwritten */
+    return vb_h5_check_path(path, o->force, err);
+}
+
+int vb_check_outputs(const vb_scene *sc, const vb_run_opts *o, vb_err *err) {
+    char p[1200];
+    struct stat st;
+    if (stat(o->out_dir, &st) == 0 && !S_ISDIR(st.st_mode))
+        return vb_err_set(err, VB_ERR_INPUT, "-o %s: exists and is not a directory", o->out_dir);
+    if (vb_scene_h5_path(sc, o->out_dir, p, sizeof p) && check_one(p, o, err)) return err->code;
+    if (sc->output.mp4[0]) {
+        vb_join_path(p, sizeof p, o->out_dir, sc->output.mp4);
+        if (check_one(p, o, err)) return err->code;
+    }
+    if (sc->output.png[0]) {
+        char first[700];
+        snprintf(first, sizeof first, "%s_000000.png", sc->output.png);
+        vb_join_path(p, sizeof p, o->out_dir, first);
+        if (check_one(p, o, err)) return err->code;
+    }
+    return VB_OK;
+}
+
+static int dispatch(const vb_scene *sc, vb_run_ctx *ctx) {
+    switch (sc->engine) {
+#ifdef VIBRO_HAVE_RUN_CG
+    case VB_ENGINE_CG: return vb_run_cg(sc, ctx);
+#endif
+#ifdef VIBRO_HAVE_RUN_DEM
+    case VB_ENGINE_DEM: return vb_run_dem(sc, ctx);
+#endif
+#ifdef VIBRO_HAVE_RUN_THEORY
+    case VB_ENGINE_THEORY: return vb_run_theory(sc, ctx);
+#endif
+    default:
+        return vb_err_set(&ctx->err, VB_ERR_RUNTIME, "engine '%s' is not part of this build", vb_engine_name(sc->engine));
+    }
+}
+
+int vb_run_scene(const vb_scene *sc, const vb_run_opts *o, cJSON **summary) {
+    vb_run_ctx ctx;
+    memset(&ctx, 0, sizeof ctx);
+    ctx.out_dir = o->out_dir;
+    ctx.force = o->force;
+    ctx.json = o->json;
+    ctx.quiet = o->quiet;
+    if (summary) *summary = NULL;
+    if (vb_check_outputs(sc, o, &ctx.err) != VB_OK) {
+        fprintf(stderr, "vibro: %s\n", ctx.err.msg);
+        return ctx.err.code;
+    }
+    if (mkdir_p(o->out_dir) != 0) {
+        fprintf(stderr, "vibro: -o %s: cannot create directory: %s\n", o->out_dir, strerror(errno));
+        return VB_ERR_INPUT;
+    }
+    char h5path[1200];
+    if (vb_scene_h5_path(sc, o->out_dir, h5path, sizeof h5path)) {
+        ctx.h5 = vb_h5_create(h5path, o->force, sc, &ctx.err);
+        if (!ctx.h5) {
+            fprintf(stderr, "vibro: %s\n", ctx.err.msg);
+            return ctx.err.code ? ctx.err.code : VB_ERR_RUNTIME;
+        }
+    } else {
+        h5path[0] = '\0';
+    }
+    ctx.summary = cJSON_CreateObject();
+    cJSON_AddStringToObject(ctx.summary, "engine", vb_engine_name(sc->engine));
+    cJSON_AddStringToObject(ctx.summary, "label", sc->run.label);
+    cJSON_AddNumberToObject(ctx.summary, "seed", (double)vb_scene_seed(sc));
+    double t0 = vb_wall_time();
+    int rc = dispatch(sc, &ctx);
+    double wall = vb_wall_time() - t0;
+    const char *status = rc == VB_OK ? "ok" : rc == VB_ERR_CANCEL ? "interrupted" : "failed";
+    if (!cJSON_GetObjectItem(ctx.summary, "wall_s")) cJSON_AddNumberToObject(ctx.summary, "wall_s", wall);
+    cJSON_AddStringToObject(ctx.summary, "status", status);
+    if (rc != VB_OK && rc != VB_ERR_CANCEL) {
+        if (!ctx.err.msg[0]) snprintf(ctx.err.msg, sizeof ctx.err.msg, "run failed");
+        cJSON_AddStringToObject(ctx.summary, "error", ctx.err.msg);
+        fprintf(stderr, "vibro: %s\n", ctx.err.msg);
+    } else if (rc == VB_ERR_CANCEL) {
+        fprintf(stderr, "vibro: interrupted; saving what was produced\n");
+    }
+    if (ctx.h5) {
+        vb_h5_attr_string(ctx.h5, "/results", "status", status);
+        if (rc != VB_OK && rc != VB_ERR_CANCEL) vb_h5_attr_string(ctx.h5, "/results", "error", ctx.err.msg);
+        vb_h5_attr_double(ctx.h5, "/results", "wall_s", wall, "s");
+        vb_err e2;
+        vb_err_clear(&e2);
+        if (vb_h5_commit(ctx.h5, &e2) != VB_OK) {
+            fprintf(stderr, "vibro: %s\n", e2.msg);
+            if (rc == VB_OK) rc = VB_ERR_RUNTIME;
+        } else {
+            cJSON_AddStringToObject(ctx.summary, "hdf5", h5path);
+        }
+    }
+    if (o->json) vb_json_print(ctx.summary);
+    if (summary)
+        *summary = ctx.summary;
+    else
+        cJSON_Delete(ctx.summary);
+    return rc;
+}
+
+static void print_errors(const vb_scene_errors *e) {
+    int shown = e->n < 64 ? e->n : 64;
+    for (int i = 0; i < shown; i++) fprintf(stderr, "vibro: %s\n", e->msg[i]);
+    if (e->n > shown) fprintf(stderr, "vibro: ... and %d more errors\n", e->n - shown);
+}
+
+int vb_cmd_run(int argc, char **argv) {
+    static const struct option longopts[] = {{"set", required_argument, 0, 's'},  {"out", required_argument, 0, 'o'},
+                                             {"json", no_argument, 0, 'j'},        {"force", no_argument, 0, 'f'},
+                                             {"quiet", no_argument, 0, 'q'},       {"print-scene", no_argument, 0, 'P'},
+                                             {"help", no_argument, 0, 'h'},        {0, 0, 0, 0}};
+    vb_run_opts o = {".", 0, 0, 0};
+    int print_scene = 0;
+    const char **sets = calloc((size_t)argc + 1, sizeof *sets);
+    int nsets = 0, usage_errors = 0;
+    optind = 1;
+    opterr = 0;
+    int c;
+    while ((c = getopt_long(argc, argv, "s:o:fqh", longopts, NULL)) != -1) {
+        switch (c) {
+        case 's': sets[nsets++] = optarg; break;
+        case 'o': o.out_dir = optarg; break;
+        case 'j': o.json = 1; break;
+        case 'f': o.force = 1; break;
+        case 'q': o.quiet = 1; break;
+        case 'P': print_scene = 1; break;
+        case 'h':
+            fputs(run_usage, stdout);
+            free(sets);
+            return 0;
+        default:
+            if (optopt)
+                fprintf(stderr, "vibro run: option -%c: unknown or missing its value\n", optopt);
+            else
+                fprintf(stderr, "vibro run: %s: unknown option or missing value\n", argv[optind - 1]);
+            usage_errors++;
+        }
+    }
+    int npos = argc - optind;
+    if (npos != 1) {
+        fprintf(stderr, "vibro run: %s\n", npos == 0 ? "missing SCENE file" : "exactly one SCENE file expected");
+        usage_errors++;
+    }
+    if (usage_errors) {
+        fputs(run_usage, stderr);
+        free(sets);
+        return VB_ERR_INPUT;
+    }
+    vb_scene sc;
+    vb_scene_defaults(&sc, VB_ENGINE_CG);
+    vb_scene_errors *errs = calloc(1, sizeof *errs);
+    /* every problem at once: the file, the overrides, then the combinations */
+    vb_scene_load(&sc, argv[optind], errs);
+    for (int i = 0; i < nsets; i++) vb_scene_set(&sc, sets[i], errs);
+    vb_scene_validate(&sc, errs);
+    free(sets);
+    if (errs->n) {
+        print_errors(errs);
+        fprintf(stderr, "vibro: %d error%s in scene %s; nothing was run or written\n", errs->n, errs->n > 1 ? "s" : "",
+                argv[optind]);
+        free(errs);
+        return VB_ERR_INPUT;
+    }
+    free(errs);
+    if (print_scene) {
+        vb_scene_write(&sc, stdout);
+        return 0;
+    }
+    vb_install_signal_handlers();
+    return vb_run_scene(&sc, &o, NULL);
+}

@@ -1,0 +1,53 @@
+/* vibro: simulator and headless renderer of vertically vibrated quasi-2D granular layers. */
+#include <malloc.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "cli.h"
+
+static const char *usage =
+    "usage: vibro <command> [options]\n"
+    "\n"
+    "Commands:\n"
+    "  run SCENE      run one scene file (engines: cg, dem, theory)\n"
+    "  theory         kinetic theory of the coarse-grained model: T_ss(phi), branches, phi_c\n"
+    "  sweep SCENE    run a scene over a grid of key values in parallel, collect one HDF5 table\n"
+    "  render TRAJ.h5 re-render a saved H5MD trajectory to PNG / MP4\n"
+    "  demo           run the built-in demonstration scenes and summarise them\n"
+    "  help [TOPIC]   topics: scene, json, output, units, exit\n"
+    "\n"
+    "Every command takes --help. vibro --version prints the version.\n";
+
+int main(int argc, char **argv) {
+    /* The renderer (llvmpipe) frees and reallocates large buffers every frame; keep them in the
+     * process instead of returning them to the kernel (page faults are slow on small VMs). */
+    mallopt(M_TRIM_THRESHOLD, 512 * 1024 * 1024);
+    mallopt(M_TOP_PAD, 64 * 1024 * 1024);
+    if (argc < 2) {
+        fputs(usage, stderr);
+        return VB_ERR_INPUT;
+    }
+    const char *cmd = argv[1];
+    if (!strcmp(cmd, "--version") || !strcmp(cmd, "version")) {
+        printf("vibro %s\n", VB_VERSION_STRING);
+        return 0;
+    }
+    if (!strcmp(cmd, "--help") || !strcmp(cmd, "-h")) {
+        fputs(usage, stdout);
+        return 0;
+    }
+    if (!strcmp(cmd, "run")) return vb_cmd_run(argc - 1, argv + 1);
+    if (!strcmp(cmd, "help")) return vb_cmd_help(argc - 1, argv + 1);
+    if (!strcmp(cmd, "demo")) return vb_cmd_demo(argc - 1, argv + 1);
+#ifdef VIBRO_HAVE_CMD_THEORY
+    if (!strcmp(cmd, "theory")) return vb_cmd_theory(argc - 1, argv + 1);
+#endif
+#ifdef VIBRO_HAVE_CMD_SWEEP
+    if (!strcmp(cmd, "sweep")) return vb_cmd_sweep(argc - 1, argv + 1);
+#endif
+#ifdef VIBRO_HAVE_CMD_RENDER
+    if (!strcmp(cmd, "render")) return vb_cmd_render(argc - 1, argv + 1);
+#endif
+    fprintf(stderr, "vibro: '%s' is not a vibro command\n\n%s", cmd, usage);
+    return VB_ERR_INPUT;
+}

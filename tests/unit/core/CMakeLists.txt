@@ -1,0 +1,3 @@
+vibro_test_exe(test_core test_core.c)
+target_link_libraries(test_core PRIVATE vb_core)
+vibro_add_cases(test_core unit steady_ar1_error steady_transient series_grows frame_copy errors_and_hash)

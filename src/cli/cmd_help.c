@@ -68,7 +68,10 @@ int vb_cmd_help(int argc, char **argv) {
     else if (!strcmp(t, "output")) fputs(output_help, stdout);
     else if (!strcmp(t, "units")) fputs(units_help, stdout);
     else if (!strcmp(t, "exit")) fputs(exit_help, stdout);
-    else if (!strcmp(t, "--help") || !strcmp(t, "-h")) fputs(topics, stdout);
+    else if (!strcmp(t, "--help") || !strcmp(t, "-h")) {
+        fputs("usage: vibro help [TOPIC]\n\n", stdout);
+        fputs(topics, stdout);
+    }
     else {
         fprintf(stderr, "vibro help: unknown topic '%s'; %s", t, topics);
         return VB_ERR_INPUT;

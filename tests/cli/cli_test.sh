@@ -1,0 +1,125 @@
+#!/usr/bin/env bash
+# Command-line tests of vibro: usage errors, bad scenes, overwrite protection, help, version.
+# usage: cli_test.sh VIBRO CASE
+set -u
+vibro=$1
+case_name=$2
+work=$(mktemp -d /tmp/vibro-cli-XXXXXX)
+trap 'rm -rf "$work"' EXIT
+cd "$work"
+fail=0
+expect_status() { # expect_status WANT CMD...
+  local want=$1; shift
+  "$@" >out.txt 2>err.txt
+  local got=$?
+  if [ "$got" -ne "$want" ]; then
+    echo "FAIL: '$*' exited $got, expected $want"; cat err.txt; fail=1
+  fi
+}
+expect_err() { # expect_err TEXT: stderr contains TEXT
+  if ! grep -qF -- "$1" err.txt; then echo "FAIL: stderr lacks: $1"; echo "--- stderr:"; cat err.txt; fail=1; fi
+}
+expect_out() {
+  if ! grep -qF -- "$1" out.txt; then echo "FAIL: stdout lacks: $1"; echo "--- stdout:"; cat out.txt; fail=1; fi
+}
+expect_no_files() { # nothing but our own files in the directory
+  local extra
+  extra=$(ls -A | grep -vE '^(out.txt|err.txt|.*\.cfg)$' || true)
+  if [ -n "$extra" ]; then echo "FAIL: files were written: $extra"; fail=1; fi
+}
+
+case "$case_name" in
+  version)
+    expect_status 0 "$vibro" --version
+    expect_out "vibro 0."
+    ;;
+  usage)
+    expect_status 2 "$vibro"
+    expect_err "usage: vibro <command>"
+    expect_status 2 "$vibro" frobnicate
+    expect_err "'frobnicate' is not a vibro command"
+    expect_status 0 "$vibro" --help
+    expect_out "run SCENE"
+    for sub in run demo help theory sweep; do
+      expect_status 0 "$vibro" $sub --help
+      expect_out "usage: vibro $sub"
+    done
+    expect_status 2 "$vibro" run
+    expect_err "missing SCENE file"
+    expect_status 2 "$vibro" run a.cfg b.cfg
+    expect_status 2 "$vibro" run --bogus x.cfg
+    expect_err "--bogus"
+    ;;
+  help_topics)
+    for t in scene json output units exit; do expect_status 0 "$vibro" help $t; done
+    "$vibro" help scene > scene_help.txt
+    # every key named in the issue tracker's list is documented
+    for k in cg.N cg.phi cg.alpha cg.delta cg.gamma cg.tau_s cg.seed dem.N dem.phi dem.h dem.A dem.f \
+             dem.E dem.nu dem.e_gg dem.e_gw dem.mu_gg dem.mu_gw dem.dt_per_tc run.duration run.seed; do
+      grep -q "^  $k " scene_help.txt || { echo "FAIL: 'vibro help scene' lacks $k"; fail=1; }
+    done
+    rm -f scene_help.txt
+    expect_status 2 "$vibro" help nonsense
+    ;;
+  bad_scene)
+    cat > bad.cfg <<'CFG'
+engine = "dem";
+run = { duration = 50.0; };
+dem = { N = 500; phi = 0.3; h = 2.4; A = -0.1; mu_gw = 0.3; restitution = 0.9; };
+output = { hdf5 = "res.h5"; };
+CFG
+    expect_status 2 "$vibro" run bad.cfg -o outdir
+    expect_err "bad.cfg:3: dem.h = 2.4: must be a number in (1, 2) (unit: sigma)"
+    expect_err "dem.A = -0.1: must be a number in [0, 10] (unit: sigma)"
+    expect_err "dem.restitution: unknown key"
+    expect_err "3 errors in scene bad.cfg; nothing was run or written"
+    [ -e outdir ] && { echo "FAIL: output directory created"; fail=1; }
+    expect_no_files
+    ;;
+  bad_set)
+    printf 'engine = "cg";\ncg = { N = 100; };\n' > ok.cfg
+    expect_status 2 "$vibro" run ok.cfg --set cg.alpha=1.5 --set cg.tau=3 --set cg.N=abc
+    expect_err "--set cg.alpha = 1.5: must be a number in [0, 1] (dimensionless)"
+    expect_err "--set cg.tau: unknown key; did you mean 'cg.tau_s'?"
+    expect_err "--set cg.N = abc: must be an integer"
+    expect_no_files
+    ;;
+  syntax_error)
+    printf 'engine = "cg";\ncg = { N = = 100; };\n' > syn.cfg
+    expect_status 2 "$vibro" run syn.cfg
+    expect_err "syn.cfg:2: syntax error"
+    expect_status 2 "$vibro" run missing.cfg
+    expect_err "missing.cfg: cannot open scene file"
+    expect_no_files
+    ;;
+  print_scene)
+    printf 'engine = "cg";\ncg = { N = 100; tau_s = 25.5; };\n' > ok.cfg
+    expect_status 0 "$vibro" run ok.cfg --print-scene --set cg.phi=0.125
+    expect_out "phi = 0.125;"
+    expect_out "tau_s = 25.5;"
+    cp out.txt resolved.cfg
+    expect_status 0 "$vibro" run resolved.cfg --print-scene
+    diff <(grep -v '^#' out.txt) <(grep -v '^#' resolved.cfg) >/dev/null || { echo "FAIL: resolved scene does not round-trip"; fail=1; }
+    ;;
+  no_overwrite)
+    printf 'engine = "theory";\ntheory = { phi_min = 0.1; phi_max = 0.3; phi_step = 0.1; };\noutput = { hdf5 = "th.h5"; };\n' > th.cfg
+    expect_status 0 "$vibro" run th.cfg --quiet
+    [ -f th.h5 ] || { echo "FAIL: th.h5 not written"; fail=1; }
+    before=$(stat -c %Y.%s th.h5)
+    sleep 1
+    expect_status 2 "$vibro" run th.cfg --quiet
+    expect_err "th.h5: output exists; use --force to overwrite it"
+    [ "$(stat -c %Y.%s th.h5)" = "$before" ] || { echo "FAIL: th.h5 changed without --force"; fail=1; }
+    expect_status 0 "$vibro" run th.cfg --quiet --force
+    ls | grep -q 'tmp-' && { echo "FAIL: temporary file left behind"; fail=1; }
+    ;;
+  json_summary)
+    printf 'engine = "theory";\ntheory = { phi_min = 0.1; phi_max = 0.3; phi_step = 0.1; };\noutput = { hdf5 = "none"; };\n' > th.cfg
+    expect_status 0 "$vibro" run th.cfg --json --quiet
+    for k in '"engine":"theory"' '"status":"ok"' '"wall_s":' '"phi_c_mfp":'; do expect_out "$k"; done
+    [ "$(wc -l < out.txt)" -eq 1 ] || { echo "FAIL: JSON summary is not one line"; fail=1; }
+    expect_no_files
+    ;;
+  *) echo "unknown case $case_name"; exit 2 ;;
+esac
+exit $fail

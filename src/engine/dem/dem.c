@@ -1,0 +1,1164 @@
+/* DEM engine: parameters, validation, contact constants, neighbour list and time stepping.
+ *
+ * Model (DESIGN.md 3): monodisperse spheres (diameter 1, mass 1 in reduced units) between two
+ * flat plates z_floor = A sin(2 pi t), z_ceil = z_floor + h; gravity -g z; periodic in x, y.
+ * Contacts (grain-grain and grain-plate; plates are walls of the grains' material):
+ *   normal     F_n = K d^(3/2) + c sqrt(m* K) d^(1/4) d'   (Hertz + Tsuji et al. 1992), F_n >= 0
+ *   tangential F_t = -k_t xi - eta_t v_t, k_t = 8 G* sqrt(R* d) (Mindlin 1949, no-slip stiffness),
+ *              eta_t = eta_n, |F_t| <= mu F_n (Coulomb; at the limit xi is set so that the
+ *              spring alone gives the sliding force, as in Cundall & Strack 1979).
+ *   xi is the tangential displacement accumulated over the contact, kept in the tangent plane
+ *   (projected and rescaled each step) and dropped when the contact ends.
+ * E* = E / (2 (1 - nu^2)), G* = G / (2 (2 - nu)), G = E / (2 (1 + nu)); R* = 1/4 (grain-grain),
+ * 1/2 (grain-plate); m* = 1/2, 1.
+ * Integration: velocity Verlet for positions and spins in its leapfrog form (velocities kept at
+ * half steps; the damping and tangential terms use the half-step velocities, as LAMMPS
+ * fix nve/sphere does).
+ * Neighbours: a 2D cell grid in x-y builds a Verlet list of pairs within 1 + skin; it is rebuilt
+ * when a grain has moved skin/2 in x-y. Contact state is per pair and carried across rebuilds.
+ * Threads: pair terms are computed once per pair into per-pair buffers, and each grain gathers
+ * its pair terms in pair order: sums are identical for any thread count. */
+#include "dem_internal.h"
+
+#include <float.h>
+#include <limits.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+#include <gsl/gsl_rng.h>
+#ifdef _OPENMP
+#include <omp.h>
+#endif
+
+static const double TWO_PI = 6.283185307179586;
+static const double GRAIN_R = 0.5;          /* sphere radius, sigma */
+static const double INV_INERTIA = 10.0;     /* I = (2/5) m (sigma/2)^2 = 0.1 in reduced units */
+static const double DT_PER_TC_MIN = 10.0;   /* fewer steps per contact: restitution error above 1 %
+                                               and fast impacts near the leapfrog bound dt < 2/omega */
+static const double PHI_MAX = 0.8;          /* initial states are built up to this packing */
+static const long CHUNK_STEPS = 2000;       /* steps between cancellation polls */
+
+vb_dem_params vb_dem_params_default(void) {
+    vb_dem_params p;
+    memset(&p, 0, sizeof p);
+    p.N = 1000;
+    p.phi = 0.3;
+    p.h = 1.88;
+    p.A = 0.105;
+    p.f = 53.0;
+    p.sigma = 2.5e-3;
+    p.m = 6.54e-5;
+    p.E = 200e9;
+    p.nu = 0.3;
+    p.e_gg = 0.9;
+    p.e_gw = 0.9;
+    p.mu_gg = 0.3;
+    p.mu_gw = 0.3;
+    p.g = 9.81;
+    p.dt_per_tc = 30.0;
+    p.dt = 0.0;
+    p.v_tc = 0.0;
+    p.v0 = 0.5;
+    p.skin = 0.1;
+    p.max_overlap = 0.02;
+    p.T_absorb = 1e-6;
+    p.seed = 1;
+    p.threads = 0;
+    p.phase = 0;
+    return p;
+}
+
+/* ---------------------------------------------------------------- validation */
+
+#define RANGE_CHECK(cond, field, val, range, unit)                                                 \
+    do {                                                                                           \
+        if (!(cond))                                                                               \
+            return vb_err_set(err, VB_ERR_INPUT, "dem.%s = %g: must be %s%s%s", field, (double)(val), \
+                              range, (unit)[0] ? " " : "", unit);                                  \
+    } while (0)
+
+static int validate(const vb_dem_params *p, vb_err *err) {
+    RANGE_CHECK(p->N >= 1 && p->N <= 100000000L, "N", p->N, "in [1, 1e8]", "grains");
+    RANGE_CHECK(p->phi > 0 && p->phi <= PHI_MAX, "phi", p->phi, "in (0, 0.8] (below close packing)", "");
+    RANGE_CHECK(p->h > 1 && p->h < 2, "h", p->h, "in (1, 2) (a monolayer)", "sigma");
+    RANGE_CHECK(p->A >= 0 && p->A <= 1, "A", p->A, "in [0, 1]", "sigma");
+    RANGE_CHECK(p->f > 0 && p->f <= 1e5, "f", p->f, "in (0, 1e5]", "Hz");
+    RANGE_CHECK(p->sigma > 0 && p->sigma <= 1, "sigma", p->sigma, "in (0, 1]", "m");
+    RANGE_CHECK(p->m > 0 && p->m <= 1e3, "m", p->m, "in (0, 1e3]", "kg");
+    RANGE_CHECK(p->E >= 1e3 && p->E <= 1e13, "E", p->E, "in [1e3, 1e13]", "Pa");
+    RANGE_CHECK(p->nu > -1 && p->nu <= 0.5, "nu", p->nu, "in (-1, 0.5]", "");
+    RANGE_CHECK(p->e_gg > 0 && p->e_gg <= 1, "e_gg", p->e_gg, "in (0, 1]", "");
+    RANGE_CHECK(p->e_gw > 0 && p->e_gw <= 1, "e_gw", p->e_gw, "in (0, 1]", "");
+    RANGE_CHECK(p->mu_gg >= 0 && p->mu_gg <= 10, "mu_gg", p->mu_gg, "in [0, 10]", "");
+    RANGE_CHECK(p->mu_gw >= 0 && p->mu_gw <= 10, "mu_gw", p->mu_gw, "in [0, 10]", "");
+    RANGE_CHECK(p->g >= 0 && p->g <= 1e4, "g", p->g, "in [0, 1e4]", "m/s^2");
+    RANGE_CHECK(p->dt_per_tc >= DT_PER_TC_MIN && p->dt_per_tc <= 1e5, "dt_per_tc", p->dt_per_tc,
+                "in [10, 1e5] (the leapfrog needs >= 10 steps per contact)", "steps per contact time");
+    RANGE_CHECK(p->dt >= 0 && p->dt <= 0.1, "dt", p->dt, "in [0, 0.1] (0 = automatic)", "drive periods");
+    RANGE_CHECK(p->v_tc >= 0 && p->v_tc <= 1e3, "v_tc", p->v_tc, "in [0, 1e3] (0 = 2 pi A)", "sigma f");
+    RANGE_CHECK(p->v0 >= 0 && p->v0 <= 1e2, "v0", p->v0, "in [0, 100]", "sigma f");
+    RANGE_CHECK(p->skin > 0 && p->skin <= 1, "skin", p->skin, "in (0, 1]", "sigma");
+    RANGE_CHECK(p->max_overlap > 0 && p->max_overlap <= 0.2, "max_overlap", p->max_overlap, "in (0, 0.2]", "sigma");
+    RANGE_CHECK(p->T_absorb >= 0, "T_absorb", p->T_absorb, ">= 0", "m (sigma f)^2");
+    RANGE_CHECK(p->threads >= 0 && p->threads <= 1024, "threads", p->threads, "in [0, 1024] (0 = all cores)", "");
+    if (p->A == 0 && p->v_tc == 0 && p->dt == 0)
+        return vb_err_set(err, VB_ERR_INPUT,
+                          "dem.A = 0 with dem.v_tc = 0 and dem.dt = 0: the contact time is taken at the "
+                          "peak plate speed 2 pi A, which is 0; set dem.v_tc > 0 (sigma f) or dem.dt > 0 (drive periods)");
+    double L = sqrt(M_PI * (double)p->N / (4.0 * p->phi));
+    if (L < 3.0 * (1.0 + p->skin))
+        return vb_err_set(err, VB_ERR_INPUT,
+                          "dem.N = %ld with dem.phi = %g gives a box side L = %g sigma: must be >= 3 (1 + dem.skin) "
+                          "= %g sigma for the periodic cell grid (raise dem.N or lower dem.phi)",
+                          p->N, p->phi, L, 3.0 * (1.0 + p->skin));
+    return VB_OK;
+}
+
+/* ---------------------------------------------------------------- memory */
+
+static int pairs_reserve(dem_pairs *P, size_t cap) {
+    if (cap <= P->cap) return 0;
+    cap = cap < 64 ? 64 : cap + cap / 2;
+    int **ip[] = {&P->i, &P->j};
+    for (int k = 0; k < 2; k++) {
+        int *q = realloc(*ip[k], cap * sizeof **ip[k]);
+        if (!q) return -1;
+        *ip[k] = q;
+    }
+    double **dp[] = {&P->sx, &P->sy, &P->hx, &P->hy, &P->hz, &P->fx, &P->fy, &P->fz, &P->tx, &P->ty, &P->tz};
+    for (size_t k = 0; k < sizeof dp / sizeof dp[0]; k++) {
+        double *q = realloc(*dp[k], cap * sizeof(double));
+        if (!q) return -1;
+        *dp[k] = q;
+    }
+    unsigned char *c = realloc(P->c, cap);
+    if (!c) return -1;
+    P->c = c;
+    int *gk = realloc(P->gk, 2 * cap * sizeof *gk);
+    if (!gk) return -1;
+    P->gk = gk;
+    P->cap = cap;
+    return 0;
+}
+
+static void pairs_free(dem_pairs *P) {
+    free(P->i); free(P->j); free(P->sx); free(P->sy); free(P->hx); free(P->hy); free(P->hz);
+    free(P->fx); free(P->fy); free(P->fz); free(P->tx); free(P->ty); free(P->tz); free(P->c);
+    free(P->goff); free(P->gk);
+    memset(P, 0, sizeof *P);
+}
+
+/* Deep copy of the pair list (dst grows as needed). */
+static int pairs_copy(dem_pairs *dst, const dem_pairs *src, size_t ngrains) {
+    if (pairs_reserve(dst, src->n) != 0) return -1;
+    if (!dst->goff) {
+        dst->goff = malloc((ngrains + 1) * sizeof *dst->goff);
+        if (!dst->goff) return -1;
+    }
+    size_t n = src->n;
+    memcpy(dst->i, src->i, n * sizeof(int));
+    memcpy(dst->j, src->j, n * sizeof(int));
+    const double *s[] = {src->sx, src->sy, src->hx, src->hy, src->hz, src->fx, src->fy, src->fz, src->tx, src->ty, src->tz};
+    double *d[] = {dst->sx, dst->sy, dst->hx, dst->hy, dst->hz, dst->fx, dst->fy, dst->fz, dst->tx, dst->ty, dst->tz};
+    for (size_t k = 0; k < sizeof s / sizeof s[0]; k++) memcpy(d[k], s[k], n * sizeof(double));
+    memcpy(dst->c, src->c, n);
+    memcpy(dst->goff, src->goff, (ngrains + 1) * sizeof(int));
+    memcpy(dst->gk, src->gk, 2 * n * sizeof(int));
+    dst->n = n;
+    return 0;
+}
+
+static void bind_fields(vb_dem *w) {
+    double *b = w->g_block;
+    size_t n = w->n;
+    double **f[G_NFIELDS] = {&w->x, &w->y, &w->z, &w->vx, &w->vy, &w->vz, &w->wx, &w->wy, &w->wz,
+                             &w->awx, &w->awy, &w->awz, &w->twx, &w->twy, &w->twz, &w->x0, &w->y0,
+                             &w->sfx, &w->sfy, &w->scx, &w->scy};
+    for (int k = 0; k < G_NFIELDS; k++) *f[k] = b + (size_t)k * n;
+}
+
+/* ---------------------------------------------------------------- neighbour list */
+
+/* Build the pair list from scratch (positions wrapped into [0, L)), carrying the contact state
+ * (history, contact flag) of pairs that are in contact now. */
+static int rebuild(vb_dem *w) {
+    size_t n = w->n;
+    double L = w->L;
+    dem_pairs *P = &w->pairs;
+
+    /* Save the contacts of the old list (i < j, grouped by i). */
+    size_t nold = 0;
+    for (size_t k = 0; k < P->n; k++) nold += P->c[k] != 0;
+    int *oi = NULL;
+    double *oh = NULL;
+    if (nold) {
+        oi = malloc(2 * nold * sizeof *oi);
+        oh = malloc(3 * nold * sizeof *oh);
+        if (!oi || !oh) {
+            free(oi); free(oh);
+            return -1;
+        }
+        size_t q = 0;
+        for (size_t k = 0; k < P->n; k++) {
+            if (!P->c[k]) continue;
+            oi[2 * q] = P->i[k];
+            oi[2 * q + 1] = P->j[k];
+            oh[3 * q] = P->hx[k];
+            oh[3 * q + 1] = P->hy[k];
+            oh[3 * q + 2] = P->hz[k];
+            q++;
+        }
+    }
+
+    /* Wrap into the box and bin into cells (counting sort, cell order = grain order within). */
+    int nc = w->nc;
+    double inv_cs = nc / L;
+    for (size_t i = 0; i < n; i++) {
+        w->x[i] -= L * floor(w->x[i] / L);
+        w->y[i] -= L * floor(w->y[i] / L);
+        if (w->x[i] >= L) w->x[i] = 0; /* floor() round-off at the upper edge */
+        if (w->y[i] >= L) w->y[i] = 0;
+        w->x0[i] = w->x[i];
+        w->y0[i] = w->y[i];
+    }
+    int ncell = nc * nc;
+    memset(w->cell_start, 0, (size_t)(ncell + 1) * sizeof(int));
+    for (size_t i = 0; i < n; i++) {
+        int cx = (int)(w->x[i] * inv_cs), cy = (int)(w->y[i] * inv_cs);
+        if (cx >= nc) cx = nc - 1;
+        if (cy >= nc) cy = nc - 1;
+        w->cell_start[cy * nc + cx + 1]++;
+    }
+    for (int c = 0; c < ncell; c++) w->cell_start[c + 1] += w->cell_start[c];
+    int *fill = malloc((size_t)ncell * sizeof *fill);
+    if (!fill) {
+        free(oi); free(oh);
+        return -1;
+    }
+    memcpy(fill, w->cell_start, (size_t)ncell * sizeof *fill);
+    for (size_t i = 0; i < n; i++) {
+        int cx = (int)(w->x[i] * inv_cs), cy = (int)(w->y[i] * inv_cs);
+        if (cx >= nc) cx = nc - 1;
+        if (cy >= nc) cy = nc - 1;
+        w->cell_list[fill[cy * nc + cx]++] = (int)i;
+    }
+    free(fill);
+
+    /* Pairs i < j within rc in x-y (minimum image: L >= 3 rc). */
+    double rc = 1.0 + w->p.skin, rc2 = rc * rc;
+    if (!P->goff) {
+        P->goff = malloc((n + 1) * sizeof *P->goff);
+        if (!P->goff) {
+            free(oi); free(oh);
+            return -1;
+        }
+    }
+    size_t np = 0;
+    for (size_t i = 0; i < n; i++) {
+        double xi = w->x[i], yi = w->y[i];
+        int cx = (int)(xi * inv_cs), cy = (int)(yi * inv_cs);
+        if (cx >= nc) cx = nc - 1;
+        if (cy >= nc) cy = nc - 1;
+        for (int oy = -1; oy <= 1; oy++) {
+            int ccy = (cy + oy + nc) % nc;
+            for (int ox = -1; ox <= 1; ox++) {
+                int ccx = (cx + ox + nc) % nc;
+                int c = ccy * nc + ccx;
+                for (int q = w->cell_start[c]; q < w->cell_start[c + 1]; q++) {
+                    int j = w->cell_list[q];
+                    if ((size_t)j <= i) continue;
+                    double dx0 = xi - w->x[j], dy0 = yi - w->y[j];
+                    double sx = -L * round(dx0 / L), sy = -L * round(dy0 / L);
+                    double dx = dx0 + sx, dy = dy0 + sy;
+                    if (dx * dx + dy * dy >= rc2) continue;
+                    if (np == P->cap && pairs_reserve(P, np + 1) != 0) {
+                        free(oi); free(oh);
+                        return -1;
+                    }
+                    P->i[np] = (int)i;
+                    P->j[np] = j;
+                    P->sx[np] = sx;
+                    P->sy[np] = sy;
+                    P->hx[np] = P->hy[np] = P->hz[np] = 0;
+                    P->fx[np] = P->fy[np] = P->fz[np] = 0;
+                    P->tx[np] = P->ty[np] = P->tz[np] = 0;
+                    P->c[np] = 0;
+                    np++;
+                }
+            }
+        }
+    }
+    P->n = np;
+
+    /* Per-grain start of its i-segment, to find old contacts; reuse goff as scratch. */
+    {
+        memset(P->goff, 0, (n + 1) * sizeof(int));
+        for (size_t k = 0; k < np; k++) P->goff[P->i[k] + 1]++;
+        for (size_t i = 0; i < n; i++) P->goff[i + 1] += P->goff[i];
+        for (size_t q = 0; q < nold; q++) {
+            int i = oi[2 * q], j = oi[2 * q + 1];
+            for (int k = P->goff[i]; k < P->goff[i + 1]; k++) {
+                if (P->j[k] != j) continue;
+                P->c[k] = 1;
+                P->hx[k] = oh[3 * q];
+                P->hy[k] = oh[3 * q + 1];
+                P->hz[k] = oh[3 * q + 2];
+                break;
+            }
+        }
+    }
+    free(oi);
+    free(oh);
+
+    /* Gather lists: for each grain, the pairs it belongs to in increasing k. */
+    memset(P->goff, 0, (n + 1) * sizeof(int));
+    for (size_t k = 0; k < np; k++) {
+        P->goff[P->i[k] + 1]++;
+        P->goff[P->j[k] + 1]++;
+    }
+    for (size_t i = 0; i < n; i++) P->goff[i + 1] += P->goff[i];
+    int *pos = malloc(n * sizeof *pos);
+    if (!pos) return -1;
+    memcpy(pos, P->goff, n * sizeof *pos);
+    for (size_t k = 0; k < np; k++) {
+        P->gk[pos[P->i[k]]++] = (int)(k << 1);
+        P->gk[pos[P->j[k]]++] = (int)((k << 1) | 1);
+    }
+    free(pos);
+    w->rebuilds++;
+    return 0;
+}
+
+/* ---------------------------------------------------------------- kernels */
+
+/* Sum of the pair accelerations (and angular accelerations) of grain i, in pair order. */
+static inline void gather(const vb_dem *w, size_t i, double a[3], double al[3]) {
+    const dem_pairs *P = &w->pairs;
+    for (int q = P->goff[i]; q < P->goff[i + 1]; q++) {
+        int e = P->gk[q], k = e >> 1;
+        if (!P->c[k]) continue;
+        if (e & 1) {
+            a[0] -= P->fx[k];
+            a[1] -= P->fy[k];
+            a[2] -= P->fz[k];
+        } else {
+            a[0] += P->fx[k];
+            a[1] += P->fy[k];
+            a[2] += P->fz[k];
+        }
+        al[0] += P->tx[k];
+        al[1] += P->ty[k];
+        al[2] += P->tz[k];
+    }
+}
+
+/* Plate contact of grain i (s = +1 floor, normal +z; s = -1 ceiling, normal -z) with overlap d,
+ * plate velocity vw; adds to the acceleration a and angular acceleration al, updates the
+ * spring (hx, hy). Returns the normal force. */
+static inline double plate_contact(const vb_dem *w, size_t i, double s, double d, double vw, double *hx,
+                                   double *hy, double a[3], double al[3]) {
+    double sd = sqrt(d), qd = sqrt(sd);
+    double vn = s * (w->vz[i] - vw); /* separation speed along the normal */
+    double Fn = w->K_gw * d * sd - w->G_gw * qd * vn;
+    if (Fn < 0) Fn = 0;
+    a[2] += s * Fn;
+    if (w->tan_gw) {
+        /* contact point at -s R z: its velocity is v + omega x (-s R z) */
+        double vtx = w->vx[i] - s * GRAIN_R * w->wy[i];
+        double vty = w->vy[i] + s * GRAIN_R * w->wx[i];
+        double dt = w->dt;
+        double ex = *hx + vtx * dt, ey = *hy + vty * dt;
+        double kt = w->T_gw * sd, et = w->G_gw * qd;
+        double Fx = -kt * ex - et * vtx, Fy = -kt * ey - et * vty;
+        double F2 = Fx * Fx + Fy * Fy, lim = w->mu_gw * Fn;
+        if (F2 > lim * lim) {
+            double sc = lim / sqrt(F2);
+            Fx *= sc;
+            Fy *= sc;
+            ex = -(Fx + et * vtx) / kt;
+            ey = -(Fy + et * vty) / kt;
+        }
+        *hx = ex;
+        *hy = ey;
+        a[0] += Fx;
+        a[1] += Fy;
+        /* torque (-s R z) x F */
+        al[0] += s * GRAIN_R * Fy * INV_INERTIA;
+        al[1] -= s * GRAIN_R * Fx * INV_INERTIA;
+    }
+    return Fn;
+}
+
+/* Wall + gravity acceleration of grain i at the current positions; plate at zb moving at vw.
+ * Returns a BAD_* code when the grain overlaps a plate beyond max_overlap or is not finite. */
+static inline int plate_forces(vb_dem *w, size_t i, double zb, double vw, dem_slot *ts) {
+    double z = w->z[i];
+    double a[3] = {0, 0, -w->g}, al[3] = {0, 0, 0};
+    double df = GRAIN_R - (z - zb);
+    double dc = GRAIN_R - (zb + w->h - z);
+    unsigned char ws = w->wall[i];
+    int bad = BAD_NONE;
+    if (isnan(z)) bad = BAD_NAN;
+    if (df > 0) {
+        if (df > w->max_ov) bad = BAD_FLOOR;
+        if (!(ws & W_FLOOR)) ts->nimp_floor++;
+        ws |= W_FLOOR;
+        plate_contact(w, i, 1.0, df, vw, &w->sfx[i], &w->sfy[i], a, al);
+    } else if (ws & W_FLOOR) {
+        ws &= (unsigned char)~W_FLOOR;
+        w->sfx[i] = w->sfy[i] = 0;
+    }
+    if (dc > 0) {
+        if (dc > w->max_ov) bad = BAD_CEIL;
+        if (!(ws & W_CEIL)) ts->nimp_ceil++;
+        ws |= W_CEIL;
+        plate_contact(w, i, -1.0, dc, vw, &w->scx[i], &w->scy[i], a, al);
+    } else if (ws & W_CEIL) {
+        ws &= (unsigned char)~W_CEIL;
+        w->scx[i] = w->scy[i] = 0;
+    }
+    w->wall[i] = ws;
+    w->touch[i] |= ws;
+    w->awx[i] = a[0];
+    w->awy[i] = a[1];
+    w->awz[i] = a[2];
+    if (w->rot) {
+        w->twx[i] = al[0];
+        w->twy[i] = al[1];
+        w->twz[i] = al[2];
+    }
+    if (bad != BAD_NONE && (long)i < ts->bad) {
+        ts->bad = (long)i;
+        ts->bad_kind = bad;
+        ts->bad_val = bad == BAD_FLOOR ? df : bad == BAD_CEIL ? dc : z;
+    }
+    return bad;
+}
+
+/* Pair k at the current positions and half-step velocities: contact force into the buffers. */
+static inline void pair_force(vb_dem *w, size_t k, dem_slot *ts) {
+    dem_pairs *P = &w->pairs;
+    int i = P->i[k], j = P->j[k];
+    double dx = w->x[i] - w->x[j] + P->sx[k];
+    double dy = w->y[i] - w->y[j] + P->sy[k];
+    double dz = w->z[i] - w->z[j];
+    double r2 = dx * dx + dy * dy + dz * dz;
+    if (r2 >= 1.0) {
+        if (P->c[k]) {
+            P->c[k] = 0;
+            P->hx[k] = P->hy[k] = P->hz[k] = 0;
+        }
+        return;
+    }
+    double r = sqrt(r2), inv = 1.0 / r;
+    double nx = dx * inv, ny = dy * inv, nz = dz * inv; /* from j to i */
+    double d = 1.0 - r;
+    if (!(d <= w->max_ov) && (long)k < ts->bad) {
+        ts->bad = (long)k;
+        ts->bad_kind = BAD_PAIR;
+        ts->bad_val = d;
+    }
+    if (!P->c[k]) {
+        P->c[k] = 1;
+        ts->ncoll++;
+    }
+    double vrx = w->vx[i] - w->vx[j], vry = w->vy[i] - w->vy[j], vrz = w->vz[i] - w->vz[j];
+    double vn = vrx * nx + vry * ny + vrz * nz;
+    double sd = sqrt(d), qd = sqrt(sd);
+    double Fn = w->K_gg * d * sd - w->G_gg * qd * vn;
+    if (Fn < 0) Fn = 0;
+    double fx = Fn * nx, fy = Fn * ny, fz = Fn * nz;
+    double tx = 0, ty = 0, tz = 0;
+    if (w->tan_gg) {
+        /* contact-point relative velocity: v_i - v_j - R (w_i + w_j) x n */
+        double sx = w->wx[i] + w->wx[j], sy = w->wy[i] + w->wy[j], sz = w->wz[i] + w->wz[j];
+        double cx = sy * nz - sz * ny, cy = sz * nx - sx * nz, cz = sx * ny - sy * nx;
+        double ux = vrx - GRAIN_R * cx, uy = vry - GRAIN_R * cy, uz = vrz - GRAIN_R * cz;
+        double un = ux * nx + uy * ny + uz * nz;
+        double vtx = ux - un * nx, vty = uy - un * ny, vtz = uz - un * nz;
+        /* spring: rotate into the current tangent plane keeping its length, then accumulate */
+        double ex = P->hx[k], ey = P->hy[k], ez = P->hz[k];
+        double e2 = ex * ex + ey * ey + ez * ez;
+        if (e2 > 0) {
+            double en = ex * nx + ey * ny + ez * nz;
+            ex -= en * nx;
+            ey -= en * ny;
+            ez -= en * nz;
+            double p2 = ex * ex + ey * ey + ez * ez;
+            if (p2 > 0) {
+                double sc = sqrt(e2 / p2);
+                ex *= sc;
+                ey *= sc;
+                ez *= sc;
+            }
+        }
+        double dt = w->dt;
+        ex += vtx * dt;
+        ey += vty * dt;
+        ez += vtz * dt;
+        double kt = w->T_gg * sd, et = w->G_gg * qd;
+        double Fx = -kt * ex - et * vtx, Fy = -kt * ey - et * vty, Fz = -kt * ez - et * vtz;
+        double F2 = Fx * Fx + Fy * Fy + Fz * Fz, lim = w->mu_gg * Fn;
+        if (F2 > lim * lim) {
+            double sc = F2 > 0 ? lim / sqrt(F2) : 0;
+            Fx *= sc;
+            Fy *= sc;
+            Fz *= sc;
+            ex = -(Fx + et * vtx) / kt;
+            ey = -(Fy + et * vty) / kt;
+            ez = -(Fz + et * vtz) / kt;
+        }
+        P->hx[k] = ex;
+        P->hy[k] = ey;
+        P->hz[k] = ez;
+        fx += Fx;
+        fy += Fy;
+        fz += Fz;
+        /* torque on i: (-R n) x F_t; on j: (R n) x (-F_t), the same */
+        tx = -GRAIN_R * (ny * Fz - nz * Fy) * INV_INERTIA;
+        ty = -GRAIN_R * (nz * Fx - nx * Fz) * INV_INERTIA;
+        tz = -GRAIN_R * (nx * Fy - ny * Fx) * INV_INERTIA;
+    }
+    P->fx[k] = fx;
+    P->fy[k] = fy;
+    P->fz[k] = fz;
+    P->tx[k] = tx;
+    P->ty[k] = ty;
+    P->tz[k] = tz;
+}
+
+static inline void plate_at(const vb_dem *w, long step, double *zb, double *vw) {
+    /* exact phase: the argument is reduced with integers, so it stays exact over long runs */
+    double ph = TWO_PI * (double)(step % w->spp) / (double)w->spp;
+    *zb = w->A * sin(ph);
+    *vw = TWO_PI * w->A * cos(ph);
+}
+
+/* ---------------------------------------------------------------- checkpoints */
+
+static int checkpoint_save(vb_dem *w) {
+    dem_checkpoint *c = &w->ck;
+    if (!c->g) {
+        c->g = malloc((size_t)G_NFIELDS * w->n * sizeof(double));
+        c->wall = malloc(w->n);
+        c->touch = malloc(w->n);
+        if (!c->g || !c->wall || !c->touch) return -1;
+    }
+    memcpy(c->g, w->g_block, (size_t)G_NFIELDS * w->n * sizeof(double));
+    memcpy(c->wall, w->wall, w->n);
+    memcpy(c->touch, w->touch, w->n);
+    if (pairs_copy(&c->pairs, &w->pairs, w->n) != 0) return -1;
+    c->step = w->step;
+    c->ncoll = w->ncoll;
+    c->nimp_floor = w->nimp_floor;
+    c->nimp_ceil = w->nimp_ceil;
+    c->valid = 1;
+    return 0;
+}
+
+static int checkpoint_restore(vb_dem *w) {
+    dem_checkpoint *c = &w->ck;
+    if (!c->valid) return -1;
+    memcpy(w->g_block, c->g, (size_t)G_NFIELDS * w->n * sizeof(double));
+    memcpy(w->wall, c->wall, w->n);
+    memcpy(w->touch, c->touch, w->n);
+    if (pairs_copy(&w->pairs, &c->pairs, w->n) != 0) return -1;
+    w->step = c->step;
+    w->ncoll = c->ncoll;
+    w->nimp_floor = c->nimp_floor;
+    w->nimp_ceil = c->nimp_ceil;
+    return 0;
+}
+
+/* ---------------------------------------------------------------- stepping */
+
+static int threads_of(const vb_dem *w) { return w->nthreads; }
+
+/* Forces at the current state (positions, velocities as stored) without moving: used at
+ * creation and after vb_dem_set_grain. */
+static void forces_in_place(vb_dem *w) {
+    double zb, vw;
+    plate_at(w, w->step, &zb, &vw);
+    dem_slot *ts = &w->slots[0];
+    ts->bad = LONG_MAX;
+    long ci = ts->nimp_floor, cc = ts->nimp_ceil, cg = ts->ncoll;
+    for (size_t i = 0; i < w->n; i++) plate_forces(w, i, zb, vw, ts);
+    for (size_t k = 0; k < w->pairs.n; k++) pair_force(w, k, ts);
+    /* contacts present in a prepared state are not counted as collisions */
+    ts->nimp_floor = ci;
+    ts->nimp_ceil = cc;
+    ts->ncoll = cg;
+}
+
+/* Convert between stored half-step velocities and full-step ones: v_half = v_full - a dt/2. */
+static void shift_velocities(vb_dem *w, double sign) {
+    double h = 0.5 * w->dt * sign;
+    for (size_t i = 0; i < w->n; i++) {
+        double a[3] = {w->awx[i], w->awy[i], w->awz[i]};
+        double al[3] = {w->rot ? w->twx[i] : 0, w->rot ? w->twy[i] : 0, w->rot ? w->twz[i] : 0};
+        gather(w, i, a, al);
+        w->vx[i] += h * a[0];
+        w->vy[i] += h * a[1];
+        w->vz[i] += h * a[2];
+        if (w->rot) {
+            w->wx[i] += h * al[0];
+            w->wy[i] += h * al[1];
+            w->wz[i] += h * al[2];
+        }
+    }
+}
+
+static void describe_error(const vb_dem *w, long step, int kind, long idx, double val, vb_err *err) {
+    double t = (double)step / (double)w->spp;
+    double tr = (double)w->ck.step / (double)w->spp;
+    switch (kind) {
+    case BAD_FLOOR:
+    case BAD_CEIL:
+        vb_err_set(err, VB_ERR_RUNTIME,
+                   "DEM step %ld (t = %.6f periods): grain %ld overlaps the %s plate by %.4g sigma > "
+                   "dem.max_overlap = %g sigma (grain escaping: time step too large for this impact?); "
+                   "state restored to the last good checkpoint at t = %.6f periods",
+                   step, t, idx, kind == BAD_FLOOR ? "bottom" : "top", val, w->max_ov, tr);
+        break;
+    case BAD_PAIR:
+        vb_err_set(err, VB_ERR_RUNTIME,
+                   "DEM step %ld (t = %.6f periods): grains %d and %d overlap by %.4g sigma > dem.max_overlap = "
+                   "%g sigma (time step too large?); state restored to the last good checkpoint at t = %.6f periods",
+                   step, t, w->pairs.i[idx], w->pairs.j[idx], val, w->max_ov, tr);
+        break;
+    default:
+        vb_err_set(err, VB_ERR_RUNTIME,
+                   "DEM step %ld (t = %.6f periods): grain %ld has a non-finite position (%g); state restored "
+                   "to the last good checkpoint at t = %.6f periods",
+                   step, t, idx, val, tr);
+        break;
+    }
+}
+
+/* Grain with a non-finite x-y position or displacement, or -1. */
+static long find_nonfinite(const vb_dem *w) {
+    for (size_t i = 0; i < w->n; i++)
+        if (!isfinite(w->x[i]) || !isfinite(w->y[i]) || !isfinite(w->z[i])) return (long)i;
+    return -1;
+}
+
+/* Run nsteps steps in one parallel region. Returns VB_OK or VB_ERR_RUNTIME (err filled). */
+static int run_chunk(vb_dem *w, long nsteps, vb_err *err) {
+    int nt = threads_of(w);
+    size_t n = w->n;
+    double dt = w->dt;
+    double lim2 = 0.25 * w->p.skin * w->p.skin;
+    long done = 0;
+    int fail = 0;
+    long fail_step = 0, fail_idx = 0;
+    int fail_kind = BAD_NONE;
+    double fail_val = 0;
+    int rebuild_fail = 0;
+    for (int t = 0; t < nt; t++) w->slots[t].bad = LONG_MAX;
+
+#pragma omp parallel num_threads(nt)
+    {
+#ifdef _OPENMP
+        int tid = omp_get_thread_num();
+#else
+        int tid = 0;
+#endif
+        dem_slot *ts = &w->slots[tid];
+        for (long s = 0; s < nsteps; s++) {
+            long stepn = w->step + s + 1;
+            double zb, vw;
+            plate_at(w, stepn, &zb, &vw);
+            ts->flag = 0;
+            /* kick (a(t) dt) + drift, then plate forces at t + dt */
+#pragma omp for schedule(static)
+            for (size_t i = 0; i < n; i++) {
+                double a[3] = {w->awx[i], w->awy[i], w->awz[i]};
+                double al[3] = {0, 0, 0};
+                if (w->rot) {
+                    al[0] = w->twx[i];
+                    al[1] = w->twy[i];
+                    al[2] = w->twz[i];
+                }
+                gather(w, i, a, al);
+                double vx = w->vx[i] + a[0] * dt, vy = w->vy[i] + a[1] * dt, vz = w->vz[i] + a[2] * dt;
+                w->vx[i] = vx;
+                w->vy[i] = vy;
+                w->vz[i] = vz;
+                double x = w->x[i] + vx * dt, y = w->y[i] + vy * dt;
+                w->x[i] = x;
+                w->y[i] = y;
+                w->z[i] += vz * dt;
+                if (w->rot) {
+                    w->wx[i] += al[0] * dt;
+                    w->wy[i] += al[1] * dt;
+                    w->wz[i] += al[2] * dt;
+                }
+                double ddx = x - w->x0[i], ddy = y - w->y0[i];
+                if (!(ddx * ddx + ddy * ddy <= lim2)) ts->flag |= DEM_FLAG_MOVED;
+                if (plate_forces(w, i, zb, vw, ts) != BAD_NONE) ts->flag |= DEM_FLAG_ERR;
+            }
+            int any = 0;
+            for (int t = 0; t < nt; t++) any |= w->slots[t].flag;
+            if (any & DEM_FLAG_ERR) break;
+            if (any & DEM_FLAG_MOVED) {
+#pragma omp single
+                {
+                    long bad = find_nonfinite(w);
+                    if (bad >= 0) {
+                        fail = 1;
+                        fail_kind = BAD_NAN;
+                        fail_idx = bad;
+                        fail_step = stepn;
+                        fail_val = w->x[bad];
+                    } else if (rebuild(w) != 0) {
+                        fail = 1;
+                        rebuild_fail = 1;
+                    }
+                }
+                if (fail) break;
+            }
+            size_t np = w->pairs.n;
+#pragma omp for schedule(static)
+            for (size_t k = 0; k < np; k++) pair_force(w, k, ts);
+            int perr = 0;
+            for (int t = 0; t < nt; t++) perr |= w->slots[t].bad != LONG_MAX;
+            if (perr) break;
+#pragma omp master
+            done = s + 1;
+        }
+    }
+    if (!fail) {
+        /* a plate or pair error: the lowest index over threads, plates first */
+        long best = LONG_MAX;
+        int kind = BAD_NONE;
+        double val = 0;
+        for (int t = 0; t < nt; t++) {
+            dem_slot *ts = &w->slots[t];
+            if (ts->bad == LONG_MAX) continue;
+            int plate = ts->bad_kind != BAD_PAIR;
+            int best_plate = kind != BAD_PAIR && kind != BAD_NONE;
+            if (kind == BAD_NONE || (plate && !best_plate) || (plate == best_plate && ts->bad < best)) {
+                best = ts->bad;
+                kind = ts->bad_kind;
+                val = ts->bad_val;
+            }
+        }
+        if (kind != BAD_NONE) {
+            fail = 1;
+            fail_kind = kind;
+            fail_idx = best;
+            fail_val = val;
+            fail_step = w->step + done + 1;
+        }
+    }
+    for (int t = 0; t < nt; t++) {
+        w->ncoll += w->slots[t].ncoll;
+        w->nimp_floor += w->slots[t].nimp_floor;
+        w->nimp_ceil += w->slots[t].nimp_ceil;
+        w->slots[t].ncoll = w->slots[t].nimp_floor = w->slots[t].nimp_ceil = 0;
+    }
+    if (!fail) {
+        w->step += nsteps;
+        return VB_OK;
+    }
+    if (rebuild_fail) {
+        checkpoint_restore(w);
+        return vb_err_set(err, VB_ERR_RUNTIME, "DEM: out of memory while rebuilding the neighbour list");
+    }
+    if (fail_kind == BAD_PAIR) {
+        /* name the grains before the pair list is replaced by the checkpoint's */
+        int gi = w->pairs.i[fail_idx], gj = w->pairs.j[fail_idx];
+        checkpoint_restore(w);
+        double t = (double)fail_step / (double)w->spp, tr = (double)w->step / (double)w->spp;
+        return vb_err_set(err, VB_ERR_RUNTIME,
+                          "DEM step %ld (t = %.6f periods): grains %d and %d overlap by %.4g sigma > "
+                          "dem.max_overlap = %g sigma (time step too large?); state restored to the last good "
+                          "checkpoint at t = %.6f periods",
+                          fail_step, t, gi, gj, fail_val, w->max_ov, tr);
+    }
+    checkpoint_restore(w);
+    describe_error(w, fail_step, fail_kind, fail_idx, fail_val, err);
+    return VB_ERR_RUNTIME;
+}
+
+int vb_dem_step(vb_dem *w, long nsteps, vb_err *err) {
+    if (nsteps <= 0) return VB_OK;
+    if (checkpoint_save(w) != 0) return vb_err_set(err, VB_ERR_RUNTIME, "DEM: out of memory for the checkpoint");
+    long since_ck = 0;
+    while (nsteps > 0) {
+        if (vb_cancel_requested())
+            return vb_err_set(err, VB_ERR_CANCEL, "DEM run interrupted at step %ld (t = %.6f periods)", w->step,
+                              vb_dem_time(w));
+        long c = nsteps < CHUNK_STEPS ? nsteps : CHUNK_STEPS;
+        int st = run_chunk(w, c, err);
+        if (st != VB_OK) return st;
+        nsteps -= c;
+        since_ck += c;
+        if (since_ck >= w->spp && nsteps > 0) {
+            if (checkpoint_save(w) != 0)
+                return vb_err_set(err, VB_ERR_RUNTIME, "DEM: out of memory for the checkpoint");
+            since_ck = 0;
+        }
+    }
+    return VB_OK;
+}
+
+int vb_dem_run_until(vb_dem *w, double t, vb_err *err) {
+    double target = ceil(t * (double)w->spp - 1e-9);
+    if (target > 9e18) return vb_err_set(err, VB_ERR_INPUT, "DEM run_until: t = %g periods is out of range", t);
+    long n = (long)target - w->step;
+    return vb_dem_step(w, n, err);
+}
+
+/* ---------------------------------------------------------------- create / destroy */
+
+vb_dem *vb_dem_create(const vb_dem_params *p, vb_err *err) {
+    vb_err_clear(err);
+    if (validate(p, err) != VB_OK) return NULL;
+
+    /* Reduced units: length sigma, time 1/f, mass m. Stress unit m f^2 / sigma. */
+    double stress = p->m * p->f * p->f / p->sigma;
+    double Estar = p->E / (2.0 * (1.0 - p->nu * p->nu)) / stress;
+    double Gmod = p->E / (2.0 * (1.0 + p->nu)) / stress;
+    double Gstar = Gmod / (2.0 * (2.0 - p->nu));
+    double R_gg = 0.25, R_gw = 0.5, m_gg = 0.5, m_gw = 1.0;
+    double K_gg = 4.0 / 3.0 * Estar * sqrt(R_gg), K_gw = 4.0 / 3.0 * Estar * sqrt(R_gw);
+
+    double v_tc = p->v_tc > 0 ? p->v_tc : TWO_PI * p->A;
+    long spp;
+    double tc_gg = 0, tc_gw = 0;
+    if (v_tc > 0) {
+        tc_gg = vb_dem_hertz_time(m_gg, R_gg, Estar, v_tc); /* periods (reduced units) */
+        tc_gw = vb_dem_hertz_time(m_gw, R_gw, Estar, v_tc);
+    }
+    if (p->dt > 0) {
+        spp = (long)ceil(1.0 / p->dt - 1e-9);
+        if (v_tc > 0 && 1.0 / (double)spp > tc_gg / DT_PER_TC_MIN) {
+            vb_err_set(err, VB_ERR_INPUT,
+                       "dem.dt = %g periods: must be <= t_c / 10 = %g periods (t_c = %g s, the Hertz contact time at "
+                       "%g sigma f; the leapfrog needs >= 10 steps per contact)",
+                       p->dt, tc_gg / DT_PER_TC_MIN, tc_gg / p->f, v_tc);
+            return NULL;
+        }
+    } else {
+        spp = (long)ceil(p->dt_per_tc / tc_gg);
+    }
+    if (spp < 1 || spp > 2000000000L) {
+        vb_err_set(err, VB_ERR_INPUT, "dem: %ld steps per period: must be in [1, 2e9] (check dem.E, dem.dt_per_tc)", spp);
+        return NULL;
+    }
+
+    vb_dem *w = calloc(1, sizeof *w);
+    if (!w) {
+        vb_err_set(err, VB_ERR_RUNTIME, "DEM: out of memory");
+        return NULL;
+    }
+    w->p = *p;
+    w->n = (size_t)p->N;
+    w->L = sqrt(M_PI * (double)p->N / (4.0 * p->phi));
+    w->h = p->h;
+    w->A = p->A;
+    w->g = p->g / (p->sigma * p->f * p->f);
+    w->spp = spp;
+    w->dt = 1.0 / (double)spp;
+    w->K_gg = K_gg;
+    w->K_gw = K_gw;
+    w->T_gg = 8.0 * Gstar * sqrt(R_gg);
+    w->T_gw = 8.0 * Gstar * sqrt(R_gw);
+    w->mu_gg = p->mu_gg;
+    w->mu_gw = p->mu_gw;
+    w->inv_I = INV_INERTIA;
+    w->max_ov = p->max_overlap;
+    w->tan_gg = p->mu_gg > 0;
+    w->tan_gw = p->mu_gw > 0;
+    w->rot = w->tan_gg || w->tan_gw;
+#ifdef _OPENMP
+    w->nthreads = p->threads > 0 ? p->threads : omp_get_max_threads();
+#else
+    w->nthreads = 1;
+#endif
+
+    /* Damping calibrated at the engine's dimensionless step dtau = dt / t0 (dem_contact.c). */
+    double e_meas_gg = 1, e_meas_gw = 1, c_gg = 0, c_gw = 0;
+    if (v_tc > 0) {
+        double t0_gg = pow(m_gg * v_tc * v_tc / K_gg, 0.4) / v_tc;
+        double t0_gw = pow(m_gw * v_tc * v_tc / K_gw, 0.4) / v_tc;
+        c_gg = vb_dem_damping_for_restitution(p->e_gg, w->dt / t0_gg, &e_meas_gg);
+        c_gw = vb_dem_damping_for_restitution(p->e_gw, w->dt / t0_gw, &e_meas_gw);
+    } else {
+        c_gg = vb_dem_damping_for_restitution(p->e_gg, 0, &e_meas_gg);
+        c_gw = vb_dem_damping_for_restitution(p->e_gw, 0, &e_meas_gw);
+    }
+    w->G_gg = c_gg * sqrt(m_gg * K_gg);
+    w->G_gw = c_gw * sqrt(m_gw * K_gw);
+
+    w->info.dt = w->dt;
+    w->info.dt_s = w->dt / p->f;
+    w->info.tc_gg = tc_gg / p->f;
+    w->info.tc_gw = tc_gw / p->f;
+    w->info.v_tc = v_tc;
+    w->info.damp_gg = c_gg;
+    w->info.damp_gw = c_gw;
+    w->info.e_gg_meas = e_meas_gg;
+    w->info.e_gw_meas = e_meas_gw;
+    w->info.box = w->L;
+    w->info.steps_per_period = spp;
+    w->info.rotation = w->rot;
+
+    w->nc = (int)floor(w->L / (1.0 + p->skin));
+    w->g_block = calloc((size_t)G_NFIELDS * w->n, sizeof(double));
+    w->wall = calloc(w->n, 1);
+    w->touch = calloc(w->n, 1);
+    w->cell_start = malloc(((size_t)w->nc * (size_t)w->nc + 1) * sizeof(int));
+    w->cell_list = malloc(w->n * sizeof(int));
+    w->slots = calloc((size_t)w->nthreads, sizeof(dem_slot));
+    if (!w->g_block || !w->wall || !w->touch || !w->cell_start || !w->cell_list || !w->slots) {
+        vb_dem_destroy(w);
+        vb_err_set(err, VB_ERR_RUNTIME, "DEM: out of memory for %zu grains", (size_t)p->N);
+        return NULL;
+    }
+    bind_fields(w);
+
+    gsl_rng *rng = gsl_rng_alloc(gsl_rng_mt19937);
+    if (!rng) {
+        vb_dem_destroy(w);
+        vb_err_set(err, VB_ERR_RUNTIME, "DEM: out of memory");
+        return NULL;
+    }
+    gsl_rng_set(rng, (unsigned long)p->seed);
+    int st = dem_init_state(w, rng, err);
+    gsl_rng_free(rng);
+    if (st != VB_OK) {
+        vb_dem_destroy(w);
+        return NULL;
+    }
+    if (rebuild(w) != 0) {
+        vb_dem_destroy(w);
+        vb_err_set(err, VB_ERR_RUNTIME, "DEM: out of memory for the neighbour list");
+        return NULL;
+    }
+    w->rebuilds = 0;
+    forces_in_place(w);
+    shift_velocities(w, -1.0);
+    return w;
+}
+
+void vb_dem_destroy(vb_dem *w) {
+    if (!w) return;
+    free(w->g_block);
+    free(w->wall);
+    free(w->touch);
+    free(w->cell_start);
+    free(w->cell_list);
+    free(w->slots);
+    pairs_free(&w->pairs);
+    free(w->ck.g);
+    free(w->ck.wall);
+    free(w->ck.touch);
+    pairs_free(&w->ck.pairs);
+    free(w);
+}
+
+/* ---------------------------------------------------------------- accessors */
+
+double vb_dem_time(const vb_dem *w) { return (double)w->step / (double)w->spp; }
+long vb_dem_steps(const vb_dem *w) { return w->step; }
+long vb_dem_steps_per_period(const vb_dem *w) { return w->spp; }
+size_t vb_dem_n(const vb_dem *w) { return w->n; }
+double vb_dem_box(const vb_dem *w) { return w->L; }
+int vb_dem_threads(const vb_dem *w) { return w->nthreads; }
+double vb_dem_floor(const vb_dem *w) {
+    double zb, vw;
+    plate_at(w, w->step, &zb, &vw);
+    return zb;
+}
+void vb_dem_get_info(const vb_dem *w, vb_dem_info *info) { *info = w->info; }
+
+/* Full-step velocity and spin of grain i: v(t) = v(t - dt/2) + a(t) dt / 2. */
+static void full_velocity(const vb_dem *w, size_t i, double v[3], double om[3]) {
+    double a[3] = {w->awx[i], w->awy[i], w->awz[i]};
+    double al[3] = {w->rot ? w->twx[i] : 0, w->rot ? w->twy[i] : 0, w->rot ? w->twz[i] : 0};
+    gather(w, i, a, al);
+    double h = 0.5 * w->dt;
+    v[0] = w->vx[i] + h * a[0];
+    v[1] = w->vy[i] + h * a[1];
+    v[2] = w->vz[i] + h * a[2];
+    om[0] = w->wx[i] + (w->rot ? h * al[0] : 0);
+    om[1] = w->wy[i] + (w->rot ? h * al[1] : 0);
+    om[2] = w->wz[i] + (w->rot ? h * al[2] : 0);
+}
+
+int vb_dem_get_grain(const vb_dem *w, size_t i, vb_dem_grain *gr) {
+    if (i >= w->n) return -1;
+    double v[3], om[3];
+    full_velocity(w, i, v, om);
+    gr->x = w->x[i];
+    gr->y = w->y[i];
+    gr->z = w->z[i];
+    gr->vx = v[0];
+    gr->vy = v[1];
+    gr->vz = v[2];
+    gr->wx = om[0];
+    gr->wy = om[1];
+    gr->wz = om[2];
+    return 0;
+}
+
+int vb_dem_set_grain(vb_dem *w, size_t i, const vb_dem_grain *gr, vb_err *err) {
+    if (i >= w->n) return vb_err_set(err, VB_ERR_INPUT, "DEM set_grain: index %zu: must be < N = %zu", i, w->n);
+    double vals[] = {gr->x, gr->y, gr->z, gr->vx, gr->vy, gr->vz, gr->wx, gr->wy, gr->wz};
+    for (size_t k = 0; k < sizeof vals / sizeof vals[0]; k++)
+        if (!isfinite(vals[k])) return vb_err_set(err, VB_ERR_INPUT, "DEM set_grain: component %zu is not finite", k);
+    /* back to full-step velocities, change the grain, rebuild, recompute forces, back to half steps */
+    shift_velocities(w, 1.0);
+    w->x[i] = gr->x;
+    w->y[i] = gr->y;
+    w->z[i] = gr->z;
+    w->vx[i] = gr->vx;
+    w->vy[i] = gr->vy;
+    w->vz[i] = gr->vz;
+    w->wx[i] = w->rot ? gr->wx : 0;
+    w->wy[i] = w->rot ? gr->wy : 0;
+    w->wz[i] = w->rot ? gr->wz : 0;
+    w->sfx[i] = w->sfy[i] = w->scx[i] = w->scy[i] = 0;
+    w->wall[i] = 0;
+    for (size_t k = 0; k < w->pairs.n; k++)
+        if (w->pairs.i[k] == (int)i || w->pairs.j[k] == (int)i) {
+            w->pairs.c[k] = 0;
+            w->pairs.hx[k] = w->pairs.hy[k] = w->pairs.hz[k] = 0;
+        }
+    if (rebuild(w) != 0) return vb_err_set(err, VB_ERR_RUNTIME, "DEM: out of memory for the neighbour list");
+    forces_in_place(w);
+    shift_velocities(w, -1.0);
+    return VB_OK;
+}
+
+double vb_dem_temperature(const vb_dem *w) {
+    double s = 0;
+    for (size_t i = 0; i < w->n; i++) {
+        double v[3], om[3];
+        full_velocity(w, i, v, om);
+        s += v[0] * v[0] + v[1] * v[1];
+    }
+    return 0.5 * s / (double)w->n;
+}
+
+double vb_dem_vertical_energy(const vb_dem *w) {
+    double s = 0;
+    for (size_t i = 0; i < w->n; i++) {
+        double v[3], om[3];
+        full_velocity(w, i, v, om);
+        s += v[2] * v[2];
+    }
+    return 0.5 * s / (double)w->n;
+}
+
+double vb_dem_total_energy(const vb_dem *w) {
+    double zb, vw;
+    plate_at(w, w->step, &zb, &vw);
+    double e = 0;
+    for (size_t i = 0; i < w->n; i++) {
+        double v[3], om[3];
+        full_velocity(w, i, v, om);
+        e += 0.5 * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+        e += 0.5 / INV_INERTIA * (om[0] * om[0] + om[1] * om[1] + om[2] * om[2]);
+        e += w->g * w->z[i];
+        double df = GRAIN_R - (w->z[i] - zb), dc = GRAIN_R - (zb + w->h - w->z[i]);
+        if (df > 0) e += 0.4 * w->K_gw * df * df * sqrt(df);
+        if (dc > 0) e += 0.4 * w->K_gw * dc * dc * sqrt(dc);
+    }
+    const dem_pairs *P = &w->pairs;
+    for (size_t k = 0; k < P->n; k++) {
+        int i = P->i[k], j = P->j[k];
+        double dx = w->x[i] - w->x[j] + P->sx[k], dy = w->y[i] - w->y[j] + P->sy[k], dz = w->z[i] - w->z[j];
+        double r = sqrt(dx * dx + dy * dy + dz * dz);
+        if (r < 1.0) {
+            double d = 1.0 - r;
+            e += 0.4 * w->K_gg * d * d * sqrt(d);
+        }
+    }
+    return e;
+}
+
+void vb_dem_get_counts(const vb_dem *w, vb_dem_counts *c) {
+    memset(c, 0, sizeof *c);
+    for (size_t k = 0; k < w->pairs.n; k++) c->contacts_gg += w->pairs.c[k] != 0;
+    for (size_t i = 0; i < w->n; i++) {
+        c->contacts_floor += (w->wall[i] & W_FLOOR) != 0;
+        c->contacts_ceil += (w->wall[i] & W_CEIL) != 0;
+    }
+    c->collisions_gg = w->ncoll;
+    c->impacts_floor = w->nimp_floor;
+    c->impacts_ceil = w->nimp_ceil;
+    c->rebuilds = w->rebuilds;
+    c->pairs = w->pairs.n;
+}
+
+void vb_dem_touch_fractions(vb_dem *w, double *floor_frac, double *ceil_frac) {
+    long nf = 0, nc = 0;
+    for (size_t i = 0; i < w->n; i++) {
+        nf += (w->touch[i] & W_FLOOR) != 0;
+        nc += (w->touch[i] & W_CEIL) != 0;
+        w->touch[i] = w->wall[i];
+    }
+    if (floor_frac) *floor_frac = (double)nf / (double)w->n;
+    if (ceil_frac) *ceil_frac = (double)nc / (double)w->n;
+}
+
+int vb_dem_fill_frame(const vb_dem *w, vb_frame *f) {
+    if (f->cap < w->n || !f->x) {
+        vb_frame *tmp = vb_frame_create(w->n);
+        if (!tmp) return -1;
+        tmp->n = w->n;
+        if (vb_frame_copy(f, tmp) != 0) {
+            vb_frame_destroy(tmp);
+            return -1;
+        }
+        vb_frame_destroy(tmp);
+    }
+    f->kind = VB_FRAME_DEM;
+    f->n = w->n;
+    f->t = vb_dem_time(w);
+    f->lx = f->ly = w->L;
+    f->h = w->h;
+    f->z_floor = vb_dem_floor(w);
+    f->sigma = 1.0;
+    f->phi = w->p.phi;
+    f->tau_s = 0;
+    double s = 0, L = w->L;
+    for (size_t i = 0; i < w->n; i++) {
+        double v[3], om[3];
+        full_velocity(w, i, v, om);
+        double x = w->x[i] - L * floor(w->x[i] / L), y = w->y[i] - L * floor(w->y[i] / L);
+        f->x[i] = x < L ? x : 0;
+        f->y[i] = y < L ? y : 0;
+        f->z[i] = w->z[i];
+        f->vx[i] = v[0];
+        f->vy[i] = v[1];
+        f->vz[i] = v[2];
+        f->phase[i] = 0;
+        f->since[i] = 0;
+        s += v[0] * v[0] + v[1] * v[1];
+    }
+    f->T = 0.5 * s / (double)w->n;
+    f->has_phase = 0;
+    f->has_since = 0;
+    return 0;
+}
+
+uint64_t vb_dem_hash(const vb_dem *w) {
+    uint64_t h = VB_HASH_INIT;
+    h = vb_hash_bytes(h, w->g_block, (size_t)G_NFIELDS * w->n * sizeof(double));
+    h = vb_hash_bytes(h, w->wall, w->n);
+    const dem_pairs *P = &w->pairs;
+    for (size_t k = 0; k < P->n; k++) {
+        if (!P->c[k]) continue;
+        h = vb_hash_bytes(h, &P->i[k], sizeof(int));
+        h = vb_hash_bytes(h, &P->j[k], sizeof(int));
+        h = vb_hash_bytes(h, &P->hx[k], sizeof(double));
+        h = vb_hash_bytes(h, &P->hy[k], sizeof(double));
+        h = vb_hash_bytes(h, &P->hz[k], sizeof(double));
+    }
+    h = vb_hash_bytes(h, &w->step, sizeof w->step);
+    return h;
+}

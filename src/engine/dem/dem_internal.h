@@ -1,0 +1,100 @@
+/* DEM engine internals shared by the files of src/engine/dem (not installed). */
+#ifndef VIBRO_DEM_INTERNAL_H
+#define VIBRO_DEM_INTERNAL_H
+
+#include "vibro/dem.h"
+
+#include <gsl/gsl_rng.h>
+
+/* Per-grain double fields, one array each (structure of arrays), all in one block so that a
+ * checkpoint is a single memcpy. Velocities and spins are stored at half steps (leapfrog form
+ * of velocity Verlet); the accelerations from walls + gravity (aw*) and the wall torques / I
+ * (tw*) are those of the current full step; pair accelerations live in the pair arrays. */
+enum {
+    G_X, G_Y, G_Z, G_VX, G_VY, G_VZ, G_WX, G_WY, G_WZ,
+    G_AWX, G_AWY, G_AWZ, G_TWX, G_TWY, G_TWZ,
+    G_X0, G_Y0,              /* x, y at the last neighbour-list build */
+    G_SFX, G_SFY, G_SCX, G_SCY, /* tangential spring of the floor / ceiling contact */
+    G_NFIELDS
+};
+
+/* Bits of the per-grain wall state. */
+enum { W_FLOOR = 1, W_CEIL = 2 };
+
+/* Neighbour pair list (pairs i < j within 1 + skin in x-y at the build) with its contact state. */
+typedef struct dem_pairs {
+    size_t n, cap;
+    int *i, *j;
+    double *sx, *sy;          /* periodic shift added to x_i - x_j, y_i - y_j */
+    double *hx, *hy, *hz;     /* tangential spring (history), sigma */
+    double *fx, *fy, *fz;     /* acceleration of i (= force, m = 1); j gets minus */
+    double *tx, *ty, *tz;     /* angular acceleration of i and of j (equal for equal spheres) */
+    unsigned char *c;         /* 1 while in contact */
+    /* Per-grain gather lists (CSR): entries (k << 1) | (grain is j), ordered by k, so every grain
+     * sums its pair terms in the same order whatever the thread count. */
+    int *goff;                /* n_grains + 1 */
+    int *gk;                  /* 2 n */
+    size_t gcap;
+} dem_pairs;
+
+/* One thread's counters and error reports, padded against false sharing. */
+typedef struct dem_slot {
+    long ncoll, nimp_floor, nimp_ceil;
+    int flag;                 /* DEM_FLAG_* */
+    long bad;                 /* lowest grain / pair index with an error */
+    int bad_kind;
+    double bad_val;
+    char pad[64];
+} dem_slot;
+
+enum { DEM_FLAG_MOVED = 1, DEM_FLAG_ERR = 2 };
+enum { BAD_NONE, BAD_FLOOR, BAD_CEIL, BAD_NAN, BAD_PAIR };
+
+typedef struct dem_checkpoint {
+    double *g;
+    unsigned char *wall, *touch;
+    dem_pairs pairs;
+    long step;
+    long ncoll, nimp_floor, nimp_ceil;
+    int valid;
+} dem_checkpoint;
+
+struct vb_dem {
+    vb_dem_params p;
+    size_t n;
+    double L;                 /* box side, sigma */
+    double h, A, g;           /* gap and amplitude (sigma), gravity (sigma f^2) */
+    long spp;                 /* steps per period */
+    double dt;                /* periods */
+    double K_gg, K_gw;        /* Hertz K, reduced: F = K d^1.5 */
+    double G_gg, G_gw;        /* damping prefactor c sqrt(m* K) */
+    double T_gg, T_gw;        /* Mindlin prefactor 8 G* sqrt(R*): k_t = T sqrt(d) */
+    double mu_gg, mu_gw;
+    double inv_I;             /* 1 / I, I = m sigma^2 / 10 = 0.1 */
+    double max_ov;
+    int rot, tan_gg, tan_gw;  /* rotation integrated; tangential forces on */
+    int nthreads;
+    vb_dem_info info;
+
+    double *g_block;
+    double *x, *y, *z, *vx, *vy, *vz, *wx, *wy, *wz;
+    double *awx, *awy, *awz, *twx, *twy, *twz, *x0, *y0, *sfx, *sfy, *scx, *scy;
+    unsigned char *wall, *touch;
+
+    dem_pairs pairs;
+    /* cell grid scratch */
+    int nc;                   /* cells per side */
+    int *cell_start, *cell_list;
+
+    long step;
+    long ncoll, nimp_floor, nimp_ceil, rebuilds;
+    dem_slot *slots;
+    dem_checkpoint ck;
+};
+
+/* dem_init.c: initial positions and velocities (grains sorted by cell for locality). */
+int dem_init_state(vb_dem *w, gsl_rng *rng, vb_err *err);
+/* dem_contact.c */
+double dem_hertz_tau(void);
+
+#endif

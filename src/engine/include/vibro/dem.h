@@ -1,0 +1,158 @@
+/// vibro DEM engine: soft frictional spheres between two vibrating plates (DESIGN.md section 3).
+/// Owns the particle state, the contact model (Hertz + Tsuji damping, Mindlin + Coulomb), the
+/// velocity-Verlet integrator, the neighbour structure and the DEM observables. Depends on the
+/// engine core (vibro/common.h, frame.h, stats.h), GSL and OpenMP; knows nothing of files,
+/// rendering or the command line.
+///
+/// Units: inputs give the material in SI and the geometry in grain diameters; the state is kept
+/// in the paper's units: lengths in sigma, times in drive periods 1/f, masses in m, so velocities
+/// are in sigma f and energies in m (sigma f)^2.
+#ifndef VIBRO_DEM_H
+#define VIBRO_DEM_H
+
+#include <stddef.h>
+#include <stdint.h>
+#include "vibro/common.h"
+#include "vibro/frame.h"
+#include "vibro/stats.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/// Parameters of a DEM cell. Defaults: vb_dem_params_default() (steel beads of the paper).
+typedef struct vb_dem_params {
+    long N;             ///< number of spheres; default 1000
+    double phi;         ///< 2D packing fraction pi N sigma^2 / (4 L^2), in (0, 0.8]; default 0.3
+    double h;           ///< plate gap, sigma, in (1, 2); default 1.88
+    double A;           ///< drive amplitude of both plates, sigma, in [0, 1]; default 0.105
+    double f;           ///< drive frequency, Hz; default 53
+    double sigma;       ///< grain diameter, m; default 2.5e-3
+    double m;           ///< grain mass, kg; default 6.54e-5
+    double E;           ///< Young's modulus of grains and plates, Pa; default 200e9
+    double nu;          ///< Poisson ratio of grains and plates; default 0.3
+    double e_gg;        ///< grain-grain normal restitution, in (0, 1]; default 0.9
+    double e_gw;        ///< grain-plate normal restitution, in (0, 1]; default 0.9
+    double mu_gg;       ///< grain-grain Coulomb friction coefficient, >= 0; default 0.3
+    double mu_gw;       ///< grain-plate Coulomb friction coefficient, >= 0; default 0.3
+    double g;           ///< gravity, m/s^2 (along -z); default 9.81
+    double dt_per_tc;   ///< steps per Hertz grain-grain contact time at speed v_tc, >= 10; default 30
+    double dt;          ///< time step, drive periods; 0 = automatic: t_c / dt_per_tc rounded down
+                        ///< to a whole number of steps per period; default 0
+    double v_tc;        ///< impact speed defining t_c and the damping calibration, sigma f;
+                        ///< 0 = peak plate speed 2 pi A; default 0
+    double v0;          ///< initial velocity scale (Gaussian std of each component), sigma f; default 0.5
+    double skin;        ///< Verlet skin, sigma, in (0, 1]; default 0.1
+    double max_overlap; ///< largest overlap tolerated before the run fails, sigma; default 0.02
+    double T_absorb;    ///< absorbing threshold on T, m (sigma f)^2; default 1e-6
+    long seed;          ///< random seed of the initial state; default 1
+    int threads;        ///< OpenMP threads of the force loops; 0 = OpenMP default; default 0
+    int phase;          ///< compute vertical phases (frame phase[], sync measures); default 0
+} vb_dem_params;
+
+/// The paper's steel beads at h = 1.88, A = 0.105, phi = 0.3, N = 1000.
+vb_dem_params vb_dem_params_default(void);
+
+/// Opaque DEM cell.
+typedef struct vb_dem vb_dem;
+
+/// Validate every field of p (message names field, value, range, unit), derive the contact
+/// constants, calibrate the damping and draw the initial state. NULL with err set on failure.
+vb_dem *vb_dem_create(const vb_dem_params *p, vb_err *err);
+void vb_dem_destroy(vb_dem *w);
+
+/// Advance n steps. Returns VB_OK; VB_ERR_RUNTIME (NaN, overlap beyond max_overlap, grain
+/// escaped: message with step and grain; the state is rolled back to the last good
+/// checkpoint, at most one drive period earlier); VB_ERR_CANCEL when vb_cancel_requested().
+int vb_dem_step(vb_dem *w, long n, vb_err *err);
+/// Advance to the first step at or after time t (drive periods). Same returns as vb_dem_step.
+int vb_dem_run_until(vb_dem *w, double t, vb_err *err);
+
+/// Current time, drive periods.
+double vb_dem_time(const vb_dem *w);
+/// Steps taken since creation.
+long vb_dem_steps(const vb_dem *w);
+/// Steps per drive period (dt = 1 / steps per period).
+long vb_dem_steps_per_period(const vb_dem *w);
+/// Number of grains.
+size_t vb_dem_n(const vb_dem *w);
+/// Box side, sigma.
+double vb_dem_box(const vb_dem *w);
+/// Bottom plate height A sin(2 pi t) at the current time, sigma.
+double vb_dem_floor(const vb_dem *w);
+/// Threads the force loops use.
+int vb_dem_threads(const vb_dem *w);
+
+/// Derived constants, for reports and tests.
+typedef struct vb_dem_info {
+    double dt;          ///< time step, drive periods
+    double dt_s;        ///< time step, s
+    double tc_gg;       ///< Hertz grain-grain contact time at v_tc (no damping), s
+    double tc_gw;       ///< Hertz grain-plate contact time at v_tc (no damping), s
+    double v_tc;        ///< speed of the t_c definition, sigma f
+    double damp_gg;     ///< dimensionless Tsuji damping c: F = K d^1.5 - c sqrt(m* K) d^0.25 d'
+    double damp_gw;     ///< same for grain-plate contacts
+    double e_gg_meas;   ///< head-on restitution of the calibration impact (grain-grain)
+    double e_gw_meas;   ///< same for grain-plate
+    double box;         ///< box side L, sigma
+    long steps_per_period;
+    int rotation;       ///< rotational degrees of freedom integrated (some friction > 0)
+} vb_dem_info;
+void vb_dem_get_info(const vb_dem *w, vb_dem_info *info);
+
+/// One grain's state (sigma, sigma f, rad f, drive periods), full-step velocities.
+typedef struct vb_dem_grain {
+    double x, y, z, vx, vy, vz, wx, wy, wz;
+} vb_dem_grain;
+/// Read grain i (velocities at the current full step).
+int vb_dem_get_grain(const vb_dem *w, size_t i, vb_dem_grain *gr);
+/// Overwrite grain i (tests, prepared states). Contact histories of i are cleared.
+int vb_dem_set_grain(vb_dem *w, size_t i, const vb_dem_grain *gr, vb_err *err);
+
+/// Horizontal temperature T = (m/2) <vx^2 + vy^2>, m (sigma f)^2.
+double vb_dem_temperature(const vb_dem *w);
+/// Mean vertical kinetic energy (m/2) <vz^2>, m (sigma f)^2.
+double vb_dem_vertical_energy(const vb_dem *w);
+/// Total energy: translational + rotational kinetic, gravitational potential (z measured from
+/// 0) and elastic Hertz energy (2/5) K d^2.5 of every contact, m (sigma f)^2 summed over grains.
+/// (The tangential spring energy is not included.)
+double vb_dem_total_energy(const vb_dem *w);
+
+/// Contact counters.
+typedef struct vb_dem_counts {
+    long contacts_gg;    ///< grain-grain contacts at the current step
+    long contacts_floor; ///< grains touching the bottom plate now
+    long contacts_ceil;  ///< grains touching the top plate now
+    long collisions_gg;  ///< grain-grain contacts begun since creation
+    long impacts_floor;  ///< grain-floor contacts begun since creation
+    long impacts_ceil;   ///< grain-ceiling contacts begun since creation
+    long rebuilds;       ///< neighbour list rebuilds since creation
+    size_t pairs;        ///< pairs in the neighbour list
+} vb_dem_counts;
+void vb_dem_get_counts(const vb_dem *w, vb_dem_counts *c);
+
+/// Fractions of grains that touched the floor / ceiling since the previous call (or creation);
+/// resets the per-grain marks.
+void vb_dem_touch_fractions(vb_dem *w, double *floor_frac, double *ceil_frac);
+
+/// Fill a frame (grows it as needed): positions in sigma (x, y wrapped into [0, L)), velocities
+/// in sigma f, plate height, T, time in periods; phase[] when params.phase. 0, or -1 on
+/// allocation failure.
+int vb_dem_fill_frame(const vb_dem *w, vb_frame *f);
+
+/// Hash of the full dynamical state (positions, velocities, spins, contact histories).
+uint64_t vb_dem_hash(const vb_dem *w);
+
+/// Hertz contact time of two bodies (no damping) at impact speed v: 2.943 (5 m* v^2/(4 K))^(2/5) / v
+/// with K = (4/3) E* sqrt(R*). SI in, s out.
+double vb_dem_hertz_time(double m_eff, double R_eff, double E_eff, double v);
+
+/// Dimensionless Tsuji damping c giving head-on restitution e for the leapfrog integration with
+/// dimensionless step dtau = dt / t0 (t0 = d0 / v, d0 = (m* v^2 / K)^(2/5)); dtau = 0: the exact
+/// (continuous-time) relation. Returns c >= 0; *e_meas gets the restitution found.
+double vb_dem_damping_for_restitution(double e, double dtau, double *e_meas);
+
+#ifdef __cplusplus
+}
+#endif
+#endif

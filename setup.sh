@@ -14,7 +14,7 @@ cd "$here"
 mode=${1:-demo}
 [ $# -gt 0 ] && shift
 
-packages=(build-essential cmake pkg-config
+packages=(build-essential cmake pkg-config clang libclang-rt-14-dev libomp-14-dev
           libgsl-dev libconfig-dev libcjson-dev libhdf5-dev hdf5-tools
           libosmesa6-dev libpng-dev libavcodec-dev libavformat-dev libavutil-dev libswscale-dev
           libfreetype-dev fonts-dejavu-core ffmpeg python3 python3-matplotlib python3-h5py python3-numpy)
@@ -50,7 +50,13 @@ case "$mode" in
     (cd build && ctest --output-on-failure -j "$jobs" --timeout 1500)
     build build-asan -DVIBRO_SANITIZE=ON -DVIBRO_BENCH=OFF
     (cd build-asan && ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1 \
-       ctest --output-on-failure -j "$jobs" -L unit --timeout 1500) ;;
+       ctest --output-on-failure -j "$jobs" -L unit --timeout 1500)
+    # a short libFuzzer run of the scene parser (the full campaign: tests/fuzz/README.md)
+    CC=clang cmake -S . -B build-fuzz -DVIBRO_FUZZ=ON -DVIBRO_RENDER=OFF -DVIBRO_TESTS=OFF -DVIBRO_BENCH=OFF -DVIBRO_WERROR=ON
+    cmake --build build-fuzz -j "$jobs" --target fuzz_scene
+    rm -rf build-fuzz/corpus && cp -r tests/fuzz/corpus build-fuzz/corpus
+    LSAN_OPTIONS=suppressions=$here/tests/fuzz/lsan.supp \
+      ./build-fuzz/tests/fuzz/fuzz_scene -max_total_time=60 -timeout=5 build-fuzz/corpus ;;
   bench)
     build build
     for b in build/tests/bench/bench_*; do [ -x "$b" ] && "$b"; done ;;

@@ -1,0 +1,28 @@
+/* Internals shared by vb_render's source files. */
+#ifndef VB_RENDER_INTERNAL_H
+#define VB_RENDER_INTERNAL_H
+
+#include "vibro/render.h"
+
+/* sRGB transfer functions (IEC 61966-2-1), values in [0, 1]. */
+double vb_srgb_to_linear(double c);
+double vb_linear_to_srgb(double c);
+unsigned char vb_linear_to_srgb8(double c);
+/* 256-entry table: sRGB byte -> linear value. */
+const float *vb_srgb_decode_table(void);
+/* Largest excursion of the cyclic map outside [0, 1] in linear RGB before clamping (0 = in gamut). */
+double vb_cyclic_gamut_excess(void);
+
+/* FreeType text, drawn on an RGB image with coverage blended in linear light. */
+typedef struct vb_font vb_font;
+vb_font *vb_font_open(const char *path, vb_err *err);
+void vb_font_close(vb_font *f);
+/* Draw UTF-8 text with the baseline's left end at (x, y) pixels; size = pixel height of the em.
+ * Returns the advance width in pixels. */
+int vb_font_draw(vb_font *f, vb_image *img, const char *utf8, int x, int y, int size, const unsigned char rgb[3]);
+int vb_font_width(vb_font *f, const char *utf8, int size);
+
+/* Filled rectangle (clipped), sRGB colour. */
+void vb_image_fill(vb_image *img, int x, int y, int w, int h, const unsigned char rgb[3]);
+
+#endif

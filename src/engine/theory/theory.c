@@ -93,9 +93,9 @@ vb_theory_params vb_theory_params_default(void) {
     p.tau_s = INFINITY;
     p.m = 1.0;
     p.sigma = 1.0;
-    p.phi_min = 0.05;
+    p.phi_min = 0.02;
     p.phi_max = 0.8;
-    p.phi_step = 0.01;
+    p.phi_step = 0.005;
     p.root_rel_tol = 1e-15;
     p.cell_rel_width = 1e-11;
     p.phi_tol = 1e-13;

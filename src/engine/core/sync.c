@@ -1,0 +1,228 @@
+/* vibro synchronization measures (see vibro/sync.h for the definitions).
+ *
+ * Storage: a ring of the last window * samples_per_period samples, laid out [sample][grain] so
+ * that a push is one contiguous copy. Each sample carries its global index g (samples since
+ * the first push); the Fourier phase uses exp(-2 pi i g / (P S)), i.e. absolute time, so that
+ * phases of different grains are comparable. */
+#include "vibro/sync.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+/* Sort key of the grouping: the sum of z at KEY_SAMPLES samples spread over the window.
+ * Coinciding grains have keys within KEY_SAMPLES tol_z, and a single sample would not do: at
+ * some drive phases every grain can sit at the same height (e.g. on the floor). */
+enum { KEY_SAMPLES = 8 };
+typedef struct { double key; size_t i; } keyed;
+static int by_key(const void *a, const void *b) {
+    const keyed *x = a, *y = b;
+    if (x->key < y->key) return -1;
+    if (x->key > y->key) return 1;
+    return (x->i > y->i) - (x->i < y->i);
+}
+
+struct vb_sync {
+    vb_sync_params p;
+    size_t n;
+    long m;          /* samples in the window: window * S */
+    long count;      /* samples pushed */
+    double *z, *vz;  /* ring [m][n] */
+    int *period;     /* last measurement: period per grain */
+    double *phase;   /* last measurement: phase per grain */
+    int *group;      /* scratch: group id per grain */
+    void *order;     /* scratch: grains sorted by a key (keyed[]) */
+    uint64_t rng;
+};
+
+vb_sync_params vb_sync_params_default(void) {
+    vb_sync_params p;
+    p.samples_per_period = 32;
+    p.window = 16;
+    p.max_period = 8;
+    p.tol_z = 1e-3;
+    p.tol_v = 1e-2;
+    p.seed = 1;
+    return p;
+}
+
+vb_sync *vb_sync_create(size_t n, const vb_sync_params *p, vb_err *err) {
+    if (n == 0) {
+        vb_err_set(err, VB_ERR_INPUT, "sync: number of grains = 0: must be at least 1");
+        return NULL;
+    }
+    if (p->samples_per_period < 4 || p->samples_per_period > 4096) {
+        vb_err_set(err, VB_ERR_INPUT, "sync.samples_per_period = %d: must be in [4, 4096] (samples per drive period)",
+                   p->samples_per_period);
+        return NULL;
+    }
+    if (p->max_period < 1 || p->max_period > 16) {
+        vb_err_set(err, VB_ERR_INPUT, "sync.max_period = %d: must be in [1, 16] (drive periods)", p->max_period);
+        return NULL;
+    }
+    if (p->window < 2 * p->max_period || p->window > 1024) {
+        vb_err_set(err, VB_ERR_INPUT, "sync.window = %d: must be in [2 max_period = %d, 1024] (drive periods)", p->window,
+                   2 * p->max_period);
+        return NULL;
+    }
+    if (!(p->tol_z > 0) || !(p->tol_v > 0)) {
+        vb_err_set(err, VB_ERR_INPUT, "sync.tol_z = %g, sync.tol_v = %g: both must be > 0", p->tol_z, p->tol_v);
+        return NULL;
+    }
+    vb_sync *s = calloc(1, sizeof *s);
+    if (!s) goto oom;
+    s->p = *p;
+    s->n = n;
+    s->m = (long)p->window * p->samples_per_period;
+    s->z = malloc((size_t)s->m * n * sizeof(double));
+    s->vz = malloc((size_t)s->m * n * sizeof(double));
+    s->period = calloc(n, sizeof(int));
+    s->phase = calloc(n, sizeof(double));
+    s->group = malloc(n * sizeof(int));
+    s->order = malloc(n * sizeof(keyed));
+    if (!s->z || !s->vz || !s->period || !s->phase || !s->group || !s->order) goto oom;
+    s->rng = p->seed * 0x9E3779B97F4A7C15ULL + 0x632BE59BD9B4E019ULL;
+    return s;
+oom:
+    vb_sync_destroy(s);
+    vb_err_set(err, VB_ERR_RUNTIME, "sync: out of memory for %zu grains", n);
+    return NULL;
+}
+
+void vb_sync_destroy(vb_sync *s) {
+    if (!s) return;
+    free(s->z);
+    free(s->vz);
+    free(s->period);
+    free(s->phase);
+    free(s->group);
+    free(s->order);
+    free(s);
+}
+
+void vb_sync_push(vb_sync *s, const double *z, const double *vz) {
+    long slot = s->count % s->m;
+    memcpy(s->z + (size_t)slot * s->n, z, s->n * sizeof(double));
+    memcpy(s->vz + (size_t)slot * s->n, vz, s->n * sizeof(double));
+    s->count++;
+}
+
+long vb_sync_samples(const vb_sync *s) { return s->count; }
+int vb_sync_ready(const vb_sync *s) { return s->count >= s->m; }
+const int *vb_sync_periods(const vb_sync *s) { return s->period; }
+const double *vb_sync_phases(const vb_sync *s) { return s->phase; }
+
+/* Sample of grain i with global index g (must lie in the window). */
+static inline double zs(const vb_sync *s, long g, size_t i) { return s->z[(size_t)(g % s->m) * s->n + i]; }
+static inline double vs(const vb_sync *s, long g, size_t i) { return s->vz[(size_t)(g % s->m) * s->n + i]; }
+
+/* Smallest n <= max_period with z, vz repeating after n periods at every sample of the window. */
+static int grain_period(const vb_sync *s, size_t i) {
+    const long S = s->p.samples_per_period, g0 = s->count - s->m, g1 = s->count;
+    for (int n = 1; n <= s->p.max_period; n++) {
+        long lag = n * S;
+        int ok = 1;
+        for (long g = g1 - 1; g >= g0 + lag; g--) {
+            if (fabs(zs(s, g, i) - zs(s, g - lag, i)) > s->p.tol_z || fabs(vs(s, g, i) - vs(s, g - lag, i)) > s->p.tol_v) {
+                ok = 0;
+                break;
+            }
+        }
+        if (ok) return n;
+    }
+    return 0;
+}
+
+/* Phase of z_i at frequency 1 / (P S) per sample over the last P S samples (absolute time). */
+static double grain_phase(const vb_sync *s, size_t i, int P) {
+    const long S = s->p.samples_per_period, len = P * S, g1 = s->count;
+    double re = 0, im = 0;
+    for (long g = g1 - len; g < g1; g++) {
+        double a = -2.0 * M_PI * (double)(g % len) / (double)len;
+        double v = zs(s, g, i);
+        re += v * cos(a);
+        im += v * sin(a);
+    }
+    return atan2(im, re);
+}
+
+static uint64_t next_rand(uint64_t *x) {
+    uint64_t z = (*x += 0x9E3779B97F4A7C15ULL);
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
+    return z ^ (z >> 31);
+}
+
+/* Do grains i and j coincide at every sample of the window? (Every sample, not only the
+ * stroboscopic ones: grains can share z and vz at one drive phase and differ elsewhere.) */
+static int coincide(const vb_sync *s, size_t i, size_t j) {
+    for (long g = s->count - 1; g >= s->count - s->m; g--)
+        if (fabs(zs(s, g, i) - zs(s, g, j)) > s->p.tol_z || fabs(vs(s, g, i) - vs(s, g, j)) > s->p.tol_v) return 0;
+    return 1;
+}
+
+int vb_sync_measure(vb_sync *s, vb_sync_result *r) {
+    memset(r, 0, sizeof *r);
+    if (!vb_sync_ready(s)) return VB_ERR_RUNTIME;
+    const size_t n = s->n;
+    const long S = s->p.samples_per_period;
+    double re = 0, im = 0, rs = 0, is = 0;
+    size_t periodic = 0;
+    for (size_t i = 0; i < n; i++) {
+        int per = grain_period(s, i);
+        int P = per ? per : s->p.window;
+        double th = grain_phase(s, i, P);
+        s->period[i] = per;
+        s->phase[i] = th < 0 ? th + 2 * M_PI : th;
+        if (per) periodic++;
+        r->period_count[per]++;
+        re += cos(th);
+        im += sin(th);
+        /* shuffled control: history shifted by o samples rotates the phase by -2 pi o / (P S) */
+        long o = (long)(next_rand(&s->rng) % (uint64_t)s->m);
+        double ths = th - 2.0 * M_PI * (double)(o % (P * S)) / (double)(P * S);
+        rs += cos(ths);
+        is += sin(ths);
+    }
+    r->s = hypot(re, im) / (double)n;
+    r->s_shuffled = hypot(rs, is) / (double)n;
+    r->s_floor = sqrt(M_PI / (4.0 * (double)n));
+    r->periodic = (double)periodic / (double)n;
+
+    /* groups of coinciding trajectories, leaders in key order */
+    keyed *ord = s->order;
+    for (size_t i = 0; i < n; i++) {
+        double key = 0;
+        for (int k = 0; k < KEY_SAMPLES; k++) key += zs(s, s->count - 1 - (long)k * (s->m / KEY_SAMPLES), i);
+        ord[i].key = key;
+        ord[i].i = i;
+        s->group[i] = -1;
+    }
+    qsort(ord, n, sizeof *ord, by_key);
+    const double key_tol = KEY_SAMPLES * s->p.tol_z;
+    int groups = 0;
+    size_t best = 0;
+    int best_period = 0;
+    for (size_t a = 0; a < n; a++) {
+        size_t i = ord[a].i;
+        if (s->group[i] >= 0) continue;
+        s->group[i] = groups;
+        size_t members = 1;
+        for (size_t b = a + 1; b < n && ord[b].key - ord[a].key <= key_tol; b++) {
+            size_t j = ord[b].i;
+            if (s->group[j] < 0 && coincide(s, i, j)) {
+                s->group[j] = groups;
+                members++;
+            }
+        }
+        if (members > best) {
+            best = members;
+            best_period = s->period[i];
+        }
+        groups++;
+    }
+    r->groups = groups;
+    r->c = (double)best / (double)n;
+    r->c_period = best_period;
+    return VB_OK;
+}

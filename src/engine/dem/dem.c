@@ -16,8 +16,11 @@
  * fix nve/sphere does).
  * Neighbours: a 2D cell grid in x-y builds a Verlet list of pairs within 1 + skin; it is rebuilt
  * when a grain has moved skin/2 in x-y. Contact state is per pair and carried across rebuilds.
- * Threads: pair terms are computed once per pair into per-pair buffers, and each grain gathers
- * its pair terms in pair order: sums are identical for any thread count. */
+ * Threads: each thread owns a fixed range of grains and of pairs. Pair terms are computed once
+ * per pair into per-pair buffers; every thread then adds, to the grains of its range, the terms
+ * of all contacts in pair order (plate terms first): each grain's sum is the same for any thread
+ * count, so results do not depend on it. Grains without contacts take the short path (gravity
+ * kick and drift only), which is most of them in a dilute monolayer. */
 #include "dem_internal.h"
 
 #include <float.h>
@@ -134,9 +137,6 @@ static int pairs_reserve(dem_pairs *P, size_t cap) {
     unsigned char *c = realloc(P->c, cap);
     if (!c) return -1;
     P->c = c;
-    int *gk = realloc(P->gk, 2 * cap * sizeof *gk);
-    if (!gk) return -1;
-    P->gk = gk;
     P->cap = cap;
     return 0;
 }
@@ -144,17 +144,13 @@ static int pairs_reserve(dem_pairs *P, size_t cap) {
 static void pairs_free(dem_pairs *P) {
     free(P->i); free(P->j); free(P->sx); free(P->sy); free(P->hx); free(P->hy); free(P->hz);
     free(P->fx); free(P->fy); free(P->fz); free(P->tx); free(P->ty); free(P->tz); free(P->c);
-    free(P->goff); free(P->gk);
+    free(P->goff);
     memset(P, 0, sizeof *P);
 }
 
 /* Deep copy of the pair list (dst grows as needed). */
-static int pairs_copy(dem_pairs *dst, const dem_pairs *src, size_t ngrains) {
+static int pairs_copy(dem_pairs *dst, const dem_pairs *src) {
     if (pairs_reserve(dst, src->n) != 0) return -1;
-    if (!dst->goff) {
-        dst->goff = malloc((ngrains + 1) * sizeof *dst->goff);
-        if (!dst->goff) return -1;
-    }
     size_t n = src->n;
     memcpy(dst->i, src->i, n * sizeof(int));
     memcpy(dst->j, src->j, n * sizeof(int));
@@ -162,8 +158,6 @@ static int pairs_copy(dem_pairs *dst, const dem_pairs *src, size_t ngrains) {
     double *d[] = {dst->sx, dst->sy, dst->hx, dst->hy, dst->hz, dst->fx, dst->fy, dst->fz, dst->tx, dst->ty, dst->tz};
     for (size_t k = 0; k < sizeof s / sizeof s[0]; k++) memcpy(d[k], s[k], n * sizeof(double));
     memcpy(dst->c, src->c, n);
-    memcpy(dst->goff, src->goff, (ngrains + 1) * sizeof(int));
-    memcpy(dst->gk, src->gk, 2 * n * sizeof(int));
     dst->n = n;
     return 0;
 }
@@ -290,7 +284,7 @@ static int rebuild(vb_dem *w) {
     }
     P->n = np;
 
-    /* Per-grain start of its i-segment, to find old contacts; reuse goff as scratch. */
+    /* Per-grain start of its i-segment, to find the old contacts. */
     {
         memset(P->goff, 0, (n + 1) * sizeof(int));
         for (size_t k = 0; k < np; k++) P->goff[P->i[k] + 1]++;
@@ -310,53 +304,17 @@ static int rebuild(vb_dem *w) {
     free(oi);
     free(oh);
 
-    /* Gather lists: for each grain, the pairs it belongs to in increasing k. */
-    memset(P->goff, 0, (n + 1) * sizeof(int));
-    for (size_t k = 0; k < np; k++) {
-        P->goff[P->i[k] + 1]++;
-        P->goff[P->j[k] + 1]++;
-    }
-    for (size_t i = 0; i < n; i++) P->goff[i + 1] += P->goff[i];
-    int *pos = malloc(n * sizeof *pos);
-    if (!pos) return -1;
-    memcpy(pos, P->goff, n * sizeof *pos);
-    for (size_t k = 0; k < np; k++) {
-        P->gk[pos[P->i[k]]++] = (int)(k << 1);
-        P->gk[pos[P->j[k]]++] = (int)((k << 1) | 1);
-    }
-    free(pos);
     w->rebuilds++;
     return 0;
 }
 
 /* ---------------------------------------------------------------- kernels */
 
-/* Sum of the pair accelerations (and angular accelerations) of grain i, in pair order. */
-static inline void gather(const vb_dem *w, size_t i, double a[3], double al[3]) {
-    const dem_pairs *P = &w->pairs;
-    for (int q = P->goff[i]; q < P->goff[i + 1]; q++) {
-        int e = P->gk[q], k = e >> 1;
-        if (!P->c[k]) continue;
-        if (e & 1) {
-            a[0] -= P->fx[k];
-            a[1] -= P->fy[k];
-            a[2] -= P->fz[k];
-        } else {
-            a[0] += P->fx[k];
-            a[1] += P->fy[k];
-            a[2] += P->fz[k];
-        }
-        al[0] += P->tx[k];
-        al[1] += P->ty[k];
-        al[2] += P->tz[k];
-    }
-}
-
 /* Plate contact of grain i (s = +1 floor, normal +z; s = -1 ceiling, normal -z) with overlap d,
- * plate velocity vw; adds to the acceleration a and angular acceleration al, updates the
- * spring (hx, hy). Returns the normal force. */
-static inline double plate_contact(const vb_dem *w, size_t i, double s, double d, double vw, double *hx,
-                                   double *hy, double a[3], double al[3]) {
+ * plate velocity vw; adds to the acceleration a and angular acceleration al and updates the
+ * spring (hx, hy). */
+static inline void plate_contact(const vb_dem *w, size_t i, double s, double d, double vw, double *hx,
+                                 double *hy, double a[3], double al[3]) {
     double sd = sqrt(d), qd = sqrt(sd);
     double vn = s * (w->vz[i] - vw); /* separation speed along the normal */
     double Fn = w->K_gw * d * sd - w->G_gw * qd * vn;
@@ -386,19 +344,25 @@ static inline double plate_contact(const vb_dem *w, size_t i, double s, double d
         al[0] += s * GRAIN_R * Fy * INV_INERTIA;
         al[1] -= s * GRAIN_R * Fx * INV_INERTIA;
     }
-    return Fn;
 }
 
-/* Wall + gravity acceleration of grain i at the current positions; plate at zb moving at vw.
- * Returns a BAD_* code when the grain overlaps a plate beyond max_overlap or is not finite. */
-static inline int plate_forces(vb_dem *w, size_t i, double zb, double vw, dem_slot *ts) {
+static inline void mark_busy(vb_dem *w, size_t i, dem_slot *ts) {
+    if (!w->busy[i]) {
+        w->busy[i] = 1;
+        ts->bl[ts->nbl++] = (int)i;
+    }
+}
+
+/* Plate forces on grain i at the current position (plate at zb moving at vw): the wall
+ * acceleration goes to aw / tw (zero beforehand) and the grain joins the thread's busy list.
+ * Records an overlap beyond max_overlap in ts. */
+static void plate_grain(vb_dem *w, size_t i, double zb, double vw, dem_slot *ts) {
     double z = w->z[i];
-    double a[3] = {0, 0, -w->g}, al[3] = {0, 0, 0};
+    double a[3] = {0, 0, 0}, al[3] = {0, 0, 0};
     double df = GRAIN_R - (z - zb);
     double dc = GRAIN_R - (zb + w->h - z);
     unsigned char ws = w->wall[i];
     int bad = BAD_NONE;
-    if (isnan(z)) bad = BAD_NAN;
     if (df > 0) {
         if (df > w->max_ov) bad = BAD_FLOOR;
         if (!(ws & W_FLOOR)) ts->nimp_floor++;
@@ -418,25 +382,27 @@ static inline int plate_forces(vb_dem *w, size_t i, double zb, double vw, dem_sl
         w->scx[i] = w->scy[i] = 0;
     }
     w->wall[i] = ws;
-    w->touch[i] |= ws;
-    w->awx[i] = a[0];
-    w->awy[i] = a[1];
-    w->awz[i] = a[2];
-    if (w->rot) {
-        w->twx[i] = al[0];
-        w->twy[i] = al[1];
-        w->twz[i] = al[2];
+    if (ws) {
+        w->touch[i] |= ws;
+        w->awx[i] = a[0];
+        w->awy[i] = a[1];
+        w->awz[i] = a[2];
+        if (w->rot) {
+            w->twx[i] = al[0];
+            w->twy[i] = al[1];
+        }
+        mark_busy(w, i, ts);
     }
     if (bad != BAD_NONE && (long)i < ts->bad) {
         ts->bad = (long)i;
         ts->bad_kind = bad;
-        ts->bad_val = bad == BAD_FLOOR ? df : bad == BAD_CEIL ? dc : z;
+        ts->bad_val = bad == BAD_FLOOR ? df : dc;
     }
-    return bad;
 }
 
-/* Pair k at the current positions and half-step velocities: contact force into the buffers. */
-static inline void pair_force(vb_dem *w, size_t k, dem_slot *ts) {
+/* Pair k at the current positions and half-step velocities: contact force into the pair
+ * buffers; returns 1 when in contact. */
+static inline int pair_force(vb_dem *w, size_t k, dem_slot *ts) {
     dem_pairs *P = &w->pairs;
     int i = P->i[k], j = P->j[k];
     double dx = w->x[i] - w->x[j] + P->sx[k];
@@ -448,7 +414,7 @@ static inline void pair_force(vb_dem *w, size_t k, dem_slot *ts) {
             P->c[k] = 0;
             P->hx[k] = P->hy[k] = P->hz[k] = 0;
         }
-        return;
+        return 0;
     }
     double r = sqrt(r2), inv = 1.0 / r;
     double nx = dx * inv, ny = dy * inv, nz = dz * inv; /* from j to i */
@@ -525,6 +491,7 @@ static inline void pair_force(vb_dem *w, size_t k, dem_slot *ts) {
     P->tx[k] = tx;
     P->ty[k] = ty;
     P->tz[k] = tz;
+    return 1;
 }
 
 static inline void plate_at(const vb_dem *w, long step, double *zb, double *vw) {
@@ -532,6 +499,38 @@ static inline void plate_at(const vb_dem *w, long step, double *zb, double *vw) 
     double ph = TWO_PI * (double)(step % w->spp) / (double)w->spp;
     *zb = w->A * sin(ph);
     *vw = TWO_PI * w->A * cos(ph);
+}
+
+/* Full-step accelerations (gravity, plates, pairs in pair order) into a (6 n: ax ay az, then
+ * angular accelerations). */
+static void total_accel(const vb_dem *w, double *a) {
+    size_t n = w->n;
+    double *ax = a, *ay = a + n, *az = a + 2 * n, *tx = a + 3 * n, *ty = a + 4 * n, *tz = a + 5 * n;
+    for (size_t i = 0; i < n; i++) {
+        ax[i] = w->awx[i];
+        ay[i] = w->awy[i];
+        az[i] = w->awz[i] - w->g;
+        tx[i] = w->rot ? w->twx[i] : 0;
+        ty[i] = w->rot ? w->twy[i] : 0;
+        tz[i] = w->rot ? w->twz[i] : 0;
+    }
+    const dem_pairs *P = &w->pairs;
+    for (size_t k = 0; k < P->n; k++) {
+        if (!P->c[k]) continue;
+        int i = P->i[k], j = P->j[k];
+        ax[i] += P->fx[k];
+        ay[i] += P->fy[k];
+        az[i] += P->fz[k];
+        ax[j] -= P->fx[k];
+        ay[j] -= P->fy[k];
+        az[j] -= P->fz[k];
+        tx[i] += P->tx[k];
+        ty[i] += P->ty[k];
+        tz[i] += P->tz[k];
+        tx[j] += P->tx[k];
+        ty[j] += P->ty[k];
+        tz[j] += P->tz[k];
+    }
 }
 
 /* ---------------------------------------------------------------- checkpoints */
@@ -547,7 +546,7 @@ static int checkpoint_save(vb_dem *w) {
     memcpy(c->g, w->g_block, (size_t)G_NFIELDS * w->n * sizeof(double));
     memcpy(c->wall, w->wall, w->n);
     memcpy(c->touch, w->touch, w->n);
-    if (pairs_copy(&c->pairs, &w->pairs, w->n) != 0) return -1;
+    if (pairs_copy(&c->pairs, &w->pairs) != 0) return -1;
     c->step = w->step;
     c->ncoll = w->ncoll;
     c->nimp_floor = w->nimp_floor;
@@ -562,7 +561,7 @@ static int checkpoint_restore(vb_dem *w) {
     memcpy(w->g_block, c->g, (size_t)G_NFIELDS * w->n * sizeof(double));
     memcpy(w->wall, c->wall, w->n);
     memcpy(w->touch, c->touch, w->n);
-    if (pairs_copy(&w->pairs, &c->pairs, w->n) != 0) return -1;
+    if (pairs_copy(&w->pairs, &c->pairs) != 0) return -1;
     w->step = c->step;
     w->ncoll = c->ncoll;
     w->nimp_floor = c->nimp_floor;
@@ -572,7 +571,24 @@ static int checkpoint_restore(vb_dem *w) {
 
 /* ---------------------------------------------------------------- stepping */
 
-static int threads_of(const vb_dem *w) { return w->nthreads; }
+/* Per-thread buffers: active-contact list (capacity: the pair list's) and busy list (n). */
+static int slots_reserve(vb_dem *w) {
+    for (int t = 0; t < w->nthreads; t++) {
+        dem_slot *ts = &w->slots[t];
+        if (ts->act_cap < w->pairs.cap || !ts->act) {
+            size_t cap = w->pairs.cap ? w->pairs.cap : 1;
+            int *q = realloc(ts->act, cap * sizeof *q);
+            if (!q) return -1;
+            ts->act = q;
+            ts->act_cap = cap;
+        }
+        if (!ts->bl) {
+            ts->bl = malloc(w->n * sizeof *ts->bl);
+            if (!ts->bl) return -1;
+        }
+    }
+    return 0;
+}
 
 /* Forces at the current state (positions, velocities as stored) without moving: used at
  * creation and after vb_dem_set_grain. */
@@ -582,8 +598,15 @@ static void forces_in_place(vb_dem *w) {
     dem_slot *ts = &w->slots[0];
     ts->bad = LONG_MAX;
     long ci = ts->nimp_floor, cc = ts->nimp_ceil, cg = ts->ncoll;
-    for (size_t i = 0; i < w->n; i++) plate_forces(w, i, zb, vw, ts);
+    size_t n = w->n;
+    memset(w->awx, 0, 3 * n * sizeof(double)); /* awx, awy, awz are consecutive fields */
+    memset(w->twx, 0, 3 * n * sizeof(double));
+    memset(w->busy, 0, n);
+    ts->nbl = 0;
+    for (size_t i = 0; i < n; i++) plate_grain(w, i, zb, vw, ts);
     for (size_t k = 0; k < w->pairs.n; k++) pair_force(w, k, ts);
+    memset(w->busy, 0, n);
+    ts->nbl = 0;
     /* contacts present in a prepared state are not counted as collisions */
     ts->nimp_floor = ci;
     ts->nimp_ceil = cc;
@@ -591,69 +614,146 @@ static void forces_in_place(vb_dem *w) {
 }
 
 /* Convert between stored half-step velocities and full-step ones: v_half = v_full - a dt/2. */
-static void shift_velocities(vb_dem *w, double sign) {
+static int shift_velocities(vb_dem *w, double sign) {
+    size_t n = w->n;
+    double *a = malloc(6 * n * sizeof *a);
+    if (!a) return -1;
+    total_accel(w, a);
     double h = 0.5 * w->dt * sign;
-    for (size_t i = 0; i < w->n; i++) {
-        double a[3] = {w->awx[i], w->awy[i], w->awz[i]};
-        double al[3] = {w->rot ? w->twx[i] : 0, w->rot ? w->twy[i] : 0, w->rot ? w->twz[i] : 0};
-        gather(w, i, a, al);
-        w->vx[i] += h * a[0];
-        w->vy[i] += h * a[1];
-        w->vz[i] += h * a[2];
+    for (size_t i = 0; i < n; i++) {
+        w->vx[i] += h * a[i];
+        w->vy[i] += h * a[n + i];
+        w->vz[i] += h * a[2 * n + i];
         if (w->rot) {
-            w->wx[i] += h * al[0];
-            w->wy[i] += h * al[1];
-            w->wz[i] += h * al[2];
+            w->wx[i] += h * a[3 * n + i];
+            w->wy[i] += h * a[4 * n + i];
+            w->wz[i] += h * a[5 * n + i];
         }
     }
+    free(a);
+    return 0;
 }
 
-static void describe_error(const vb_dem *w, long step, int kind, long idx, double val, vb_err *err) {
-    double t = (double)step / (double)w->spp;
-    double tr = (double)w->ck.step / (double)w->spp;
-    switch (kind) {
-    case BAD_FLOOR:
-    case BAD_CEIL:
-        vb_err_set(err, VB_ERR_RUNTIME,
-                   "DEM step %ld (t = %.6f periods): grain %ld overlaps the %s plate by %.4g sigma > "
-                   "dem.max_overlap = %g sigma (grain escaping: time step too large for this impact?); "
-                   "state restored to the last good checkpoint at t = %.6f periods",
-                   step, t, idx, kind == BAD_FLOOR ? "bottom" : "top", val, w->max_ov, tr);
-        break;
-    case BAD_PAIR:
-        vb_err_set(err, VB_ERR_RUNTIME,
-                   "DEM step %ld (t = %.6f periods): grains %d and %d overlap by %.4g sigma > dem.max_overlap = "
-                   "%g sigma (time step too large?); state restored to the last good checkpoint at t = %.6f periods",
-                   step, t, w->pairs.i[idx], w->pairs.j[idx], val, w->max_ov, tr);
-        break;
-    default:
-        vb_err_set(err, VB_ERR_RUNTIME,
-                   "DEM step %ld (t = %.6f periods): grain %ld has a non-finite position (%g); state restored "
-                   "to the last good checkpoint at t = %.6f periods",
-                   step, t, idx, val, tr);
-        break;
-    }
-}
-
-/* Grain with a non-finite x-y position or displacement, or -1. */
-static long find_nonfinite(const vb_dem *w) {
+/* Grain with a non-finite or escaped position, or -1. */
+static long find_escaped(const vb_dem *w, double zb, double zlim) {
     for (size_t i = 0; i < w->n; i++)
-        if (!isfinite(w->x[i]) || !isfinite(w->y[i]) || !isfinite(w->z[i])) return (long)i;
+        if (!isfinite(w->x[i]) || !isfinite(w->y[i]) || !(fabs(w->z[i] - zb - 0.5 * w->h) < zlim)) return (long)i;
     return -1;
+}
+
+/* One thread's share of the per-grain phase of a step: kicks with the contact accelerations
+ * of the previous step (plates first, then pairs in pair order), gravity kick, drift, plate
+ * forces at the new positions. Returns DEM_FLAG_* bits. */
+static int grain_phase(vb_dem *w, dem_slot *ts, size_t g0, size_t g1, double zb, double vw, double zlim) {
+    const int nt = w->nthreads;
+    const double dt = w->dt;
+    const dem_pairs *P = &w->pairs;
+    double *restrict awx = w->awx, *restrict awy = w->awy, *restrict awz = w->awz;
+    double *restrict twx = w->twx, *restrict twy = w->twy, *restrict twz = w->twz;
+    /* pair terms of the grains in [g0, g1), from every thread's active list (in pair order) */
+    for (int t = 0; t < nt; t++) {
+        const dem_slot *os = &w->slots[t];
+        for (size_t q = 0; q < os->nact; q++) {
+            int k = os->act[q];
+            size_t i = (size_t)P->i[k], j = (size_t)P->j[k];
+            if (i >= g0 && i < g1) {
+                awx[i] += P->fx[k];
+                awy[i] += P->fy[k];
+                awz[i] += P->fz[k];
+                twx[i] += P->tx[k];
+                twy[i] += P->ty[k];
+                twz[i] += P->tz[k];
+                mark_busy(w, i, ts);
+            }
+            if (j >= g0 && j < g1) {
+                awx[j] -= P->fx[k];
+                awy[j] -= P->fy[k];
+                awz[j] -= P->fz[k];
+                twx[j] += P->tx[k];
+                twy[j] += P->ty[k];
+                twz[j] += P->tz[k];
+                mark_busy(w, j, ts);
+            }
+        }
+    }
+    /* contact kicks (sparse), then clear the contact accelerations */
+    {
+        double *restrict vx = w->vx, *restrict vy = w->vy, *restrict vz = w->vz;
+        double *restrict wx = w->wx, *restrict wy = w->wy, *restrict wz = w->wz;
+        int rot = w->rot;
+        for (size_t q = 0; q < ts->nbl; q++) {
+            size_t i = (size_t)ts->bl[q];
+            vx[i] += awx[i] * dt;
+            vy[i] += awy[i] * dt;
+            vz[i] += awz[i] * dt;
+            awx[i] = awy[i] = awz[i] = 0;
+            if (rot) {
+                wx[i] += twx[i] * dt;
+                wy[i] += twy[i] * dt;
+                wz[i] += twz[i] * dt;
+                twx[i] = twy[i] = twz[i] = 0;
+            }
+            w->busy[i] = 0;
+        }
+        ts->nbl = 0;
+    }
+    /* gravity kick and drift (vectorisable); flags: moved beyond skin/2, escaped or NaN */
+    int moved = 0, esc = 0;
+    {
+        double *restrict x = w->x, *restrict y = w->y, *restrict z = w->z;
+        double *restrict vx = w->vx, *restrict vy = w->vy, *restrict vz = w->vz;
+        const double *restrict x0 = w->x0, *restrict y0 = w->y0;
+        const double gdt = w->g * dt, lim2 = 0.25 * w->p.skin * w->p.skin, zmid = zb + 0.5 * w->h;
+        for (size_t i = g0; i < g1; i++) {
+            double v = vz[i] - gdt;
+            vz[i] = v;
+            double xn = x[i] + vx[i] * dt, yn = y[i] + vy[i] * dt, zn = z[i] + v * dt;
+            x[i] = xn;
+            y[i] = yn;
+            z[i] = zn;
+            double ddx = xn - x0[i], ddy = yn - y0[i];
+            moved |= !(ddx * ddx + ddy * ddy <= lim2);
+            esc |= !(fabs(zn - zmid) < zlim);
+        }
+    }
+    /* plate forces where a grain touches a plate or just left one */
+    {
+        const double *restrict z = w->z;
+        const unsigned char *restrict wall = w->wall;
+        const double zlo = zb + GRAIN_R, zhi = zb + w->h - GRAIN_R;
+        for (size_t i = g0; i < g1; i++)
+            if (z[i] < zlo || z[i] > zhi || wall[i]) plate_grain(w, i, zb, vw, ts);
+    }
+    return (moved ? DEM_FLAG_MOVED : 0) | (esc || ts->bad != LONG_MAX ? DEM_FLAG_ERR : 0);
+}
+
+/* Prepare the per-thread lists at the start of a chunk: active contacts of the thread's pair
+ * range, busy grains (in plate contact) of its grain range. */
+static void chunk_lists(vb_dem *w, int tid) {
+    int nt = w->nthreads;
+    dem_slot *ts = &w->slots[tid];
+    size_t np = w->pairs.n, k0 = np * (size_t)tid / (size_t)nt, k1 = np * (size_t)(tid + 1) / (size_t)nt;
+    ts->nact = 0;
+    for (size_t k = k0; k < k1; k++)
+        if (w->pairs.c[k]) ts->act[ts->nact++] = (int)k;
+    size_t n = w->n, g0 = n * (size_t)tid / (size_t)nt, g1 = n * (size_t)(tid + 1) / (size_t)nt;
+    ts->nbl = 0;
+    for (size_t i = g0; i < g1; i++) {
+        w->busy[i] = 0;
+        if (w->wall[i]) mark_busy(w, i, ts);
+    }
 }
 
 /* Run nsteps steps in one parallel region. Returns VB_OK or VB_ERR_RUNTIME (err filled). */
 static int run_chunk(vb_dem *w, long nsteps, vb_err *err) {
-    int nt = threads_of(w);
+    int nt = w->nthreads;
     size_t n = w->n;
-    double dt = w->dt;
-    double lim2 = 0.25 * w->p.skin * w->p.skin;
+    double zlim = 0.5 * w->h + 0.5; /* centre beyond a plate's surface plus a radius: escaped */
     long done = 0;
-    int fail = 0;
+    int fail = 0, fail_kind = BAD_NONE, rebuild_fail = 0;
     long fail_step = 0, fail_idx = 0;
-    int fail_kind = BAD_NONE;
     double fail_val = 0;
-    int rebuild_fail = 0;
+    if (slots_reserve(w) != 0) return vb_err_set(err, VB_ERR_RUNTIME, "DEM: out of memory");
     for (int t = 0; t < nt; t++) w->slots[t].bad = LONG_MAX;
 
 #pragma omp parallel num_threads(nt)
@@ -664,53 +764,35 @@ static int run_chunk(vb_dem *w, long nsteps, vb_err *err) {
         int tid = 0;
 #endif
         dem_slot *ts = &w->slots[tid];
+        size_t g0 = n * (size_t)tid / (size_t)nt, g1 = n * (size_t)(tid + 1) / (size_t)nt;
+        chunk_lists(w, tid);
+#pragma omp barrier
         for (long s = 0; s < nsteps; s++) {
             long stepn = w->step + s + 1;
             double zb, vw;
             plate_at(w, stepn, &zb, &vw);
-            ts->flag = 0;
-            /* kick (a(t) dt) + drift, then plate forces at t + dt */
-#pragma omp for schedule(static)
-            for (size_t i = 0; i < n; i++) {
-                double a[3] = {w->awx[i], w->awy[i], w->awz[i]};
-                double al[3] = {0, 0, 0};
-                if (w->rot) {
-                    al[0] = w->twx[i];
-                    al[1] = w->twy[i];
-                    al[2] = w->twz[i];
-                }
-                gather(w, i, a, al);
-                double vx = w->vx[i] + a[0] * dt, vy = w->vy[i] + a[1] * dt, vz = w->vz[i] + a[2] * dt;
-                w->vx[i] = vx;
-                w->vy[i] = vy;
-                w->vz[i] = vz;
-                double x = w->x[i] + vx * dt, y = w->y[i] + vy * dt;
-                w->x[i] = x;
-                w->y[i] = y;
-                w->z[i] += vz * dt;
-                if (w->rot) {
-                    w->wx[i] += al[0] * dt;
-                    w->wy[i] += al[1] * dt;
-                    w->wz[i] += al[2] * dt;
-                }
-                double ddx = x - w->x0[i], ddy = y - w->y0[i];
-                if (!(ddx * ddx + ddy * ddy <= lim2)) ts->flag |= DEM_FLAG_MOVED;
-                if (plate_forces(w, i, zb, vw, ts) != BAD_NONE) ts->flag |= DEM_FLAG_ERR;
-            }
+            ts->flag = grain_phase(w, ts, g0, g1, zb, vw, zlim);
+#pragma omp barrier
             int any = 0;
             for (int t = 0; t < nt; t++) any |= w->slots[t].flag;
-            if (any & DEM_FLAG_ERR) break;
-            if (any & DEM_FLAG_MOVED) {
+            if (any & DEM_FLAG_ERR) {
 #pragma omp single
                 {
-                    long bad = find_nonfinite(w);
+                    long bad = find_escaped(w, zb, zlim);
                     if (bad >= 0) {
                         fail = 1;
                         fail_kind = BAD_NAN;
                         fail_idx = bad;
                         fail_step = stepn;
-                        fail_val = w->x[bad];
-                    } else if (rebuild(w) != 0) {
+                        fail_val = w->z[bad];
+                    }
+                }
+                break; /* plate overlaps are resolved after the region */
+            }
+            if (any & DEM_FLAG_MOVED) {
+#pragma omp single
+                {
+                    if (rebuild(w) != 0 || slots_reserve(w) != 0) {
                         fail = 1;
                         rebuild_fail = 1;
                     }
@@ -718,17 +800,19 @@ static int run_chunk(vb_dem *w, long nsteps, vb_err *err) {
                 if (fail) break;
             }
             size_t np = w->pairs.n;
-#pragma omp for schedule(static)
-            for (size_t k = 0; k < np; k++) pair_force(w, k, ts);
+            size_t k0 = np * (size_t)tid / (size_t)nt, k1 = np * (size_t)(tid + 1) / (size_t)nt;
+            ts->nact = 0;
+            for (size_t k = k0; k < k1; k++)
+                if (pair_force(w, k, ts)) ts->act[ts->nact++] = (int)k;
+#pragma omp barrier
             int perr = 0;
             for (int t = 0; t < nt; t++) perr |= w->slots[t].bad != LONG_MAX;
             if (perr) break;
-#pragma omp master
-            done = s + 1;
+            if (tid == 0) done = s + 1;
         }
     }
     if (!fail) {
-        /* a plate or pair error: the lowest index over threads, plates first */
+        /* a plate or pair error: plates first, then the lowest index */
         long best = LONG_MAX;
         int kind = BAD_NONE;
         double val = 0;
@@ -761,6 +845,7 @@ static int run_chunk(vb_dem *w, long nsteps, vb_err *err) {
         w->step += nsteps;
         return VB_OK;
     }
+    double t = (double)fail_step / (double)w->spp;
     if (rebuild_fail) {
         checkpoint_restore(w);
         return vb_err_set(err, VB_ERR_RUNTIME, "DEM: out of memory while rebuilding the neighbour list");
@@ -769,16 +854,24 @@ static int run_chunk(vb_dem *w, long nsteps, vb_err *err) {
         /* name the grains before the pair list is replaced by the checkpoint's */
         int gi = w->pairs.i[fail_idx], gj = w->pairs.j[fail_idx];
         checkpoint_restore(w);
-        double t = (double)fail_step / (double)w->spp, tr = (double)w->step / (double)w->spp;
         return vb_err_set(err, VB_ERR_RUNTIME,
                           "DEM step %ld (t = %.6f periods): grains %d and %d overlap by %.4g sigma > "
-                          "dem.max_overlap = %g sigma (time step too large?); state restored to the last good "
-                          "checkpoint at t = %.6f periods",
-                          fail_step, t, gi, gj, fail_val, w->max_ov, tr);
+                          "dem.max_overlap = %g sigma (time step too large for this impact?); state restored to "
+                          "the last good checkpoint at t = %.6f periods",
+                          fail_step, t, gi, gj, fail_val, w->max_ov, vb_dem_time(w));
     }
     checkpoint_restore(w);
-    describe_error(w, fail_step, fail_kind, fail_idx, fail_val, err);
-    return VB_ERR_RUNTIME;
+    if (fail_kind == BAD_FLOOR || fail_kind == BAD_CEIL)
+        return vb_err_set(err, VB_ERR_RUNTIME,
+                          "DEM step %ld (t = %.6f periods): grain %ld overlaps the %s plate by %.4g sigma > "
+                          "dem.max_overlap = %g sigma (time step too large for this impact?); state restored to the "
+                          "last good checkpoint at t = %.6f periods",
+                          fail_step, t, fail_idx, fail_kind == BAD_FLOOR ? "bottom" : "top", fail_val, w->max_ov,
+                          vb_dem_time(w));
+    return vb_err_set(err, VB_ERR_RUNTIME,
+                      "DEM step %ld (t = %.6f periods): grain %ld escaped the plates or is not finite (z = %g sigma); "
+                      "state restored to the last good checkpoint at t = %.6f periods",
+                      fail_step, t, fail_idx, fail_val, vb_dem_time(w));
 }
 
 int vb_dem_step(vb_dem *w, long nsteps, vb_err *err) {
@@ -805,7 +898,7 @@ int vb_dem_step(vb_dem *w, long nsteps, vb_err *err) {
 
 int vb_dem_run_until(vb_dem *w, double t, vb_err *err) {
     double target = ceil(t * (double)w->spp - 1e-9);
-    if (target > 9e18) return vb_err_set(err, VB_ERR_INPUT, "DEM run_until: t = %g periods is out of range", t);
+    if (!(target < 9e18)) return vb_err_set(err, VB_ERR_INPUT, "DEM run_until: t = %g periods is out of range", t);
     long n = (long)target - w->step;
     return vb_dem_step(w, n, err);
 }
@@ -909,10 +1002,11 @@ vb_dem *vb_dem_create(const vb_dem_params *p, vb_err *err) {
     w->g_block = calloc((size_t)G_NFIELDS * w->n, sizeof(double));
     w->wall = calloc(w->n, 1);
     w->touch = calloc(w->n, 1);
+    w->busy = calloc(w->n, 1);
     w->cell_start = malloc(((size_t)w->nc * (size_t)w->nc + 1) * sizeof(int));
     w->cell_list = malloc(w->n * sizeof(int));
     w->slots = calloc((size_t)w->nthreads, sizeof(dem_slot));
-    if (!w->g_block || !w->wall || !w->touch || !w->cell_start || !w->cell_list || !w->slots) {
+    if (!w->g_block || !w->wall || !w->touch || !w->busy || !w->cell_start || !w->cell_list || !w->slots) {
         vb_dem_destroy(w);
         vb_err_set(err, VB_ERR_RUNTIME, "DEM: out of memory for %zu grains", (size_t)p->N);
         return NULL;
@@ -938,8 +1032,17 @@ vb_dem *vb_dem_create(const vb_dem_params *p, vb_err *err) {
         return NULL;
     }
     w->rebuilds = 0;
+    if (slots_reserve(w) != 0) {
+        vb_dem_destroy(w);
+        vb_err_set(err, VB_ERR_RUNTIME, "DEM: out of memory");
+        return NULL;
+    }
     forces_in_place(w);
-    shift_velocities(w, -1.0);
+    if (shift_velocities(w, -1.0) != 0) {
+        vb_dem_destroy(w);
+        vb_err_set(err, VB_ERR_RUNTIME, "DEM: out of memory");
+        return NULL;
+    }
     return w;
 }
 
@@ -950,6 +1053,12 @@ void vb_dem_destroy(vb_dem *w) {
     free(w->touch);
     free(w->cell_start);
     free(w->cell_list);
+    free(w->busy);
+    if (w->slots)
+        for (int t = 0; t < w->nthreads; t++) {
+            free(w->slots[t].act);
+            free(w->slots[t].bl);
+        }
     free(w->slots);
     pairs_free(&w->pairs);
     free(w->ck.g);
@@ -974,33 +1083,37 @@ double vb_dem_floor(const vb_dem *w) {
 }
 void vb_dem_get_info(const vb_dem *w, vb_dem_info *info) { *info = w->info; }
 
-/* Full-step velocity and spin of grain i: v(t) = v(t - dt/2) + a(t) dt / 2. */
-static void full_velocity(const vb_dem *w, size_t i, double v[3], double om[3]) {
-    double a[3] = {w->awx[i], w->awy[i], w->awz[i]};
-    double al[3] = {w->rot ? w->twx[i] : 0, w->rot ? w->twy[i] : 0, w->rot ? w->twz[i] : 0};
-    gather(w, i, a, al);
+/* Full-step velocities and spins of every grain, v(t) = v(t - dt/2) + a(t) dt / 2, into a
+ * malloc'd array of 6 n (vx, vy, vz, wx, wy, wz blocks); NULL when out of memory. */
+static double *full_velocities(const vb_dem *w) {
+    size_t n = w->n;
+    double *a = malloc(6 * n * sizeof *a);
+    if (!a) return NULL;
+    total_accel(w, a);
     double h = 0.5 * w->dt;
-    v[0] = w->vx[i] + h * a[0];
-    v[1] = w->vy[i] + h * a[1];
-    v[2] = w->vz[i] + h * a[2];
-    om[0] = w->wx[i] + (w->rot ? h * al[0] : 0);
-    om[1] = w->wy[i] + (w->rot ? h * al[1] : 0);
-    om[2] = w->wz[i] + (w->rot ? h * al[2] : 0);
+    const double *v[6] = {w->vx, w->vy, w->vz, w->wx, w->wy, w->wz};
+    for (int c = 0; c < 6; c++) {
+        double *ac = a + (size_t)c * n;
+        for (size_t i = 0; i < n; i++) ac[i] = v[c][i] + (c < 3 || w->rot ? h * ac[i] : 0);
+    }
+    return a;
 }
 
 int vb_dem_get_grain(const vb_dem *w, size_t i, vb_dem_grain *gr) {
     if (i >= w->n) return -1;
-    double v[3], om[3];
-    full_velocity(w, i, v, om);
+    double *v = full_velocities(w);
+    if (!v) return -1;
+    size_t n = w->n;
     gr->x = w->x[i];
     gr->y = w->y[i];
     gr->z = w->z[i];
-    gr->vx = v[0];
-    gr->vy = v[1];
-    gr->vz = v[2];
-    gr->wx = om[0];
-    gr->wy = om[1];
-    gr->wz = om[2];
+    gr->vx = v[i];
+    gr->vy = v[n + i];
+    gr->vz = v[2 * n + i];
+    gr->wx = v[3 * n + i];
+    gr->wy = v[4 * n + i];
+    gr->wz = v[5 * n + i];
+    free(v);
     return 0;
 }
 
@@ -1010,7 +1123,7 @@ int vb_dem_set_grain(vb_dem *w, size_t i, const vb_dem_grain *gr, vb_err *err) {
     for (size_t k = 0; k < sizeof vals / sizeof vals[0]; k++)
         if (!isfinite(vals[k])) return vb_err_set(err, VB_ERR_INPUT, "DEM set_grain: component %zu is not finite", k);
     /* back to full-step velocities, change the grain, rebuild, recompute forces, back to half steps */
-    shift_velocities(w, 1.0);
+    if (shift_velocities(w, 1.0) != 0) return vb_err_set(err, VB_ERR_RUNTIME, "DEM: out of memory");
     w->x[i] = gr->x;
     w->y[i] = gr->y;
     w->z[i] = gr->z;
@@ -1027,46 +1140,44 @@ int vb_dem_set_grain(vb_dem *w, size_t i, const vb_dem_grain *gr, vb_err *err) {
             w->pairs.c[k] = 0;
             w->pairs.hx[k] = w->pairs.hy[k] = w->pairs.hz[k] = 0;
         }
-    if (rebuild(w) != 0) return vb_err_set(err, VB_ERR_RUNTIME, "DEM: out of memory for the neighbour list");
+    if (rebuild(w) != 0 || slots_reserve(w) != 0)
+        return vb_err_set(err, VB_ERR_RUNTIME, "DEM: out of memory for the neighbour list");
     forces_in_place(w);
-    shift_velocities(w, -1.0);
+    if (shift_velocities(w, -1.0) != 0) return vb_err_set(err, VB_ERR_RUNTIME, "DEM: out of memory");
     return VB_OK;
 }
 
-double vb_dem_temperature(const vb_dem *w) {
+static double mean_square(const vb_dem *w, int c0, int c1) {
+    double *v = full_velocities(w);
+    if (!v) return NAN;
+    size_t n = w->n;
     double s = 0;
-    for (size_t i = 0; i < w->n; i++) {
-        double v[3], om[3];
-        full_velocity(w, i, v, om);
-        s += v[0] * v[0] + v[1] * v[1];
-    }
-    return 0.5 * s / (double)w->n;
+    for (int c = c0; c <= c1; c++)
+        for (size_t i = 0; i < n; i++) s += v[(size_t)c * n + i] * v[(size_t)c * n + i];
+    free(v);
+    return s / (double)n;
 }
 
-double vb_dem_vertical_energy(const vb_dem *w) {
-    double s = 0;
-    for (size_t i = 0; i < w->n; i++) {
-        double v[3], om[3];
-        full_velocity(w, i, v, om);
-        s += v[2] * v[2];
-    }
-    return 0.5 * s / (double)w->n;
-}
+double vb_dem_temperature(const vb_dem *w) { return 0.5 * mean_square(w, 0, 1); }
+double vb_dem_vertical_energy(const vb_dem *w) { return 0.5 * mean_square(w, 2, 2); }
 
 double vb_dem_total_energy(const vb_dem *w) {
     double zb, vw;
     plate_at(w, w->step, &zb, &vw);
+    double *v = full_velocities(w);
+    if (!v) return NAN;
+    size_t n = w->n;
     double e = 0;
-    for (size_t i = 0; i < w->n; i++) {
-        double v[3], om[3];
-        full_velocity(w, i, v, om);
-        e += 0.5 * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
-        e += 0.5 / INV_INERTIA * (om[0] * om[0] + om[1] * om[1] + om[2] * om[2]);
-        e += w->g * w->z[i];
+    for (size_t i = 0; i < n; i++) {
+        double s = 0, r = 0;
+        for (int c = 0; c < 3; c++) s += v[(size_t)c * n + i] * v[(size_t)c * n + i];
+        for (int c = 3; c < 6; c++) r += v[(size_t)c * n + i] * v[(size_t)c * n + i];
+        e += 0.5 * s + 0.5 / INV_INERTIA * r + w->g * w->z[i];
         double df = GRAIN_R - (w->z[i] - zb), dc = GRAIN_R - (zb + w->h - w->z[i]);
         if (df > 0) e += 0.4 * w->K_gw * df * df * sqrt(df);
         if (dc > 0) e += 0.4 * w->K_gw * dc * dc * sqrt(dc);
     }
+    free(v);
     const dem_pairs *P = &w->pairs;
     for (size_t k = 0; k < P->n; k++) {
         int i = P->i[k], j = P->j[k];
@@ -1125,21 +1236,23 @@ int vb_dem_fill_frame(const vb_dem *w, vb_frame *f) {
     f->sigma = 1.0;
     f->phi = w->p.phi;
     f->tau_s = 0;
+    double *v = full_velocities(w);
+    if (!v) return -1;
     double s = 0, L = w->L;
-    for (size_t i = 0; i < w->n; i++) {
-        double v[3], om[3];
-        full_velocity(w, i, v, om);
+    size_t n = w->n;
+    for (size_t i = 0; i < n; i++) {
         double x = w->x[i] - L * floor(w->x[i] / L), y = w->y[i] - L * floor(w->y[i] / L);
         f->x[i] = x < L ? x : 0;
         f->y[i] = y < L ? y : 0;
         f->z[i] = w->z[i];
-        f->vx[i] = v[0];
-        f->vy[i] = v[1];
-        f->vz[i] = v[2];
+        f->vx[i] = v[i];
+        f->vy[i] = v[n + i];
+        f->vz[i] = v[2 * n + i];
         f->phase[i] = 0;
         f->since[i] = 0;
-        s += v[0] * v[0] + v[1] * v[1];
+        s += v[i] * v[i] + v[n + i] * v[n + i];
     }
+    free(v);
     f->T = 0.5 * s / (double)w->n;
     f->has_phase = 0;
     f->has_since = 0;

@@ -8,8 +8,9 @@
 
 /* Per-grain double fields, one array each (structure of arrays), all in one block so that a
  * checkpoint is a single memcpy. Velocities and spins are stored at half steps (leapfrog form
- * of velocity Verlet); the accelerations from walls + gravity (aw*) and the wall torques / I
- * (tw*) are those of the current full step; pair accelerations live in the pair arrays. */
+ * of velocity Verlet). Between steps aw* / tw* hold the plate accelerations and angular
+ * accelerations of the current full step (zero for grains off the plates; gravity is not
+ * included); pair terms live in the pair arrays. During a step they also collect the pair terms. */
 enum {
     G_X, G_Y, G_Z, G_VX, G_VY, G_VZ, G_WX, G_WY, G_WZ,
     G_AWX, G_AWY, G_AWZ, G_TWX, G_TWY, G_TWZ,
@@ -30,11 +31,7 @@ typedef struct dem_pairs {
     double *fx, *fy, *fz;     /* acceleration of i (= force, m = 1); j gets minus */
     double *tx, *ty, *tz;     /* angular acceleration of i and of j (equal for equal spheres) */
     unsigned char *c;         /* 1 while in contact */
-    /* Per-grain gather lists (CSR): entries (k << 1) | (grain is j), ordered by k, so every grain
-     * sums its pair terms in the same order whatever the thread count. */
-    int *goff;                /* n_grains + 1 */
-    int *gk;                  /* 2 n */
-    size_t gcap;
+    int *goff;                /* n_grains + 1: start of each grain's i-segment (rebuild scratch) */
 } dem_pairs;
 
 /* One thread's counters and error reports, padded against false sharing. */
@@ -44,6 +41,10 @@ typedef struct dem_slot {
     long bad;                 /* lowest grain / pair index with an error */
     int bad_kind;
     double bad_val;
+    int *act;                 /* contacts (pair indices) found by this thread in its pair range */
+    size_t nact, act_cap;
+    int *bl;                  /* busy grains of this thread's range: nonzero contact acceleration */
+    size_t nbl;
     char pad[64];
 } dem_slot;
 
@@ -80,6 +81,7 @@ struct vb_dem {
     double *x, *y, *z, *vx, *vy, *vz, *wx, *wy, *wz;
     double *awx, *awy, *awz, *twx, *twy, *twz, *x0, *y0, *sfx, *sfy, *scx, *scy;
     unsigned char *wall, *touch;
+    unsigned char *busy;      /* grain is on its thread's busy list */
 
     dem_pairs pairs;
     /* cell grid scratch */

@@ -1,0 +1,196 @@
+/* bench_dem: DEM grain-steps per second of vibro (1 and 2 threads) side by side with LAMMPS
+ * (Debian's lmp, GRANULAR package: pair granular hertz/material + mindlin + tsuji, fix wall/gran
+ * with wiggle, fix nve/sphere) on the same system: the same initial state (written as a LAMMPS
+ * data file), the same time step, N = 1000 and 20000, phi = 0.3, h = 1.88, A = 0.105 sigma,
+ * default steel. Each measurement is repeated and the median taken; the runs of one size are
+ * interleaved so that the ratios compare like with like on a shared machine.
+ *
+ *   bench_dem [--csv FILE] [--lammps-input FILE] [--lmp PATH] [--reps R] [--quick]
+ *
+ * Prints a CSV (engine,N,threads,steps,wall_s,grain_steps_per_s,ratio_vs_lammps,ratio_vs_1thread)
+ * on stdout and into FILE. */
+#include "vibro/dem.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+static const char *default_input(void) {
+    static char buf[1024];
+    const char *src = __FILE__;
+    const char *slash = strrchr(src, '/');
+    size_t len = slash ? (size_t)(slash - src) : 0;
+    snprintf(buf, sizeof buf, "%.*s%slammps/in.vibro_dem", (int)len, src, len ? "/" : "");
+    return buf;
+}
+
+static vb_dem_params bench_params(long N, int threads) {
+    vb_dem_params p = vb_dem_params_default();
+    p.N = N;
+    p.phi = 0.3;
+    p.h = 1.88;
+    p.A = 0.105;
+    p.threads = threads;
+    p.seed = 2385;
+    return p;
+}
+
+/* Steps to run and time, for the vibro engine. */
+static double time_vibro(long N, int threads, long warm, long steps, vb_dem_info *info) {
+    vb_dem_params p = bench_params(N, threads);
+    vb_err err;
+    vb_dem *w = vb_dem_create(&p, &err);
+    if (!w) {
+        fprintf(stderr, "bench_dem: %s\n", err.msg);
+        exit(1);
+    }
+    if (info) vb_dem_get_info(w, info);
+    if (vb_dem_step(w, warm, &err) != VB_OK) {
+        fprintf(stderr, "bench_dem: %s\n", err.msg);
+        exit(1);
+    }
+    double t0 = vb_wall_time();
+    if (vb_dem_step(w, steps, &err) != VB_OK) {
+        fprintf(stderr, "bench_dem: %s\n", err.msg);
+        exit(1);
+    }
+    double el = vb_wall_time() - t0;
+    vb_dem_destroy(w);
+    return el;
+}
+
+/* Write vibro's initial state of the bench system as a LAMMPS data file (SI). */
+static int write_data(const char *path, long N, double *dt_s) {
+    vb_dem_params p = bench_params(N, 1);
+    vb_err err;
+    vb_dem *w = vb_dem_create(&p, &err);
+    if (!w) {
+        fprintf(stderr, "bench_dem: %s\n", err.msg);
+        return -1;
+    }
+    vb_frame *f = vb_frame_create((size_t)N);
+    if (!f || vb_dem_fill_frame(w, f) != 0) return -1;
+    vb_dem_info info;
+    vb_dem_get_info(w, &info);
+    *dt_s = info.dt_s;
+    FILE *o = fopen(path, "w");
+    if (!o) return -1;
+    double s = p.sigma, vs = p.sigma * p.f, L = f->lx * s;
+    double rho = p.m / (M_PI / 6.0 * s * s * s);
+    fprintf(o, "vibro bench_dem initial state (N = %ld, phi = %g)\n\n%ld atoms\n1 atom types\n\n", N, p.phi, N);
+    fprintf(o, "0 %.17g xlo xhi\n0 %.17g ylo yhi\n%.17g %.17g zlo zhi\n\nAtoms # sphere\n\n", L, L,
+            -(p.A + 1.0) * s, (p.h + p.A + 1.0) * s);
+    for (long i = 0; i < N; i++)
+        fprintf(o, "%ld 1 %.17g %.17g %.17g %.17g %.17g\n", i + 1, s, rho, f->x[i] * s, f->y[i] * s, f->z[i] * s);
+    fprintf(o, "\nVelocities\n\n");
+    for (long i = 0; i < N; i++)
+        fprintf(o, "%ld %.17g %.17g %.17g 0 0 0\n", i + 1, f->vx[i] * vs, f->vy[i] * vs, f->vz[i] * vs);
+    fclose(o);
+    vb_frame_destroy(f);
+    vb_dem_destroy(w);
+    return 0;
+}
+
+/* Run LAMMPS on one core; returns its "Loop time" in s, or -1. */
+static double time_lammps(const char *lmp, const char *input, long N, long steps) {
+    char data[256], log[256], cmd[4096];
+    snprintf(data, sizeof data, "/tmp/vibro_bench_dem_%d_%ld.data", (int)getpid(), N);
+    snprintf(log, sizeof log, "/tmp/vibro_bench_dem_%d_%ld.log", (int)getpid(), N);
+    double dt_s;
+    if (write_data(data, N, &dt_s) != 0) return -1;
+    vb_dem_params p = bench_params(N, 1);
+    snprintf(cmd, sizeof cmd,
+             "OMP_NUM_THREADS=1 %s -nocite -screen none -log %s -in %s -var data %s -var E %.17g -var nu %.17g "
+             "-var e %.17g -var mu %.17g -var h %.17g -var A %.17g -var T %.17g -var g %.17g -var dt %.17g "
+             "-var skin %.17g -var steps %ld",
+             lmp, log, input, data, p.E, p.nu, p.e_gg, p.mu_gg, p.h * p.sigma, p.A * p.sigma, 1.0 / p.f, p.g, dt_s,
+             p.skin * p.sigma, steps);
+    int rc = system(cmd);
+    double loop = -1;
+    FILE *in = fopen(log, "r");
+    if (rc == 0 && in) {
+        char line[1024];
+        while (fgets(line, sizeof line, in)) {
+            double t;
+            if (sscanf(line, "Loop time of %lf", &t) == 1) loop = t;
+        }
+    }
+    if (in) fclose(in);
+    if (loop < 0) fprintf(stderr, "bench_dem: LAMMPS run failed (exit %d), see %s\n", rc, log);
+    else {
+        remove(log);
+    }
+    remove(data);
+    return loop;
+}
+
+static int cmp_double(const void *a, const void *b) {
+    double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
+}
+
+static double median(double *v, int n) {
+    qsort(v, (size_t)n, sizeof *v, cmp_double);
+    return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+int main(int argc, char **argv) {
+    const char *csv = NULL, *input = default_input(), *lmp = "/usr/bin/lmp";
+    int reps = 3, quick = 0;
+    for (int a = 1; a < argc; a++) {
+        if (!strcmp(argv[a], "--csv") && a + 1 < argc) csv = argv[++a];
+        else if (!strcmp(argv[a], "--lammps-input") && a + 1 < argc) input = argv[++a];
+        else if (!strcmp(argv[a], "--lmp") && a + 1 < argc) lmp = argv[++a];
+        else if (!strcmp(argv[a], "--reps") && a + 1 < argc) reps = atoi(argv[++a]);
+        else if (!strcmp(argv[a], "--quick")) quick = 1;
+        else {
+            fprintf(stderr, "usage: bench_dem [--csv FILE] [--lammps-input FILE] [--lmp PATH] [--reps R] [--quick]\n");
+            return 2;
+        }
+    }
+    if (reps < 1 || reps > 20) reps = 3;
+    int have_lmp = access(lmp, X_OK) == 0 && access(input, R_OK) == 0;
+    if (!have_lmp) fprintf(stderr, "bench_dem: %s or %s not found: LAMMPS reference skipped\n", lmp, input);
+
+    long sizes[2] = {1000, 20000};
+    long steps_v[2] = {quick ? 10000 : 60000, quick ? 1000 : 5000};
+    long steps_l[2] = {quick ? 5000 : 20000, quick ? 500 : 2000};
+    char out[8192];
+    size_t len = 0;
+    len += (size_t)snprintf(out + len, sizeof out - len,
+                            "engine,N,threads,steps,wall_s,grain_steps_per_s,ratio_vs_lammps,ratio_vs_1thread\n");
+    for (int s = 0; s < 2; s++) {
+        long N = sizes[s];
+        double t1[20], t2[20], tl[20];
+        vb_dem_info info;
+        for (int r = 0; r < reps; r++) {
+            t1[r] = time_vibro(N, 1, 2000, steps_v[s], &info);
+            tl[r] = have_lmp ? time_lammps(lmp, input, N, steps_l[s]) : -1;
+            t2[r] = time_vibro(N, 2, 2000, steps_v[s], NULL);
+        }
+        double m1 = median(t1, reps), m2 = median(t2, reps), ml = have_lmp ? median(tl, reps) : -1;
+        double r1 = (double)N * (double)steps_v[s] / m1, r2 = (double)N * (double)steps_v[s] / m2;
+        double rl = ml > 0 ? (double)N * (double)steps_l[s] / ml : NAN;
+        len += (size_t)snprintf(out + len, sizeof out - len, "lammps,%ld,1,%ld,%.4g,%.4g,1,\n", N, steps_l[s], ml, rl);
+        len += (size_t)snprintf(out + len, sizeof out - len, "vibro,%ld,1,%ld,%.4g,%.4g,%.3f,1\n", N, steps_v[s], m1, r1,
+                                r1 / rl);
+        len += (size_t)snprintf(out + len, sizeof out - len, "vibro,%ld,2,%ld,%.4g,%.4g,%.3f,%.3f\n", N, steps_v[s], m2,
+                                r2, r2 / rl, r2 / r1);
+        fprintf(stderr, "bench_dem: N = %ld: dt = %.4g s (%ld steps per period), vibro %.3g (1 thread), %.3g (2 threads), "
+                        "LAMMPS %.3g grain-steps/s\n",
+                N, info.dt_s, info.steps_per_period, r1, r2, rl);
+    }
+    fputs(out, stdout);
+    if (csv) {
+        FILE *o = fopen(csv, "w");
+        if (!o) {
+            fprintf(stderr, "bench_dem: cannot write %s\n", csv);
+            return 1;
+        }
+        fputs(out, o);
+        fclose(o);
+    }
+    return 0;
+}

@@ -521,6 +521,8 @@ static int parse_engine(const char *v, vb_engine_kind *k) {
     return 1;
 }
 
+static void load_panels(vb_scene *sc, config_setting_t *list, const char *name, vb_scene_errors *e);
+
 static int load_config(vb_scene *sc, config_t *cfg, const char *name, vb_scene_errors *e) {
     int before = e ? e->n : 0;
     config_setting_t *root = config_root_setting(cfg);
@@ -546,6 +548,10 @@ static int load_config(vb_scene *sc, config_t *cfg, const char *name, vb_scene_e
         char where[600];
         snprintf(where, sizeof where, "%s:%d: ", name, config_setting_source_line(s));
         if (!strcmp(sname, "engine")) continue;
+        if (!strcmp(sname, "panels")) {
+            load_panels(sc, s, name, e);
+            continue;
+        }
         if (config_setting_type(s) != CONFIG_TYPE_GROUP) {
             unknown_key(e, where, sname);
             continue;
@@ -566,6 +572,69 @@ static int load_config(vb_scene *sc, config_t *cfg, const char *name, vb_scene_e
         }
     }
     return e ? e->n - before : 0;
+}
+
+/* panels = ( { name = "..."; label = "..."; scene = "..."; set = ("k=v", ...); }, ... ); */
+static void load_panels(vb_scene *sc, config_setting_t *list, const char *name, vb_scene_errors *e) {
+    int line = config_setting_source_line(list);
+    if (!config_setting_is_list(list) && !config_setting_is_array(list)) {
+        add_err(e, "%s:%d: panels: must be a list of groups, e.g. panels = ( { label = \"a\"; set = (\"cg.phi=0.1\"); } );",
+                name, line);
+        return;
+    }
+    int n = config_setting_length(list);
+    if (n < 1 || n > VB_MAX_PANELS) {
+        add_err(e, "%s:%d: panels: %d panels given; must be between 1 and %d", name, line, n, VB_MAX_PANELS);
+        if (n > VB_MAX_PANELS) n = VB_MAX_PANELS;
+    }
+    sc->npanels = n;
+    for (int k = 0; k < n; k++) {
+        config_setting_t *g = config_setting_get_elem(list, (unsigned)k);
+        vb_scene_panel *pn = &sc->panels[k];
+        memset(pn, 0, sizeof *pn);
+        int gl = config_setting_source_line(g);
+        if (!config_setting_is_group(g)) {
+            add_err(e, "%s:%d: panels[%d]: must be a group { label = ...; set = (...); }", name, gl, k);
+            continue;
+        }
+        int m = config_setting_length(g);
+        for (int j = 0; j < m; j++) {
+            config_setting_t *c = config_setting_get_elem(g, (unsigned)j);
+            const char *cn = config_setting_name(c);
+            int cl = config_setting_source_line(c);
+            char *dst = NULL;
+            size_t dsz = 0;
+            if (!strcmp(cn, "name")) dst = pn->name, dsz = sizeof pn->name;
+            else if (!strcmp(cn, "label")) dst = pn->label, dsz = sizeof pn->label;
+            else if (!strcmp(cn, "scene")) dst = pn->scene, dsz = sizeof pn->scene;
+            if (dst) {
+                const char *v = config_setting_get_string(c);
+                if (!v || strlen(v) >= dsz)
+                    add_err(e, "%s:%d: panels[%d].%s: must be a string of at most %zu characters", name, cl, k, cn, dsz - 1);
+                else
+                    snprintf(dst, dsz, "%s", v);
+            } else if (!strcmp(cn, "set")) {
+                int ns = config_setting_length(c);
+                if (config_setting_type(c) != CONFIG_TYPE_LIST && config_setting_type(c) != CONFIG_TYPE_ARRAY) {
+                    add_err(e, "%s:%d: panels[%d].set: must be a list of \"key=value\" strings", name, cl, k);
+                    continue;
+                }
+                if (ns > VB_MAX_PANEL_SETS) {
+                    add_err(e, "%s:%d: panels[%d].set: %d overrides; at most %d allowed", name, cl, k, ns, VB_MAX_PANEL_SETS);
+                    ns = VB_MAX_PANEL_SETS;
+                }
+                for (int q = 0; q < ns; q++) {
+                    const char *v = config_setting_get_string_elem(c, (unsigned)q);
+                    if (!v || strlen(v) >= sizeof pn->set[0])
+                        add_err(e, "%s:%d: panels[%d].set[%d]: must be a \"key=value\" string", name, cl, k, q);
+                    else
+                        snprintf(pn->set[pn->nset++], sizeof pn->set[0], "%s", v);
+                }
+            } else {
+                add_err(e, "%s:%d: panels[%d].%s: unknown key (allowed: name, label, scene, set)", name, cl, k, cn);
+            }
+        }
+    }
 }
 
 static void default_label(vb_scene *sc, const char *path) {
@@ -618,12 +687,16 @@ int vb_scene_load_string(vb_scene *sc, const char *text, const char *name, vb_sc
     return e ? e->n - before : 0;
 }
 
+static int scene_set_where(vb_scene *sc, const char *assignment, const char *where, vb_scene_errors *e);
+
 int vb_scene_set(vb_scene *sc, const char *assignment, vb_scene_errors *e) {
-    char where[400];
-    snprintf(where, sizeof where, "--set %.300s: ", assignment);
+    return scene_set_where(sc, assignment, "--set ", e);
+}
+
+static int scene_set_where(vb_scene *sc, const char *assignment, const char *where, vb_scene_errors *e) {
     const char *eq = strchr(assignment, '=');
     if (!eq || eq == assignment) {
-        add_err(e, "--set %s: expected key=value (e.g. --set cg.phi=0.4)", assignment);
+        add_err(e, "%s%s: expected key=value (e.g. cg.phi=0.4)", where, assignment);
         return 1;
     }
     char key[256];
@@ -633,15 +706,15 @@ int vb_scene_set(vb_scene *sc, const char *assignment, vb_scene_errors *e) {
     key[kl] = '\0';
     const char *val = eq + 1;
     if (!strcmp(key, "engine")) {
-        add_err(e, "--set engine=...: the engine is fixed by the scene file; use a scene of that engine");
+        add_err(e, "%sengine=...: the engine is fixed by the scene file; use a scene of that engine", where);
         return 1;
     }
     const field *f = find_field(key);
     if (!f) {
-        unknown_key(e, "--set ", key);
+        unknown_key(e, where, key);
         return 1;
     }
-    if (!section_allowed(sc, f, "--set ", e)) return 1;
+    if (!section_allowed(sc, f, where, e)) return 1;
     /* strip surrounding quotes of string values */
     char buf[600];
     snprintf(buf, sizeof buf, "%s", val);
@@ -650,7 +723,7 @@ int vb_scene_set(vb_scene *sc, const char *assignment, vb_scene_errors *e) {
         buf[bl - 1] = '\0';
         memmove(buf, buf + 1, bl - 1);
     }
-    return assign_text(sc, f, buf, "--set ", e);
+    return assign_text(sc, f, buf, where, e);
 }
 
 /* ---- validation of combinations ------------------------------------------------------------ */
@@ -744,6 +817,72 @@ int vb_scene_validate(const vb_scene *sc, vb_scene_errors *e) {
         if (rd->cmin < rd->cmax && !strcmp(rd->scale, "log") && rd->cmin <= 0)
             add_err(e, "render.cmin = %g: must be > 0 with render.scale = \"log\" (energy unit)", rd->cmin);
     }
+    if (sc->npanels) {
+        if (!o->mp4[0] && !o->png[0])
+            add_err(e, "panels: side-by-side panels need output.mp4 or output.png");
+        /* every panel must be a valid run on its own; its messages carry the panel's number */
+        vb_scene *tmp = malloc(sizeof *tmp);
+        vb_scene_errors *pe = malloc(sizeof *pe);
+        if (tmp && pe) {
+            for (int k = 0; k < sc->npanels; k++) {
+                pe->n = 0;
+                vb_scene_panel_resolve(sc, k, tmp, pe);
+                for (int q = 0; q < pe->n && q < 64; q++) add_err(e, "%s", pe->msg[q]);
+            }
+        }
+        free(tmp);
+        free(pe);
+    }
+    return e ? e->n - before : 0;
+}
+
+int vb_scene_panel_resolve(const vb_scene *sc, int k, vb_scene *out, vb_scene_errors *e) {
+    int before = e ? e->n : 0;
+    const vb_scene_panel *pn = &sc->panels[k];
+    if (pn->scene[0]) {
+        char path[1100];
+        const char *slash = strrchr(sc->source, '/');
+        if (pn->scene[0] != '/' && slash)
+            snprintf(path, sizeof path, "%.*s/%s", (int)(slash - sc->source), sc->source, pn->scene);
+        else
+            snprintf(path, sizeof path, "%s", pn->scene);
+        vb_scene_defaults(out, VB_ENGINE_CG);
+        vb_scene_load(out, path, e);
+        if (out->npanels) add_err(e, "%s: panels[%d].scene = \"%s\": a panel's scene may not have panels itself",
+                                  sc->source, k, pn->scene);
+        /* the movie is the parent's: its render settings and frame interval apply */
+        out->output.frame_dt = sc->output.frame_dt;
+        out->render = sc->render;
+    } else {
+        *out = *sc;
+    }
+    out->npanels = 0;
+    char where[64];
+    snprintf(where, sizeof where, "panels[%d].set: ", k);
+    for (int q = 0; q < pn->nset; q++) scene_set_where(out, pn->set[q], where, e);
+    if (pn->label[0]) {
+        snprintf(out->run.label, sizeof out->run.label, "%s", pn->label);
+    } else {
+        char lab[128] = "";
+        for (int q = 0; q < pn->nset; q++) {
+            size_t l = strlen(lab);
+            snprintf(lab + l, sizeof lab - l, "%s%s", q ? ", " : "", pn->set[q]);
+        }
+        snprintf(out->run.label, sizeof out->run.label, "%s", lab[0] ? lab : sc->run.label);
+    }
+    if (pn->name[0])
+        snprintf(out->output.hdf5, sizeof out->output.hdf5, "%s.h5", pn->name);
+    else
+        snprintf(out->output.hdf5, sizeof out->output.hdf5, "%.100s_p%d.h5", sc->run.label, k + 1);
+    out->output.mp4[0] = '\0';
+    out->output.png[0] = '\0';
+    vb_scene_errors *ve = malloc(sizeof *ve);
+    if (ve) {
+        ve->n = 0;
+        vb_scene_validate(out, ve);
+        for (int q = 0; q < ve->n && q < 64; q++) add_err(e, "panels[%d]: %s", k, ve->msg[q]);
+        free(ve);
+    }
     return e ? e->n - before : 0;
 }
 
@@ -755,15 +894,25 @@ static int key_applies(const vb_scene *sc, const field *f) {
     return 1;
 }
 
-static void write_value(FILE *out, const vb_scene *sc, const field *f) {
-    if (f->type == T_STRING || f->type == T_ENUM) {
-        const char *v = (const char *)sc + f->off;
-        fputc('"', out);
-        for (const char *p = v; *p; p++) {
-            if (*p == '"' || *p == '\\') fputc('\\', out);
+/* A libconfig string literal: quotes and backslashes escaped, control characters as \xNN. */
+static void write_string(FILE *out, const char *v) {
+    fputc('"', out);
+    for (const unsigned char *p = (const unsigned char *)v; *p; p++) {
+        if (*p == '"' || *p == '\\') {
+            fputc('\\', out);
+            fputc(*p, out);
+        } else if (*p < 0x20 || *p == 0x7f) {
+            fprintf(out, "\\x%02x", *p);
+        } else {
             fputc(*p, out);
         }
-        fputc('"', out);
+    }
+    fputc('"', out);
+}
+
+static void write_value(FILE *out, const vb_scene *sc, const field *f) {
+    if (f->type == T_STRING || f->type == T_ENUM) {
+        write_string(out, (const char *)sc + f->off);
     } else if (f->type == T_BOOL) {
         fputs(load_number(sc, f) != 0 ? "true" : "false", out);
     } else if (f->type == T_INT) {
@@ -806,6 +955,27 @@ void vb_scene_write(const vb_scene *sc, FILE *out) {
         fputs(";\n", out);
     }
     if (cur) fputs("};\n", out);
+    if (sc->npanels) {
+        fputs("panels = (\n", out);
+        for (int k = 0; k < sc->npanels; k++) {
+            const vb_scene_panel *pn = &sc->panels[k];
+            fputs("  { ", out);
+            const char *keys[3] = {"name", "label", "scene"}, *vals[3] = {pn->name, pn->label, pn->scene};
+            for (int q = 0; q < 3; q++) {
+                if (!vals[q][0]) continue;
+                fprintf(out, "%s = ", keys[q]);
+                write_string(out, vals[q]);
+                fputs("; ", out);
+            }
+            fputs("set = (", out);
+            for (int q = 0; q < pn->nset; q++) {
+                if (q) fputs(", ", out);
+                write_string(out, pn->set[q]);
+            }
+            fprintf(out, "); }%s\n", k + 1 < sc->npanels ? "," : "");
+        }
+        fputs(");\n", out);
+    }
 }
 
 char *vb_scene_to_string(const vb_scene *sc) {

@@ -212,6 +212,34 @@ static void h5_atomic_and_scene(void) {
     CHECK(rmdir(dir) == 0); /* no temporary file left behind */
 }
 
+static void scene_panels(void) {
+    vb_scene sc, p0, p1;
+    vb_scene_errors e;
+    const char *text = "engine = \"cg\"; run = { label = \"cmp\"; }; cg = { N = 400; phi = 0.2; };"
+                       "output = { mp4 = \"m.mp4\"; frame_dt = 2.5; };"
+                       "panels = ( { label = \"below\"; set = (\"cg.phi=0.05\"); },"
+                       "           { name = \"hot\"; set = (\"cg.phi=0.3\", \"cg.tau_s=12.5\"); } );";
+    CHECK(load(&sc, text, &e) == 0);
+    CHECK(sc.npanels == 2 && sc.panels[1].nset == 2);
+    CHECK(vb_scene_panel_resolve(&sc, 0, &p0, &e) == 0);
+    CHECK(vb_scene_panel_resolve(&sc, 1, &p1, &e) == 0);
+    CHECK(p0.cg.phi == 0.05 && p0.cg.N == 400 && !strcmp(p0.run.label, "below") && !strcmp(p0.output.hdf5, "cmp_p1.h5"));
+    CHECK(p1.cg.phi == 0.3 && p1.cg.tau_s == 12.5 && !strcmp(p1.output.hdf5, "hot.h5"));
+    CHECK(!strcmp(p1.run.label, "cg.phi=0.3, cg.tau_s=12.5"));
+    CHECK(p0.npanels == 0 && p0.output.mp4[0] == 0 && p0.output.frame_dt == 2.5);
+    /* the resolved scene keeps its panels */
+    char *s1 = vb_scene_to_string(&sc);
+    vb_scene sc2;
+    CHECK(load(&sc2, s1, &e) == 0 && sc2.npanels == 2 && !strcmp(sc2.panels[1].set[1], "cg.tau_s=12.5"));
+    free(s1);
+    /* a bad override in a panel is reported with the panel's number; panels need a movie */
+    CHECK(load(&sc, "engine = \"cg\"; panels = ( { set = (\"cg.alpha=2\"); } );", &e) == 2);
+    CHECK(find_msg(&e, "panels[0].set: cg.alpha = 2: must be a number in [0, 1]") != NULL);
+    CHECK(find_msg(&e, "panels: side-by-side panels need output.mp4 or output.png") != NULL);
+    CHECK(load(&sc, "engine = \"cg\"; panels = ( { colour = \"x\"; } );", &e) >= 1);
+    CHECK(find_msg(&e, "panels[0].colour: unknown key") != NULL);
+}
+
 int main(int argc, char **argv) {
     static const check_case cases[] = {
         {"scene_valid", scene_valid},
@@ -221,6 +249,7 @@ int main(int argc, char **argv) {
         {"scene_combinations", scene_combinations},
         {"scene_roundtrip", scene_roundtrip},
         {"h5_atomic_and_scene", h5_atomic_and_scene},
+        {"scene_panels", scene_panels},
     };
     return check_main(argc, argv, cases, (int)(sizeof cases / sizeof cases[0]));
 }

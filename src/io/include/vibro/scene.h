@@ -86,6 +86,18 @@ typedef struct vb_scene_render {
     int overlay;        ///< draw time / phi / T text and colour bar
 } vb_scene_render;
 
+/// One panel of a side-by-side run: the scene's own settings (or another scene file) with
+/// overrides; every panel runs in lockstep and is drawn into the same movie frame.
+#define VB_MAX_PANELS 6
+#define VB_MAX_PANEL_SETS 16
+typedef struct vb_scene_panel {
+    char name[64];      ///< file stem of the panel's HDF5 output (default "<label>_p<k>")
+    char label[128];    ///< panel title (default: the overrides joined)
+    char scene[512];    ///< base scene file of the panel ("" = this scene), relative to this file
+    int nset;           ///< number of overrides
+    char set[VB_MAX_PANEL_SETS][256]; ///< "key=value" overrides applied to the base
+} vb_scene_panel;
+
 typedef struct vb_scene {
     vb_engine_kind engine;
     vb_scene_run run;
@@ -95,6 +107,8 @@ typedef struct vb_scene {
     vb_scene_output output;
     vb_scene_render render;
     char source[512];   ///< scene file path ("" for built-in)
+    int npanels;        ///< side-by-side panels (0 = a single run)
+    vb_scene_panel panels[VB_MAX_PANELS];
 } vb_scene;
 
 /// A list of validation / parse errors: all errors of a file are collected, then reported.
@@ -120,6 +134,10 @@ void vb_scene_write(const vb_scene *sc, FILE *out);
 char *vb_scene_to_string(const vb_scene *sc);
 /// Print the documentation of every key (name, type, default, range, unit, meaning).
 void vb_scene_help(FILE *out);
+/// Resolve panel k of a scene with panels into a single-run scene (base scene or the panel's
+/// scene file, overrides applied, outputs of movies cleared, label and HDF5 name set, validated).
+/// Returns the number of errors added.
+int vb_scene_panel_resolve(const vb_scene *sc, int k, vb_scene *out, vb_scene_errors *errs);
 /// Effective seed for the scene's engine (section seed, else run.seed).
 long vb_scene_seed(const vb_scene *sc);
 /// Visit every key of the resolved scene that belongs to the scene's engine (for HDF5 attributes).

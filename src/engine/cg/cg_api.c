@@ -1,0 +1,441 @@
+/* Coarse-grained engine: parameters, validation, creation, the run loop with frame rebasing and
+ * the absorbing-state fast-forward, state access and frames, and the model's closed forms. */
+#include <float.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "cg_internal.h"
+
+/* Neighbour-list shell radius (sigma): disks rebuild their list after moving this far. */
+#define NLIST_SHELL 0.3
+/* Cell side relative to sigma in cells mode (>= 1; a hair above so that round-off in positions
+ * can never hide a partner two cells away). */
+#define CELL_MIN_SIDE (1.0 + 1e-9)
+/* Cells mode: cell side as a fraction of the mean free path when that exceeds sigma. */
+#define CELL_MFP_FRACTION 0.45
+/* Tolerated overlap of user-supplied positions (vb_cg_set_state), sigma. */
+#define SET_STATE_OVERLAP_TOL 1e-12
+
+vb_cg_params vb_cg_params_default(void) {
+    vb_cg_params p;
+    memset(&p, 0, sizeof p);
+    p.N = 2000;
+    p.phi = 0.3;
+    p.alpha = 0.95;
+    p.delta = 0.025;
+    p.gamma = 0.01;
+    p.tau_s = INFINITY;
+    p.T0 = 0.01;
+    p.seed = 1;
+    p.last_coll = 0;
+    p.tc = 0;
+    p.neighbour = VB_CG_NEIGHBOUR_AUTO;
+    p.melt = 20;
+    p.fast_forward = 1;
+    return p;
+}
+
+static int bad_range(vb_err *err, const char *field, double v, const char *range, const char *unit) {
+    return vb_err_set(err, VB_ERR_INPUT, "cg.%s = %g: must be in %s (%s)", field, v, range, unit);
+}
+
+int vb_cg_params_validate(const vb_cg_params *p, vb_err *err) {
+    if (!p) return vb_err_set(err, VB_ERR_INPUT, "cg: no parameters given");
+    if (p->N < 2 || p->N > VB_CG_N_MAX)
+        return vb_err_set(err, VB_ERR_INPUT, "cg.N = %ld: must be in [2, %ld] (disks)", p->N, VB_CG_N_MAX);
+    if (!(p->phi > 0 && p->phi <= VB_CG_PHI_MAX)) return bad_range(err, "phi", p->phi, "(0, 0.8]", "dimensionless");
+    if (!(p->alpha >= 0 && p->alpha <= 1)) return bad_range(err, "alpha", p->alpha, "[0, 1]", "dimensionless");
+    if (!(p->delta >= 0 && p->delta <= 1e6)) return bad_range(err, "delta", p->delta, "[0, 1e6]", "sigma/tau-hat");
+    if (!(p->gamma >= 0 && p->gamma <= 1e6)) return bad_range(err, "gamma", p->gamma, "[0, 1e6]", "1/tau-hat");
+    if (!(p->tau_s >= 0)) return bad_range(err, "tau_s", p->tau_s, "[0, inf]", "tau-hat");
+    if (!(p->T0 > 0 && p->T0 <= 1e12)) return bad_range(err, "T0", p->T0, "(0, 1e12]", "m sigma^2/tau-hat^2");
+    if (!(p->last_coll >= 0)) return bad_range(err, "last_coll", p->last_coll, "[0, inf]", "tau-hat");
+    if (!(p->tc >= 0 && p->tc <= 1e12)) return bad_range(err, "tc", p->tc, "[0, 1e12]", "tau-hat");
+    if (!(p->melt >= 0 && p->melt <= 1e4)) return bad_range(err, "melt", p->melt, "[0, 1e4]", "collisions per disk");
+    if (p->neighbour != VB_CG_NEIGHBOUR_AUTO && p->neighbour != VB_CG_NEIGHBOUR_CELLS &&
+        p->neighbour != VB_CG_NEIGHBOUR_NLIST)
+        return vb_err_set(err, VB_ERR_INPUT, "cg.neighbour = %d: must be auto (0), cells (1) or nlist (2)",
+                          (int)p->neighbour);
+    if (p->fast_forward != 0 && p->fast_forward != 1)
+        return vb_err_set(err, VB_ERR_INPUT, "cg.fast_forward = %d: must be 0 or 1", p->fast_forward);
+    double L = sqrt(M_PI * (double)p->N / (4.0 * p->phi));
+    if (L < 2.0)
+        return vb_err_set(err, VB_ERR_INPUT,
+                          "cg.N = %ld with cg.phi = %g: box side L = sqrt(pi N / (4 phi)) = %.4g sigma; must be at "
+                          "least 2 sigma (more disks or lower phi)",
+                          p->N, p->phi, L);
+    return VB_OK;
+}
+
+static void *track(vb_cg *w, size_t bytes, int aligned) {
+    void *q = aligned ? aligned_alloc(64, (bytes + 63) / 64 * 64) : malloc(bytes ? bytes : 1);
+    if (q) w->bytes += bytes;
+    return q;
+}
+
+vb_cg *vb_cg_create(const vb_cg_params *p, vb_err *err) {
+    if (vb_cg_params_validate(p, err) != VB_OK) return NULL;
+    vb_cg *w = calloc(1, sizeof *w);
+    if (!w) {
+        vb_err_set(err, VB_ERR_RUNTIME, "cg: out of memory");
+        return NULL;
+    }
+    w->bytes = sizeof *w;
+    w->p = *p;
+    const long n = p->N;
+    w->n = n;
+    w->L = sqrt(M_PI * (double)n / (4.0 * p->phi));
+    w->hL = 0.5 * w->L;
+    w->alpha = p->alpha;
+    w->delta = p->delta;
+    w->tau_s = p->tau_s;
+    w->tc = p->tc;
+    w->always_active = isinf(p->tau_s);
+    cg_set_gamma(w, p->gamma);
+    w->coll_stop = UINT64_MAX;
+    w->mode = p->neighbour;
+    if (w->mode == VB_CG_NEIGHBOUR_AUTO)
+        w->mode = p->phi > VB_CG_NLIST_PHI ? VB_CG_NEIGHBOUR_NLIST : VB_CG_NEIGHBOUR_CELLS;
+    /* cells mode: crossings per collision grow as 2.5 l / side (l the mean free path), the pairs
+     * checked per crossing as side^2; side ~ l/2 balances them at low density (measured) */
+    double l_mfp = M_PI / (8.0 * M_SQRT2 * p->phi * vb_cg_henderson_chi(p->phi));
+    double side = fmax(CELL_MIN_SIDE, CELL_MFP_FRACTION * l_mfp);
+    if (w->mode == VB_CG_NEIGHBOUR_NLIST) {
+        w->shell = NLIST_SHELL;
+        w->rlist2 = (1.0 + 2.0 * w->shell) * (1.0 + 2.0 * w->shell);
+        side = (1.0 + 2.0 * w->shell) * CELL_MIN_SIDE;
+    }
+    w->nc = (int)floor(w->L / side);
+    if (w->nc < 3) w->nc = 1;
+    w->lc = w->L / w->nc;
+    w->inv_lc = 1.0 / w->lc;
+    uint32_t ns = 64;
+    while (ns < 2u * (uint32_t)n) ns <<= 1;
+    w->nslot = ns;
+    w->mask = ns - 1;
+    w->bw = 1.0;
+    w->inv_bw = 1.0;
+    w->ovf = -1;
+    w->d = track(w, (size_t)n * sizeof(cg_disk), 1);
+    w->e = track(w, (size_t)n * sizeof(cg_event), 0);
+    w->t_last = track(w, (size_t)n * sizeof(double), 0);
+    w->head = track(w, (size_t)w->nc * (size_t)w->nc * sizeof(int32_t), 0);
+    w->slot = track(w, (size_t)ns * sizeof(int32_t), 0);
+    w->perm = track(w, (size_t)n * sizeof(int32_t), 0);
+    int ok = w->d && w->e && w->t_last && w->head && w->slot && w->perm;
+    if (w->mode == VB_CG_NEIGHBOUR_NLIST) {
+        /* disks whose centres lie within sigma + 3 shell of a disk: at most the hexagonal packing
+         * count of that disc plus a margin; lists grow if ever needed */
+        double R = 1.0 + 3.0 * w->shell + 0.5;
+        w->nl_cap = (int)ceil(M_PI * R * R / (sqrt(3.0) / 2.0)) + 2;
+        w->nl = track(w, (size_t)n * (size_t)w->nl_cap * sizeof(int32_t), 0);
+        w->nl_n = track(w, (size_t)n * sizeof(int32_t), 0);
+        w->lcx = track(w, (size_t)n * sizeof(double), 0);
+        w->lcy = track(w, (size_t)n * sizeof(double), 0);
+        ok = ok && w->nl && w->nl_n && w->lcx && w->lcy;
+    }
+    w->rng = gsl_rng_alloc(gsl_rng_mt19937);
+    if (!ok || !w->rng) {
+        vb_err_set(err, VB_ERR_RUNTIME, "cg: out of memory for N = %ld disks", n);
+        vb_cg_destroy(w);
+        return NULL;
+    }
+    memset(w->e, 0, (size_t)n * sizeof(cg_event));
+    memset(w->d, 0, (size_t)n * sizeof(cg_disk));
+    for (uint32_t s = 0; s < ns; s++) w->slot[s] = -1;
+    gsl_rng_set(w->rng, p->seed);
+    if (cg_init_state(w, err) != VB_OK) {
+        vb_cg_destroy(w);
+        return NULL;
+    }
+    vb_cg_reset_averages(w);
+    return w;
+}
+
+void vb_cg_destroy(vb_cg *w) {
+    if (!w) return;
+    free(w->d);
+    free(w->e);
+    free(w->t_last);
+    free(w->head);
+    free(w->slot);
+    free(w->perm);
+    free(w->nl);
+    free(w->nl_n);
+    free(w->lcx);
+    free(w->lcy);
+    if (w->rng) gsl_rng_free(w->rng);
+    free(w);
+}
+
+/* Rebase: new frame at the current frame time, everything re-predicted. */
+static void rebase(vb_cg *w) {
+    cg_sync_all(w);
+    cg_rebuild_all(w);
+}
+
+/* Jump through an absorbing state to real time t: no event can happen, disks coast. */
+static void coast_to(vb_cg *w, double t) {
+    double u = cg_w_of_t(w, t);
+    if (w->gamma > 0) {
+        /* exact integral of T dt = S/(2N) (f1^2 - f2^2) / (2 gamma), f = exp(-gamma (t - t_ref)) */
+        double f1 = 1.0 - w->gamma * w->w_acc, f2 = exp(-w->gamma * (t - w->t_ref));
+        w->acc_tdt += w->S / (2.0 * (double)w->n) * (f1 * f1 - f2 * f2) / (2.0 * w->gamma);
+        w->w_acc = u;
+    } else {
+        w->acc_tdt += w->S / (2.0 * (double)w->n) * (u - w->w_acc);
+        w->w_acc = u;
+    }
+    w->w_now = u;
+    w->t_now = t;
+}
+
+int vb_cg_run_until(vb_cg *w, double t, vb_err *err) {
+    if (!(t >= w->t_now) || !isfinite(t))
+        return vb_err_set(err, VB_ERR_INPUT, "cg: run_until(%.17g): must be finite and not before the current time %.17g (tau-hat)",
+                          t, w->t_now);
+    for (;;) {
+        if (w->absorbing && w->p.fast_forward) {
+            coast_to(w, t);
+            return VB_OK;
+        }
+        double w_end = cg_w_of_t(w, t);
+        double w_stop = w_end < w->w_rb ? w_end : w->w_rb;
+        int st = cg_process_until(w, w_stop);
+        if (st == CG_P_CANCEL) {
+            w->t_now = cg_t_of_w(w, w->w_now);
+            return vb_err_set(err, VB_ERR_CANCEL, "cg: interrupted at t = %.6g (tau-hat)", w->t_now);
+        }
+        if (st == CG_P_REBASE) {
+            rebase(w);
+            continue;
+        }
+        if (st == CG_P_EMPTY && (w->gamma > 0 || w->S == 0)) {
+            if (!w->absorbing) {
+                w->absorbing = 1;
+                vb_log(VB_LOG_DEBUG, "cg: absorbing state: no collision can happen after t = %.6g", w->t_last_coll);
+            }
+            if (w->p.fast_forward) continue;
+        }
+        if (!isfinite(w->S))
+            return vb_err_set(err, VB_ERR_RUNTIME, "cg: non-finite kinetic energy at t = %.6g (tau-hat)",
+                              cg_t_of_w(w, w->w_now));
+        if (w_stop == w_end) {
+            /* the requested time: disks stay lazily where they are, the clock moves */
+            if (w_end > w->w_acc) {
+                double S = w->S;
+                w->acc_tdt += S / (2.0 * (double)w->n) * (w_end - w->w_acc) * (1.0 - 0.5 * w->gamma * (w_end + w->w_acc));
+                w->w_acc = w_end;
+            }
+            w->w_now = w_end;
+            w->t_now = t;
+            return VB_OK;
+        }
+        w->w_now = w->w_rb;
+        rebase(w);
+    }
+}
+
+int vb_cg_set_state(vb_cg *w, const double *x, const double *y, const double *vx, const double *vy,
+                    const double *since, vb_err *err) {
+    const long n = w->n;
+    for (long k = 0; k < n; k++)
+        if (!isfinite(x[k]) || !isfinite(y[k]) || !isfinite(vx[k]) || !isfinite(vy[k]) ||
+            (since && isnan(since[k])))
+            return vb_err_set(err, VB_ERR_INPUT, "cg: disk %ld: non-finite position or velocity", k);
+    double ov = cg_max_overlap_pos(x, y, n, w->L);
+    if (isnan(ov)) return vb_err_set(err, VB_ERR_RUNTIME, "cg: out of memory");
+    if (ov > SET_STATE_OVERLAP_TOL)
+        return vb_err_set(err, VB_ERR_INPUT, "cg: disks overlap by %.3g sigma; positions must be at least sigma apart", ov);
+    cg_sync_all(w);
+    w->t_now = w->t_ref;
+    for (long i = 0; i < n; i++) {
+        cg_disk *di = &w->d[i];
+        long k = di->id;
+        di->x = x[k];
+        di->y = y[k];
+        di->vx = vx[k];
+        di->vy = vy[k];
+        if (since) w->t_last[i] = w->t_now - since[k];
+    }
+    w->S = 0;
+    for (long i = 0; i < n; i++) w->S += w->d[i].vx * w->d[i].vx + w->d[i].vy * w->d[i].vy;
+    w->absorbing = 0;
+    cg_rebuild_all(w);
+    return VB_OK;
+}
+
+/* ------------------------------------------------------------------------------------------ */
+/* Accessors                                                                                   */
+
+double vb_cg_time(const vb_cg *w) { return w->t_now; }
+long vb_cg_n(const vb_cg *w) { return w->n; }
+double vb_cg_box(const vb_cg *w) { return w->L; }
+uint64_t vb_cg_collisions(const vb_cg *w) { return w->ncoll; }
+uint64_t vb_cg_events(const vb_cg *w) { return w->nev; }
+vb_cg_neighbour vb_cg_neighbour_used(const vb_cg *w) { return (vb_cg_neighbour)w->mode; }
+
+/* Factor from reduced to real velocities at the current time. */
+static double vfac(const vb_cg *w) { return w->gamma > 0 ? exp(-w->gamma * (w->t_now - w->t_ref)) : 1.0; }
+
+double vb_cg_temperature(const vb_cg *w) {
+    double f = vfac(w);
+    return f * f * w->S / (2.0 * (double)w->n);
+}
+
+double vb_cg_sync_fraction(const vb_cg *w) {
+    if (isinf(w->tau_s)) return 0.0;
+    long k = 0;
+    for (long i = 0; i < w->n; i++)
+        if (w->t_now - w->t_last[i] > w->tau_s) k++;
+    return (double)k / (double)w->n;
+}
+
+int vb_cg_absorbing(const vb_cg *w, double *t_abs) {
+    if (t_abs) *t_abs = w->absorbing ? (w->t_last_coll > 0 ? w->t_last_coll : 0.0) : NAN;
+    return w->absorbing;
+}
+
+void vb_cg_reset_averages(vb_cg *w) {
+    w->win_t0 = w->t_now;
+    w->acc_tdt = 0;
+    w->w_acc = w->w_now;
+    w->vir = 0;
+    w->win_coll0 = w->ncoll;
+}
+
+double vb_cg_window(const vb_cg *w) { return w->t_now - w->win_t0; }
+
+double vb_cg_mean_temperature(const vb_cg *w) {
+    double span = w->t_now - w->win_t0;
+    if (!(span > 0)) return vb_cg_temperature(w);
+    return w->acc_tdt / span;
+}
+
+double vb_cg_pressure(const vb_cg *w) {
+    double span = w->t_now - w->win_t0;
+    if (!(span > 0)) return NAN;
+    return ((double)w->n * vb_cg_mean_temperature(w) + 0.5 * w->vir / span) / (w->L * w->L);
+}
+
+double vb_cg_collision_rate(const vb_cg *w) {
+    double span = w->t_now - w->win_t0;
+    if (!(span > 0)) return NAN;
+    return 2.0 * (double)(w->ncoll - w->win_coll0) / ((double)w->n * span);
+}
+
+static inline double wrapx(double x, double L) {
+    if (x >= L || x < 0) {
+        x -= L * floor(x / L);
+        if (x >= L) x = 0;
+    }
+    return x;
+}
+
+int vb_cg_fill_frame(const vb_cg *w, vb_frame *f) {
+    if (!f || f->cap < (size_t)w->n || !f->x)
+        return VB_ERR_INPUT;
+    const double f_v = vfac(w);
+    for (long i = 0; i < w->n; i++) {
+        const cg_disk *di = &w->d[i];
+        long k = di->id;
+        double dt = w->w_now - di->w;
+        f->x[k] = wrapx(di->x + di->vx * dt, w->L);
+        f->y[k] = wrapx(di->y + di->vy * dt, w->L);
+        f->z[k] = 0;
+        f->vx[k] = di->vx * f_v;
+        f->vy[k] = di->vy * f_v;
+        f->vz[k] = 0;
+        f->phase[k] = 0;
+        f->since[k] = w->t_now - w->t_last[i];
+    }
+    f->kind = VB_FRAME_CG;
+    f->n = (size_t)w->n;
+    f->t = w->t_now;
+    f->lx = f->ly = w->L;
+    f->h = 0;
+    f->z_floor = 0;
+    f->sigma = 1.0;
+    f->phi = w->p.phi;
+    f->T = vb_cg_temperature(w);
+    f->tau_s = w->tau_s;
+    f->has_phase = 0;
+    f->has_since = 1;
+    return VB_OK;
+}
+
+double vb_cg_max_overlap(const vb_cg *w) {
+    const long n = w->n;
+    double *x = malloc((size_t)n * sizeof *x), *y = malloc((size_t)n * sizeof *y);
+    double r = NAN;
+    if (x && y) {
+        for (long i = 0; i < n; i++) {
+            const cg_disk *di = &w->d[i];
+            double dt = w->w_now - di->w;
+            x[i] = di->x + di->vx * dt;
+            y[i] = di->y + di->vy * dt;
+        }
+        r = cg_max_overlap_pos(x, y, n, w->L);
+    }
+    free(x);
+    free(y);
+    return r;
+}
+
+uint64_t vb_cg_state_hash(const vb_cg *w) {
+    uint64_t h = VB_HASH_INIT;
+    const double f_v = vfac(w);
+    for (long i = 0; i < w->n; i++) {
+        const cg_disk *di = &w->d[i];
+        double dt = w->w_now - di->w;
+        double s[6] = {(double)di->id, wrapx(di->x + di->vx * dt, w->L), wrapx(di->y + di->vy * dt, w->L),
+                       di->vx * f_v, di->vy * f_v, w->t_last[i]};
+        h = vb_hash_bytes(h, s, sizeof s);
+    }
+    h = vb_hash_bytes(h, &w->t_now, sizeof w->t_now);
+    h = vb_hash_bytes(h, &w->ncoll, sizeof w->ncoll);
+    return h;
+}
+
+size_t vb_cg_memory_bytes(const vb_cg *w) { return w->bytes; }
+
+/* ------------------------------------------------------------------------------------------ */
+/* Closed forms                                                                                */
+
+double vb_cg_henderson_chi(double phi) { return (1.0 - 7.0 * phi / 16.0) / ((1.0 - phi) * (1.0 - phi)); }
+
+double vb_cg_henderson_z(double phi) { return 1.0 + 2.0 * phi * vb_cg_henderson_chi(phi); }
+
+double vb_cg_enskog_frequency(double phi, double T) {
+    double n = 4.0 * phi / M_PI;
+    return 2.0 * n * vb_cg_henderson_chi(phi) * sqrt(M_PI * T);
+}
+
+double vb_cg_collision_rule(double alpha, double delta_ij, const double n[2], double vi[2], double vj[2]) {
+    double g = (vi[0] - vj[0]) * n[0] + (vi[1] - vj[1]) * n[1];
+    double J = 0.5 * (1.0 + alpha) * (-g) + delta_ij;
+    vi[0] += J * n[0];
+    vi[1] += J * n[1];
+    vj[0] -= J * n[0];
+    vj[1] -= J * n[1];
+    return J;
+}
+
+double vb_cg_pair_contact_time(double gamma, double sigma, const double dr[2], const double vi[2],
+                               const double vj[2]) {
+    double dvx = vi[0] - vj[0], dvy = vi[1] - vj[1];
+    double b = dr[0] * dvx + dr[1] * dvy;
+    if (b >= 0) return INFINITY;
+    double c = dr[0] * dr[0] + dr[1] * dr[1] - sigma * sigma;
+    double a = dvx * dvx + dvy * dvy;
+    double disc = b * b - a * c;
+    if (disc < 0) return INFINITY;
+    double u = c <= 0 ? 0 : c / (-b + sqrt(disc));
+    if (gamma > 0) {
+        /* u = (1 - exp(-gamma tau)) / gamma is reachable only below 1/gamma */
+        if (!(gamma * u < 1)) return INFINITY;
+        return -log1p(-gamma * u) / gamma;
+    }
+    return u;
+}

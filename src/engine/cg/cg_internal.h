@@ -1,0 +1,127 @@
+/* Internal state of the coarse-grained event-driven engine, shared by its source files.
+ *
+ * Time frames. All disks share the drag rate gamma, so between collisions every disk moves on a
+ * straight line in the frame time u = (1 - exp(-gamma (t - t_ref)))/gamma with the constant
+ * "reduced velocity" V = dr/du = v(t) exp(gamma (t - t_ref)) (DESIGN.md 4.2). The engine is thus
+ * an ordinary hard-disk event-driven code in u, whose horizon is u_inf = 1/gamma (t -> infinity).
+ * The frame origin t_ref is moved forward ("rebase") every 1/gamma, so that V grows at most by
+ * e and u keeps full relative precision; for gamma = 0, u = t - t_ref.
+ *
+ * Event scheme (Smallenburg, EPJE 45, 22 (2022)): each disk has exactly one scheduled event
+ * (the earliest of its predicted collision and its cell crossing / neighbour-shell exit); a
+ * predicted collision stores the partner's collision counter and is discarded when popped if the
+ * partner collided since. The calendar is a bucket queue with O(1) insertion and removal.
+ * Disk positions are updated lazily: (x, y) is the position at the disk's own frame time w. */
+#ifndef VB_CG_INTERNAL_H
+#define VB_CG_INTERNAL_H
+
+#include <gsl/gsl_rng.h>
+#include <stdint.h>
+#include "vibro/cg.h"
+
+enum { EV_NONE = 0, EV_COLL = 1, EV_CELL = 2, EV_SHELL = 3 };
+
+/* Hot per-disk data: one 64-byte cache line, read for every pair prediction. */
+typedef struct cg_disk {
+    _Alignas(64) double x;    /* position at the local frame time w, sigma */
+    double y;
+    double vx, vy;            /* reduced velocity dr/du, sigma/tau-hat */
+    double w;                 /* local frame time of (x, y) */
+    int32_t cnext, cprev;     /* links of the cell list (cells: current cell; nlist: cell of the list centre) */
+    uint32_t ncoll;           /* collision counter: invalidates partners' predictions */
+    int32_t cx, cy;           /* cell coordinates */
+    int32_t id;               /* external index (disks are reordered spatially at rebuilds) */
+} cg_disk;
+
+/* Per-disk event data. */
+typedef struct cg_event {
+    double w;         /* scheduled event, frame time; INFINITY = none */
+    double cw;        /* earliest predicted collision, kept across cell crossings; INFINITY = none */
+    int32_t type;     /* EV_* of the scheduled event */
+    int32_t partner;  /* EV_COLL: partner; EV_CELL: crossing direction 0:+x 1:-x 2:+y 3:-y */
+    uint32_t pcount;  /* partner's ncoll at prediction (EV_COLL) */
+    int32_t cpartner; /* partner of cw */
+    uint32_t cpcount; /* its ncoll at prediction */
+    int32_t qnext, qprev, qslot; /* calendar links; qslot: slot, -1 not queued, -2 overflow list */
+} cg_event;
+
+struct vb_cg {
+    vb_cg_params p;
+    long n;
+    double L, hL;           /* box side and half side, sigma */
+    cg_disk *d;
+    cg_event *e;
+    double *t_last;         /* real time of each disk's last collision (-INFINITY: never) */
+
+    /* model */
+    double alpha, delta, gamma, tau_s, tc;
+    int always_active;      /* tau_s = INFINITY */
+
+    /* time frame */
+    double t_ref;           /* real time of the frame origin */
+    double t_now;           /* current real time (exact value requested by run_until) */
+    double w_now;           /* current frame time */
+    double w_inf;           /* frame horizon 1/gamma (INFINITY for gamma = 0) */
+    double w_rb;            /* frame time of the next rebase (INFINITY for gamma = 0) */
+    uint64_t rb_events;     /* rebase also after this many events (precision of u for gamma = 0) */
+    uint64_t ev_since_rb;
+
+    /* neighbour structure */
+    int mode;               /* VB_CG_NEIGHBOUR_CELLS or _NLIST */
+    int nc;                 /* cells per side (1 = a single cell, every pair checked) */
+    double lc, inv_lc;      /* cell side */
+    int32_t *head;          /* nc * nc cell heads */
+    double shell;           /* nlist: shell radius, sigma */
+    double rlist2;          /* nlist: (sigma + 2 shell)^2 */
+    int nl_cap;             /* nlist: capacity of each list */
+    int32_t *nl;            /* nlist: n * nl_cap neighbour indices */
+    int32_t *nl_n;          /* nlist: list lengths */
+    double *lcx, *lcy;      /* nlist: list centres */
+
+    /* calendar */
+    int32_t *slot;
+    uint32_t nslot, mask;
+    int64_t cur, next_migrate;
+    double bw, inv_bw;      /* bucket width in frame time */
+    int32_t ovf;            /* overflow list head */
+    long n_cal, n_ovf;
+    uint64_t tune_pops;     /* pops since the last width check */
+    double tune_w;          /* frame time of the last width check */
+
+    /* counters and observables */
+    uint64_t ncoll, nev;    /* since t = 0 */
+    uint64_t coll_stop;     /* stop after this many collisions (melting) */
+    double S;               /* sum of |V|^2 */
+    double t_last_coll;     /* real time of the last collision */
+    double win_t0;          /* averaging window start, real time */
+    double acc_tdt;         /* integral of T dt over the window up to frame time w_acc */
+    double w_acc;
+    double vir;             /* sum of sigma m J over the window's collisions */
+    uint64_t win_coll0;
+
+    int absorbing;          /* no collision can happen any more */
+    int32_t *perm;          /* scratch for spatial reordering */
+    size_t bytes;
+    gsl_rng *rng;
+};
+
+/* cg.c */
+void cg_rebuild_all(vb_cg *w);
+int cg_process_until(vb_cg *w, double w_stop);
+void cg_sync_all(vb_cg *w);
+void cg_set_gamma(vb_cg *w, double gamma);
+double cg_t_of_w(const vb_cg *w, double u);
+double cg_w_of_t(const vb_cg *w, double t);
+/* Largest overlap among the positions (x[i], y[i]) in a periodic box of side L. */
+double cg_max_overlap_pos(const double *x, const double *y, long n, double L);
+
+/* cg_init.c */
+int cg_init_state(vb_cg *w, vb_err *err);
+
+#define CG_P_REACHED 0
+#define CG_P_EMPTY 1
+#define CG_P_REBASE 2
+#define CG_P_CANCEL 3
+#define CG_P_COLLSTOP 4
+
+#endif

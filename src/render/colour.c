@@ -40,6 +40,11 @@ unsigned char vb_linear_to_srgb8(double c) {
     return (unsigned char)lrint(255.0 * vb_linear_to_srgb(c));
 }
 
+/* Encoding table for compositing (text): ENC_N steps of linear light. The step 1/16383 is below
+ * the smallest linear difference between two sRGB codes (about 3e-4, between codes 0 and 1). */
+enum { ENC_N = 16384 };
+static unsigned char srgb_encode_lut[ENC_N];
+
 static void linear_to_oklab(const double rgb[3], double lab[3]) {
     double l = 0.4122214708 * rgb[0] + 0.5363325363 * rgb[1] + 0.0514459929 * rgb[2];
     double m = 0.2119034982 * rgb[0] + 0.6806995451 * rgb[1] + 0.1073969566 * rgb[2];
@@ -62,6 +67,7 @@ static void oklab_to_linear(const double lab[3], double rgb[3]) {
 
 static void build_luts(void) {
     for (int i = 0; i < 256; i++) srgb_decode_lut[i] = (float)vb_srgb_to_linear(i / 255.0);
+    for (int i = 0; i < ENC_N; i++) srgb_encode_lut[i] = vb_linear_to_srgb8((double)i / (ENC_N - 1));
     double lab[10][3];
     for (int k = 0; k < 10; k++) {
         double lin[3];
@@ -84,6 +90,12 @@ static void build_luts(void) {
 }
 
 static void luts(void) { pthread_once(&lut_once, build_luts); }
+
+const unsigned char *vb_srgb_encode_table(int *n) {
+    luts();
+    *n = ENC_N;
+    return srgb_encode_lut;
+}
 
 const float *vb_srgb_decode_table(void) {
     luts();

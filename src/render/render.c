@@ -35,6 +35,7 @@ vb_render_params vb_render_params_default(void) {
     p.azimuth_deg = 25.0;
     p.font_file = NULL;
     p.backend = VB_GL_OSMESA;
+    p.tune_malloc = 1;
     return p;
 }
 
@@ -122,7 +123,7 @@ void vb_render_tune_malloc(void) {
 
 typedef struct sphere_prog {
     GLuint id;
-    GLint view, proj, margin, grow, eye_to_world, clip, light, edge, px;
+    GLint view, proj, margin, grow, eye_to_world, clip, light, half, edge, px;
 } sphere_prog;
 
 typedef struct flat_prog {
@@ -225,6 +226,7 @@ static int make_sphere_prog(vb_renderer *r, sphere_prog *sp, const char *defines
     sp->eye_to_world = gl->GetUniformLocation(sp->id, "u_eye_to_world");
     sp->clip = gl->GetUniformLocation(sp->id, "u_clip");
     sp->light = gl->GetUniformLocation(sp->id, "u_light");
+    sp->half = gl->GetUniformLocation(sp->id, "u_half");
     sp->edge = gl->GetUniformLocation(sp->id, "u_edge");
     sp->px = gl->GetUniformLocation(sp->id, "u_px");
     return VB_OK;
@@ -251,7 +253,7 @@ static int setup_gl(vb_renderer *r, vb_err *err) {
 
     gl->GenRenderbuffers(1, &r->rb_colour);
     gl->BindRenderbuffer(GL_RENDERBUFFER, r->rb_colour);
-    gl->RenderbufferStorage(GL_RENDERBUFFER, GL_RGBA8, r->p.width, r->p.height);
+    gl->RenderbufferStorage(GL_RENDERBUFFER, GL_SRGB8_ALPHA8, r->p.width, r->p.height);
     gl->GenRenderbuffers(1, &r->rb_depth);
     gl->BindRenderbuffer(GL_RENDERBUFFER, r->rb_depth);
     gl->RenderbufferStorage(GL_RENDERBUFFER, GL_DEPTH_COMPONENT24, r->p.width, r->p.height);
@@ -266,7 +268,7 @@ static int setup_gl(vb_renderer *r, vb_err *err) {
 
     if (make_sphere_prog(r, &r->ortho, "#define ORTHO 1\n", err)) return err->code;
     if (make_sphere_prog(r, &r->ortho_flat, "#define ORTHO 1\n#define FLAT_DEPTH 1\n", err)) return err->code;
-    if (make_sphere_prog(r, &r->persp, "", err)) return err->code;
+    if (make_sphere_prog(r, &r->persp, "#define BOX_CLIP 1\n", err)) return err->code;
     r->flat.id = link(r, "flat.vert.glsl", "flat.frag.glsl", "", err);
     if (!r->flat.id) return err->code;
     r->flat.mvp = gl->GetUniformLocation(r->flat.id, "u_mvp");
@@ -297,7 +299,7 @@ static int setup_gl(vb_renderer *r, vb_err *err) {
 vb_renderer *vb_render_create(const vb_render_params *p, vb_err *err) {
     vb_err_clear(err);
     if (vb_render_params_check(p, err) != VB_OK) return NULL;
-    vb_render_tune_malloc();
+    if (p->tune_malloc) vb_render_tune_malloc();
     vb_renderer *r = calloc(1, sizeof *r);
     if (!r) {
         vb_err_set(err, VB_ERR_RUNTIME, "render: out of memory");
@@ -456,7 +458,8 @@ static int text_size(const vb_render_params *p) {
 }
 
 static void set_clear(vb_renderer *r, const unsigned char c[3]) {
-    r->gl.ClearColor(c[0] / 255.0f, c[1] / 255.0f, c[2] / 255.0f, 1.0f);
+    const float *dec = vb_srgb_decode_table();
+    r->gl.ClearColor(dec[c[0]], dec[c[1]], dec[c[2]], 1.0f);
 }
 
 /* GL viewport / scissor from a top-left-origin rectangle. */
@@ -643,6 +646,11 @@ static size_t build_instances(vb_renderer *r, const vb_frame *f, const colour_ra
     return m;
 }
 
+static int by_height(const void *a, const void *b) {
+    float za = ((const inst *)a)->z, zb = ((const inst *)b)->z;
+    return (za > zb) - (za < zb);
+}
+
 static void upload_instances(vb_renderer *r, size_t m) {
     const vb_gl *gl = &r->gl;
     gl->BindBuffer(GL_ARRAY_BUFFER, r->vbo_inst);
@@ -670,6 +678,9 @@ static void use_sphere(vb_renderer *r, const sphere_prog *sp, const mat4 *view, 
     double l[3] = {LIGHT[0], LIGHT[1], LIGHT[2]};
     v3_norm(l);
     gl->Uniform3f(sp->light, (float)l[0], (float)l[1], (float)l[2]);
+    double hv[3] = {l[0], l[1], l[2] + 1.0}; /* half vector with the orthographic view (0, 0, 1) */
+    v3_norm(hv);
+    gl->Uniform3f(sp->half, (float)hv[0], (float)hv[1], (float)hv[2]);
     float e[3];
     lin3(edge, e);
     gl->Uniform3f(sp->edge, e[0], e[1], e[2]);
@@ -706,23 +717,21 @@ static int draw_top(vb_renderer *r, const vb_frame *f, const panel_geom *g, cons
     gl->Clear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
     if (reserve_inst(r, 4 * f->n + 4, err)) return err->code;
     size_t m = build_instances(r, f, cr, 0);
-    upload_instances(r, m);
     /* Looking down -z: eye = world; depth window covers the grains' heights. */
     double zlo = f->kind == VB_FRAME_DEM ? f->z_floor - 1.0 : -1.0;
     double zhi = f->kind == VB_FRAME_DEM ? f->z_floor + f->h + 1.0 : 1.0;
     mat4 view = mat_identity();
     mat4 proj = mat_ortho(0.0, f->lx, 0.0, f->ly, -zhi, -zlo);
     double clip[4] = {0.0, f->lx, 0.0, f->ly};
-    /* 2D disks never overlap: no depth test, no per-pixel depth (keeps early rejection). */
-    int flat = f->kind == VB_FRAME_CG;
-    if (flat) {
-        gl->Disable(GL_DEPTH_TEST);
-    } else {
-        gl->Enable(GL_DEPTH_TEST);
-        gl->DepthFunc(GL_LESS);
-        gl->DepthMask(GL_TRUE);
-    }
-    use_sphere(r, flat ? &r->ortho_flat : &r->ortho, &view, &proj, g->scale, 1.0, clip, COL_FLOOR);
+    /* Orthographic fast path without a depth buffer (per-pixel depth writes disable early depth
+     * rejection and cost about a quarter more here). 2D disks never overlap. Spheres of one radius
+     * that do not interpenetrate are drawn lowest first: along any vertical ray the sphere on the
+     * upper side of the pair's bisector plane, i.e. the one with the higher centre, is in front,
+     * so this painter's order is exact (soft contacts overlap by a tiny fraction of sigma). */
+    gl->Disable(GL_DEPTH_TEST);
+    if (f->kind == VB_FRAME_DEM) qsort(r->inst, m, sizeof *r->inst, by_height);
+    upload_instances(r, m);
+    use_sphere(r, &r->ortho_flat, &view, &proj, g->scale, 1.0, clip, COL_FLOOR);
     draw_instances(r, m);
     return VB_OK;
 }
@@ -961,7 +970,7 @@ static void draw_header(vb_renderer *r, vb_image *img, const vb_frame *f, const 
         vb_image_fill(img, x + px - th, base - S / 3 - S / 3, th, 2 * (S / 3), COL_TEXT);
         char lab[32];
         snprintf(lab, sizeof lab, "%g σ", len);
-        vb_font_draw(r->font, img, lab, x + px + S / 3, base, S, COL_TEXT);
+        x += px + S / 3 + vb_font_draw(r->font, img, lab, x + px + S / 3, base, S, COL_TEXT);
     }
     char tb[48], tt[48], line[192];
     fmt_num(tt, sizeof tt, f->T);
@@ -971,8 +980,15 @@ static void draw_header(vb_renderer *r, vb_image *img, const vb_frame *f, const 
         snprintf(tb, sizeof tb, "%.2f periods", f->t);
     }
     snprintf(line, sizeof line, "t = %s    φ = %.3f    T = %s", tb, f->phi, tt);
-    int w = vb_font_width(r->font, line, S);
-    vb_font_draw(r->font, img, line, g->header.x + g->header.w - w, base, S, COL_TEXT);
+    /* Right-aligned; a smaller size when it would run into the label and scale bar. */
+    int avail = g->header.x + g->header.w - x - S;
+    int size = S, w = vb_font_width(r->font, line, S);
+    if (w > avail && avail > 0) {
+        size = S * avail / w;
+        if (size < 9) size = 9;
+        w = vb_font_width(r->font, line, size);
+    }
+    vb_font_draw(r->font, img, line, g->header.x + g->header.w - w, base, size, COL_TEXT);
 }
 
 static void draw_footer(vb_renderer *r, vb_image *img, int footer_h, const colour_range *cr) {
@@ -1066,6 +1082,7 @@ int vb_render_panels(vb_renderer *r, const vb_frame *const *fr, int n, vb_image 
     layout(r, fr, n, g, &footer_h);
 
     gl->BindFramebuffer(GL_FRAMEBUFFER, r->fbo);
+    gl->Enable(GL_FRAMEBUFFER_SRGB);
     gl->Disable(GL_SCISSOR_TEST);
     gl->Viewport(0, 0, r->p.width, r->p.height);
     set_clear(r, COL_BG);
@@ -1078,6 +1095,7 @@ int vb_render_panels(vb_renderer *r, const vb_frame *const *fr, int n, vb_image 
         if (rc) return rc;
     }
     gl->Disable(GL_SCISSOR_TEST);
+    gl->Disable(GL_FRAMEBUFFER_SRGB);
     readback(r, out);
     if (check_gl(r, "drawing and readback", err)) return err->code;
     for (int k = 0; k < n; k++) draw_header(r, out, fr[k], &g[k], n);

@@ -10,6 +10,8 @@ double vb_linear_to_srgb(double c);
 unsigned char vb_linear_to_srgb8(double c);
 /* 256-entry table: sRGB byte -> linear value. */
 const float *vb_srgb_decode_table(void);
+/* Table of *n entries: index round(linear * (*n - 1)) -> sRGB byte. */
+const unsigned char *vb_srgb_encode_table(int *n);
 /* Largest excursion of the cyclic map outside [0, 1] in linear RGB before clamping (0 = in gamut). */
 double vb_cyclic_gamut_excess(void);
 

@@ -102,6 +102,9 @@ static const glyph *get_glyph(vb_font *f, unsigned cp, int size) {
 
 static int text_run(vb_font *f, vb_image *img, const char *utf8, int x, int y, int size, const unsigned char rgb[3]) {
     const float *dec = vb_srgb_decode_table();
+    int nenc;
+    const unsigned char *enc = vb_srgb_encode_table(&nenc);
+    const float top = (float)(nenc - 1);
     const unsigned char *s = (const unsigned char *)utf8;
     int pen = x;
     float fg[3] = {dec[rgb[0]], dec[rgb[1]], dec[rgb[2]]};
@@ -120,7 +123,7 @@ static int text_run(vb_font *f, vb_image *img, const char *utf8, int x, int y, i
                     if (!a) continue;
                     unsigned char *d = img->rgb + 3 * ((size_t)py * img->width + px);
                     float al = a / 255.0f;
-                    for (int c = 0; c < 3; c++) d[c] = vb_linear_to_srgb8(dec[d[c]] * (1 - al) + fg[c] * al);
+                    for (int c = 0; c < 3; c++) d[c] = enc[(int)((dec[d[c]] * (1 - al) + fg[c] * al) * top + 0.5f)];
                 }
             }
         }

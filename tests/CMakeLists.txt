@@ -13,7 +13,7 @@ function(vibro_test_exe name)
   vibro_target_defaults(${name})
 endfunction()
 
-foreach(d unit/core unit/theory unit/io unit/cg unit/dem golden cli stress)
+foreach(d unit/core unit/theory unit/io unit/cg unit/dem unit/syncmap golden cli stress)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${d}/CMakeLists.txt)
     add_subdirectory(${d})
   endif()

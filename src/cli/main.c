@@ -12,7 +12,8 @@ static const char *usage =
     "  run SCENE      run one scene file (engines: cg, dem, theory)\n"
     "  theory         kinetic theory of the coarse-grained model: T_ss(phi), branches, phi_c\n"
     "  sweep SCENE    run a scene over a grid of key values in parallel, collect one HDF5 table\n"
-    "  render TRAJ.h5 re-render a saved H5MD trajectory to PNG / MP4\n"
+    "  syncmap        synchronization map s(A, h) of isolated grains between the vibrating plates
+  render TRAJ.h5 re-render a saved H5MD trajectory to PNG / MP4\n"
     "  demo           run the built-in demonstration scenes and summarise them\n"
     "  help [TOPIC]   topics: scene, json, output, units, exit\n"
     "\n"
@@ -44,6 +45,9 @@ int main(int argc, char **argv) {
 #endif
 #ifdef VIBRO_HAVE_CMD_SWEEP
     if (!strcmp(cmd, "sweep")) return vb_cmd_sweep(argc - 1, argv + 1);
+#endif
+#ifdef VIBRO_HAVE_CMD_SYNCMAP
+    if (!strcmp(cmd, "syncmap")) return vb_cmd_syncmap(argc - 1, argv + 1);
 #endif
 #ifdef VIBRO_HAVE_CMD_RENDER
     if (!strcmp(cmd, "render")) return vb_cmd_render(argc - 1, argv + 1);

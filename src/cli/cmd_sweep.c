@@ -539,7 +539,7 @@ static void print_json(const sweep *s, int interrupted, double wall, long n_done
         cJSON *q = cJSON_CreateObject();
         cJSON_AddNumberToObject(q, "point", (double)i);
         for (int v = 0; v < s->nv; v++) {
-            if (s->v[v].numeric)
+            if (s->v[v].numeric && isfinite(s->v[v].num[p->idx[v]]))
                 cJSON_AddNumberToObject(q, s->v[v].key, s->v[v].num[p->idx[v]]);
             else
                 cJSON_AddStringToObject(q, s->v[v].key, s->v[v].values[p->idx[v]]);
@@ -615,7 +615,7 @@ static int run_all(sweep *s, long *n_done, long *n_failed) {
             (*n_done)++;
         else
             (*n_failed)++;
-        if (!s->quiet) {
+        if (!s->quiet || p->status != 0) { /* failures are reported even with --quiet */
             char d[512], eta[32], res[160] = "";
             describe_point(s, p, d, sizeof d);
             double el = vb_wall_time() - t_start;

@@ -9,6 +9,7 @@
 #include <libavutil/imgutils.h>
 #include <libavutil/opt.h>
 #include <libswscale/swscale.h>
+#include <pthread.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -28,6 +29,20 @@ struct vb_mp4 {
     long frames;
     int header_written;
 };
+
+/* Libraries never print: libav* messages go to vb_log, warnings and errors only (libx264's
+ * informational banner is dropped). */
+static void av_to_vb_log(void *avcl, int level, const char *fmt, va_list vl) {
+    if (level > AV_LOG_WARNING) return;
+    char line[1024];
+    int prefix = 1;
+    av_log_format_line(avcl, level, fmt, vl, line, sizeof line, &prefix);
+    size_t n = strlen(line);
+    while (n && (line[n - 1] == '\n' || line[n - 1] == '\r')) line[--n] = 0;
+    vb_log(level <= AV_LOG_ERROR ? VB_LOG_ERROR : VB_LOG_WARN, "libav: %s", line);
+}
+
+static void install_av_log(void) { av_log_set_callback(av_to_vb_log); }
 
 vb_mp4_params vb_mp4_params_default(void) {
     vb_mp4_params p;
@@ -63,6 +78,8 @@ static const char *const PRESETS[] = {"ultrafast", "superfast", "veryfast", "fas
                                       "medium", "slow", "slower", "veryslow", "placebo"};
 
 vb_mp4 *vb_mp4_open(const vb_mp4_params *p, vb_err *err) {
+    static pthread_once_t log_once = PTHREAD_ONCE_INIT;
+    pthread_once(&log_once, install_av_log);
     vb_err_clear(err);
     if (!p->path || !p->path[0]) {
         vb_err_set(err, VB_ERR_INPUT, "mp4 path is empty");

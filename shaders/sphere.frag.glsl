@@ -3,7 +3,9 @@
 // with GL_FRAMEBUFFER_SRGB), so GL encodes the linear output.
 // Defines: ORTHO (parallel rays along -z), FLAT_DEPTH (no depth output: 2D disks that never
 // overlap, which keeps early depth rejection and avoids per-pixel depth writes), BOX_CLIP (cut
-// periodic images at the box walls in world space; orthographic views cut them with the viewport).
+// periodic images at the box walls in world space; orthographic views cut them with the viewport),
+// ALPHA_EDGE (the anti-aliasing ramp goes to alpha, blended over what was drawn before: grains are
+// then drawn back to front; without it the ramp fades to u_edge, exact for disks on the floor).
 in vec3 v_pos;
 flat in vec3 v_centre;
 flat in vec3 v_world;
@@ -55,7 +57,11 @@ void main() {
     float sp = max(dot(n, h), 0.0);
     sp *= sp; sp *= sp; sp *= sp; sp *= sp; sp *= sp;
     vec3 lit = v_colour * (0.35 + 0.65 * diffuse) + vec3(0.16 * sp);
+#ifdef ALPHA_EDGE
+    o_colour = vec4(lit, cover);
+#else
     o_colour = vec4(mix(u_edge, lit, cover), 1.0);
+#endif
 #ifndef FLAT_DEPTH
     vec4 clip = u_proj * vec4(hit, 1.0);
     gl_FragDepth = 0.5 * (clip.z / clip.w) + 0.5;

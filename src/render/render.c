@@ -143,7 +143,7 @@ struct vb_renderer {
     vb_gl_backend *be;
     vb_gl gl;
     GLuint fbo, rb_colour, rb_depth;
-    sphere_prog ortho, ortho_flat, persp;
+    sphere_prog ortho, ortho_flat, ortho_alpha, persp;
     flat_prog flat;
     GLuint vao_inst, vbo_inst, vao_flat, vbo_flat;
     inst *inst;
@@ -268,7 +268,9 @@ static int setup_gl(vb_renderer *r, vb_err *err) {
 
     if (make_sphere_prog(r, &r->ortho, "#define ORTHO 1\n", err)) return err->code;
     if (make_sphere_prog(r, &r->ortho_flat, "#define ORTHO 1\n#define FLAT_DEPTH 1\n", err)) return err->code;
-    if (make_sphere_prog(r, &r->persp, "#define BOX_CLIP 1\n", err)) return err->code;
+    if (make_sphere_prog(r, &r->ortho_alpha, "#define ORTHO 1\n#define FLAT_DEPTH 1\n#define ALPHA_EDGE 1\n", err))
+        return err->code;
+    if (make_sphere_prog(r, &r->persp, "#define BOX_CLIP 1\n#define ALPHA_EDGE 1\n", err)) return err->code;
     r->flat.id = link(r, "flat.vert.glsl", "flat.frag.glsl", "", err);
     if (!r->flat.id) return err->code;
     r->flat.mvp = gl->GetUniformLocation(r->flat.id, "u_mvp");
@@ -330,8 +332,8 @@ void vb_render_destroy(vb_renderer *r) {
     if (!r) return;
     if (r->be && r->gl.DeleteProgram) {
         const vb_gl *gl = &r->gl;
-        GLuint progs[4] = {r->ortho.id, r->ortho_flat.id, r->persp.id, r->flat.id};
-        for (int i = 0; i < 4; i++)
+        GLuint progs[5] = {r->ortho.id, r->ortho_flat.id, r->ortho_alpha.id, r->persp.id, r->flat.id};
+        for (int i = 0; i < 5; i++)
             if (progs[i]) gl->DeleteProgram(progs[i]);
         GLuint bufs[2] = {r->vbo_inst, r->vbo_flat}, vaos[2] = {r->vao_inst, r->vao_flat};
         gl->DeleteBuffers(2, bufs);
@@ -651,6 +653,22 @@ static int by_height(const void *a, const void *b) {
     return (za > zb) - (za < zb);
 }
 
+static int by_depth_y(const void *a, const void *b) {
+    float ya = ((const inst *)a)->y, yb = ((const inst *)b)->y;
+    return (ya < yb) - (ya > yb);
+}
+
+/* Oblique view: farthest from the eye first (eye position in sort_eye, set before sorting). */
+static _Thread_local double sort_eye[3];
+static int by_eye_distance(const void *a, const void *b) {
+    const inst *p = a, *q = b;
+    double dp = (p->x - sort_eye[0]) * (p->x - sort_eye[0]) + (p->y - sort_eye[1]) * (p->y - sort_eye[1]) +
+                (p->z - sort_eye[2]) * (p->z - sort_eye[2]);
+    double dq = (q->x - sort_eye[0]) * (q->x - sort_eye[0]) + (q->y - sort_eye[1]) * (q->y - sort_eye[1]) +
+                (q->z - sort_eye[2]) * (q->z - sort_eye[2]);
+    return (dp < dq) - (dp > dq);
+}
+
 static void upload_instances(vb_renderer *r, size_t m) {
     const vb_gl *gl = &r->gl;
     gl->BindBuffer(GL_ARRAY_BUFFER, r->vbo_inst);
@@ -729,10 +747,16 @@ static int draw_top(vb_renderer *r, const vb_frame *f, const panel_geom *g, cons
      * upper side of the pair's bisector plane, i.e. the one with the higher centre, is in front,
      * so this painter's order is exact (soft contacts overlap by a tiny fraction of sigma). */
     gl->Disable(GL_DEPTH_TEST);
-    if (f->kind == VB_FRAME_DEM) qsort(r->inst, m, sizeof *r->inst, by_height);
+    const int dem = f->kind == VB_FRAME_DEM;
+    if (dem) {
+        qsort(r->inst, m, sizeof *r->inst, by_height);
+        gl->Enable(GL_BLEND);
+        gl->BlendFunc(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA);
+    }
     upload_instances(r, m);
-    use_sphere(r, &r->ortho_flat, &view, &proj, g->scale, 1.0, clip, COL_FLOOR);
+    use_sphere(r, dem ? &r->ortho_alpha : &r->ortho_flat, &view, &proj, g->scale, 1.0, clip, COL_FLOOR);
     draw_instances(r, m);
+    gl->Disable(GL_BLEND);
     return VB_OK;
 }
 
@@ -742,6 +766,9 @@ static int draw_side(vb_renderer *r, const vb_frame *f, const panel_geom *g, con
     const vb_gl *gl = &r->gl;
     if (reserve_inst(r, 2 * f->n + 2, err)) return err->code;
     size_t m = build_instances(r, f, cr, 1);
+    /* Painter's order along the view direction +y (farthest first), exact for equal spheres
+     * that do not interpenetrate (see draw_top), with the edge ramp blended. */
+    qsort(r->inst, m, sizeof *r->inst, by_depth_y);
     upload_instances(r, m);
     double yc = r->p.slab_y >= 0.0 ? r->p.slab_y : 0.5 * f->ly, hw = 0.5 * r->p.slab_width + 1.0;
     /* eye x = world x, eye y = world z, eye z = -world y (camera on the -y side). */
@@ -774,11 +801,11 @@ static int draw_side(vb_renderer *r, const vb_frame *f, const panel_geom *g, con
                          (float)x0, (float)yb, (float)(g->zhi + 1), (float)(x0 + sw), (float)yb, (float)(g->zhi + 1)};
         draw_flat(r, &mvp, GL_TRIANGLE_STRIP, bot, 4, COL_PLATE, 1.0f);
         draw_flat(r, &mvp, GL_TRIANGLE_STRIP, top, 4, COL_PLATE, 1.0f);
-        gl->Enable(GL_DEPTH_TEST);
-        gl->DepthFunc(GL_LESS);
-        gl->DepthMask(GL_TRUE);
-        use_sphere(r, &r->ortho, &view, &proj, g->scale, 1.0, clip, COL_FLOOR);
+        gl->Enable(GL_BLEND);
+        gl->BlendFunc(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA);
+        use_sphere(r, &r->ortho_alpha, &view, &proj, g->scale, 1.0, clip, COL_FLOOR);
         draw_instances(r, m);
+        gl->Disable(GL_BLEND);
     }
     return VB_OK;
 }
@@ -792,7 +819,6 @@ static int draw_oblique(vb_renderer *r, const vb_frame *f, const panel_geom *g, 
     gl->Clear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
     if (reserve_inst(r, 4 * f->n + 4, err)) return err->code;
     size_t m = build_instances(r, f, cr, 0);
-    upload_instances(r, m);
     const int dem = f->kind == VB_FRAME_DEM;
     double zf = dem ? f->z_floor : 0.0, zt = dem ? f->z_floor + f->h : f->sigma;
     double at[3] = {0.5 * f->lx, 0.5 * f->ly, 0.5 * (g->zlo + g->zhi)};
@@ -838,6 +864,11 @@ static int draw_oblique(vb_renderer *r, const vb_frame *f, const panel_geom *g, 
         proj.m[j * 4 + 1] = (float)(sfit * (proj.m[j * 4 + 1] - cy * proj.m[j * 4 + 3]));
     }
     mat4 mvp = mat_mul(proj, view);
+    /* Back to front, so that the blended silhouette ramps show what lies behind; the depth test
+     * (true sphere depth from the fragment shader) orders grains against the plates. */
+    memcpy(sort_eye, eye, sizeof sort_eye);
+    qsort(r->inst, m, sizeof *r->inst, by_eye_distance);
+    upload_instances(r, m);
     gl->Enable(GL_DEPTH_TEST);
     gl->DepthFunc(GL_LESS);
     gl->DepthMask(GL_TRUE);
@@ -845,8 +876,11 @@ static int draw_oblique(vb_renderer *r, const vb_frame *f, const panel_geom *g, 
     float floor_q[12] = {0, 0, (float)zf, lx, 0, (float)zf, 0, ly, (float)zf, lx, ly, (float)zf};
     draw_flat(r, &mvp, GL_TRIANGLE_STRIP, floor_q, 4, COL_FLOOR, 1.0f);
     double clip[4] = {0.0, f->lx, 0.0, f->ly};
+    gl->Enable(GL_BLEND);
+    gl->BlendFunc(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA);
     use_sphere(r, &r->persp, &view, &proj, 0.0, 1.4, clip, COL_FLOOR);
     draw_instances(r, m);
+    gl->Disable(GL_BLEND);
     /* Cell outline (floor and, for dem, the ceiling) and a faint ceiling plate. */
     float zs[2] = {(float)zf, (float)zt};
     int nz = dem ? 2 : 1;
@@ -875,7 +909,9 @@ static int draw_oblique(vb_renderer *r, const vb_frame *f, const panel_geom *g, 
 static void layout(const vb_renderer *r, const vb_frame *const *fr, int n, panel_geom *g, int *footer_h) {
     const vb_render_params *p = &r->p;
     int S = text_size(p);
-    int header = (p->overlay || n > 1) ? (int)lrint(1.9 * S) : 0;
+    /* Panel header: label, scale bar and the t / phi / T line; side by side panels are narrow,
+     * so there the t / phi / T line gets a second row. */
+    int header = p->overlay ? (int)lrint((n > 1 ? 3.1 : 1.9) * S) : n > 1 ? (int)lrint(1.9 * S) : 0;
     int footer = (p->overlay && p->colour != VB_COLOUR_PLAIN) ? (int)lrint(3.4 * S) : 0;
     int pad = (p->overlay || n > 1) ? S / 2 : 0;
     int cols = n <= 3 ? n : (int)ceil(sqrt((double)n));
@@ -959,7 +995,6 @@ static void draw_header(vb_renderer *r, vb_image *img, const vb_frame *f, const 
     int x = g->header.x;
     if (f->label[0]) x += vb_font_draw(r->font, img, f->label, x, base, S, COL_TEXT) + S;
     if (!p->overlay) return;
-    (void)n;
     /* Scale bar (orthographic views): a nice length near 12% of the view width. */
     if (p->view != VB_VIEW_OBLIQUE && g->scale > 0.0) {
         double len = nice_length(0.12 * g->view.w / g->scale);
@@ -980,7 +1015,11 @@ static void draw_header(vb_renderer *r, vb_image *img, const vb_frame *f, const 
         snprintf(tb, sizeof tb, "%.2f periods", f->t);
     }
     snprintf(line, sizeof line, "t = %s    φ = %.3f    T = %s", tb, f->phi, tt);
-    /* Right-aligned; a smaller size when it would run into the label and scale bar. */
+    /* Right-aligned (second row with several panels); a smaller size when it would not fit. */
+    if (n > 1) {
+        base += (int)lrint(1.2 * S);
+        x = g->header.x;
+    }
     int avail = g->header.x + g->header.w - x - S;
     int size = S, w = vb_font_width(r->font, line, S);
     if (w > avail && avail > 0) {

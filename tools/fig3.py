@@ -137,6 +137,7 @@ def main(argv):
                 continue
             act = rows[:, 3] < 0.5
             m = markers[i % len(markers)]
+            rows[:, 0] += 0.0025 * (i - 0.5 * (len(ths) - 1))  # side by side where the curves coincide
             ax.errorbar(rows[act, 0], rows[act, 1], yerr=rows[act, 2], fmt=m, ms=4.5, color=c, capsize=2,
                         label=tau_label(th["tau"]) + " simulation")
             ax.plot(rows[~act, 0], np.zeros(np.count_nonzero(~act)), m, ms=4.5, color=c, mfc="white")

@@ -11,6 +11,10 @@ vibro_add_cases(test_golden golden
   side_phase_dem side_energy_lab_window oblique_energy_dem oblique_sync_cg two_panel_text
   shared_range render_errors mp4_roundtrip mp4_errors sink)
 vibro_add_cases(test_golden unit colour_maps png_roundtrip params_errors)
+# Mesa's own small leaks must not fail sanitizer builds (tests/golden/lsan.supp).
+get_property(vb_golden_tests DIRECTORY PROPERTY TESTS)
+set_tests_properties(${vb_golden_tests} PROPERTIES
+  ENVIRONMENT "LSAN_OPTIONS=suppressions=${CMAKE_CURRENT_SOURCE_DIR}/lsan.supp:print_suppressions=0")
 
 # Regenerate the stored references (commit them with a message that says why they changed).
 add_custom_target(golden_update

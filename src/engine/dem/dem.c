@@ -992,6 +992,7 @@ vb_dem *vb_dem_create(const vb_dem_params *p, vb_err *err) {
     w->info.v_tc = v_tc;
     w->info.damp_gg = c_gg;
     w->info.damp_gw = c_gw;
+    w->info.K_gw = K_gw;
     w->info.e_gg_meas = e_meas_gg;
     w->info.e_gw_meas = e_meas_gw;
     w->info.box = w->L;

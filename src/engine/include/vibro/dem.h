@@ -92,6 +92,7 @@ typedef struct vb_dem_info {
     double v_tc;        ///< speed of the t_c definition, sigma f
     double damp_gg;     ///< dimensionless Tsuji damping c: F = K d^1.5 - c sqrt(m* K) d^0.25 d'
     double damp_gw;     ///< same for grain-plate contacts
+    double K_gw;        ///< grain-plate Hertz constant K of F = K d^1.5 (reduced units, m = 1)
     double e_gg_meas;   ///< head-on restitution of the calibration impact (grain-grain)
     double e_gw_meas;   ///< same for grain-plate
     double box;         ///< box side L, sigma

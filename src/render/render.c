@@ -438,6 +438,10 @@ static const unsigned char COL_SYNCED[3] = {0x3d, 0x7e, 0xc9}; /* since >= tau_s
 /* Eye-space direction towards the light: upper left, towards the viewer. */
 static const double LIGHT[3] = {-0.38, 0.48, 0.79};
 
+/* Quad half-size beyond the radius, pixels: the anti-aliasing ramp ends half a pixel outside the
+ * silhouette; a little more covers rounding. */
+#define AA_MARGIN_PX 0.6
+
 #define AUTO_Q_LO 0.01 /* automatic energy range: quantiles of the grains' energies */
 #define AUTO_Q_HI 0.99
 
@@ -689,7 +693,7 @@ static void use_sphere(vb_renderer *r, const sphere_prog *sp, const mat4 *view, 
     float e2w[9];
     eye_to_world(view, e2w);
     gl->UniformMatrix3fv(sp->eye_to_world, 1, GL_FALSE, e2w);
-    gl->Uniform1f(sp->margin, px > 0 ? (float)(1.0 / px) : 0.0f);
+    gl->Uniform1f(sp->margin, px > 0 ? (float)(AA_MARGIN_PX / px) : 0.0f);
     gl->Uniform1f(sp->grow, (float)grow);
     gl->Uniform1f(sp->px, (float)px);
     gl->Uniform4f(sp->clip, (float)clip[0], (float)clip[1], (float)clip[2], (float)clip[3]);

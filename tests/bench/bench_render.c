@@ -11,6 +11,8 @@
 #include <time.h>
 #include <unistd.h>
 
+/* The shared synthetic scenes of the golden tests; tests/bench/CMakeLists.txt builds one source
+ * per benchmark, so the scene builder is compiled in here. */
 #include "../golden/synth.h"
 #include "../golden/synth.c"
 #include "vibro/render.h"
@@ -89,6 +91,7 @@ int main(int argc, char **argv) {
     vb_frame *dem = synth_frame(VB_FRAME_DEM, GRAINS, 0.45, 0.8, 6);
     if (!cg || !dem) return 1;
     printf("case,width,height,grains,frames,wall_ms_per_frame,fps,cpu_ms_per_frame\n");
+    fflush(stdout); /* before fork: the child must not print the buffered header again */
     bench_untuned(dem, frames);
     const int sizes[2][2] = {{1920, 1080}, {1280, 720}};
     for (int s = 0; s < 2; s++) {
@@ -124,12 +127,14 @@ int main(int argc, char **argv) {
             unlink(path);
         }
     }
-    {
+    static const char *presets[3] = {"veryfast", "superfast", "ultrafast"};
+    for (int k = 0; k < 3; k++) {
         vb_mp4_params mp = vb_mp4_params_default();
         snprintf(path, sizeof path, "%s/enc.mp4", dir);
         mp.path = path;
         mp.width = W;
         mp.height = H;
+        mp.preset = presets[k];
         vb_mp4 *m = vb_mp4_open(&mp, &e);
         if (!m) die(&e);
         int n = frames * 2;
@@ -137,7 +142,9 @@ int main(int argc, char **argv) {
         for (int i = 0; i < n; i++)
             if (vb_mp4_write(m, seq[i % NSEQ], &e)) die(&e);
         if (vb_mp4_close(m, 0, &e)) die(&e);
-        row("mp4_encode_veryfast_crf20", W, H, GRAINS, n, vb_wall_time() - t0, cpu_time() - c0);
+        char name[64];
+        snprintf(name, sizeof name, "mp4_encode_%s_crf20", presets[k]);
+        row(name, W, H, GRAINS, n, vb_wall_time() - t0, cpu_time() - c0);
         unlink(path);
     }
     {

@@ -12,8 +12,8 @@ static const char *usage =
     "  run SCENE      run one scene file (engines: cg, dem, theory)\n"
     "  theory         kinetic theory of the coarse-grained model: T_ss(phi), branches, phi_c\n"
     "  sweep SCENE    run a scene over a grid of key values in parallel, collect one HDF5 table\n"
-    "  syncmap        synchronization map s(A, h) of isolated grains between the vibrating plates
-  render TRAJ.h5 re-render a saved H5MD trajectory to PNG / MP4\n"
+    "  syncmap        synchronization map s(A, h) of isolated grains between the vibrating plates\n"
+    "  render TRAJ.h5 re-render a saved H5MD trajectory to PNG / MP4\n"
     "  demo           run the built-in demonstration scenes and summarise them\n"
     "  help [TOPIC]   topics: scene, json, output, units, exit\n"
     "\n"

@@ -6,7 +6,7 @@
 #include <string.h>
 #include <sys/stat.h>
 
-#include "cli.h"
+#include "runner.h"
 
 static const char *run_usage =
     "usage: vibro run SCENE [--set KEY=VALUE]... [-o DIR] [--json] [--force] [--quiet] [--print-scene]\n"
@@ -66,6 +66,16 @@ int vb_check_outputs(const vb_scene *sc, const vb_run_opts *o, vb_err *err) {
         vb_join_path(p, sizeof p, o->out_dir, sc->output.mp4);
         if (check_one(p, o, err)) return err->code;
     }
+    for (int k = 0; k < sc->npanels; k++) {
+        vb_scene *ps = malloc(sizeof *ps);
+        vb_scene_errors *e = calloc(1, sizeof *e);
+        int bad = !ps || !e;
+        if (!bad && vb_scene_panel_resolve(sc, k, ps, e) == 0 && vb_scene_h5_path(ps, o->out_dir, p, sizeof p))
+            bad = check_one(p, o, err) != VB_OK;
+        free(ps);
+        free(e);
+        if (bad) return err->code ? err->code : vb_err_set(err, VB_ERR_RUNTIME, "out of memory");
+    }
     if (sc->output.png[0]) {
         char first[700];
         snprintf(first, sizeof first, "%s_000000.png", sc->output.png);
@@ -76,6 +86,7 @@ int vb_check_outputs(const vb_scene *sc, const vb_run_opts *o, vb_err *err) {
 }
 
 static int dispatch(const vb_scene *sc, vb_run_ctx *ctx) {
+    if (sc->npanels) return vb_drive_panels(sc, ctx);
     switch (sc->engine) {
 #ifdef VIBRO_HAVE_RUN_CG
     case VB_ENGINE_CG: return vb_run_cg(sc, ctx);

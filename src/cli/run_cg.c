@@ -2,8 +2,8 @@
  *
  * Samples every run.sample_dt: T(t), the synchronized fraction, the collision count and the
  * running integrals of T dt and of the virial, from which the steady-state averages over the
- * window after the transient are exact differences. Frames every output.frame_dt go to the H5MD
- * trajectory (output.trajectory) and to the frame sink (output.png / output.mp4).
+ * window after the transient are exact differences. Frames, trajectories, the sink and panels
+ * are handled by the common loop (drive.c) through the runner interface (runner.h).
  *
  * HDF5: /timeseries/{t, T, sync_fraction, collisions, collision_rate}, /results attributes.
  * JSON summary keys (besides those of every engine): T_ss, T_ss_err, T_ss_t_start, T_final,
@@ -14,12 +14,9 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "cli.h"
+#include "runner.h"
 #include "vibro/cg.h"
 #include "vibro/stats.h"
-#ifdef VIBRO_HAVE_SINK
-#include "sink.h"
-#endif
 
 /* Time comparisons on the sample / frame grid: times within this fraction of a step coincide. */
 #define GRID_EPS 1e-9
@@ -84,27 +81,6 @@ static void samples_free(cg_samples *s) {
     free(s->cum_vir);
 }
 
-/* The frame hook: one frame at the current time to the trajectory and to the sink. */
-typedef struct frame_out {
-    vb_frame *f;
-    long step;
-#ifdef VIBRO_HAVE_SINK
-    vb_sink *sink;
-#endif
-} frame_out;
-
-static int emit_frame(const vb_scene *sc, vb_run_ctx *ctx, const vb_cg *w, frame_out *fo) {
-    vb_cg_fill_frame(w, fo->f);
-    snprintf(fo->f->label, sizeof fo->f->label, "%s", sc->run.label);
-    if (sc->output.trajectory && ctx->h5 && vb_h5md_append(ctx->h5, fo->f, fo->step) != 0)
-        return vb_err_set(&ctx->err, VB_ERR_RUNTIME, "cg: cannot append frame %ld to the H5MD trajectory", fo->step);
-#ifdef VIBRO_HAVE_SINK
-    if (fo->sink && vb_sink_push(fo->sink, fo->f, &ctx->err) != VB_OK) return ctx->err.code ? ctx->err.code : VB_ERR_RUNTIME;
-#endif
-    fo->step++;
-    return VB_OK;
-}
-
 static int write_h5(vb_h5 *h, const cg_samples *s) {
     size_t n = s->T.n;
     int fail = 0;
@@ -130,117 +106,125 @@ static int write_rate(vb_h5 *h, const cg_samples *s, double N) {
     return fail;
 }
 
-int vb_run_cg(const vb_scene *sc, vb_run_ctx *ctx) {
-    vb_cg_params p = params_of(sc);
-    double wall0 = vb_wall_time();
-    vb_cg *w = vb_cg_create(&p, &ctx->err);
-    if (!w) return ctx->err.code ? ctx->err.code : VB_ERR_RUNTIME;
-    const double T_dur = sc->run.duration, dts = sc->run.sample_dt;
-    const int want_frames = sc->output.frame_dt > 0 &&
-                            (sc->output.trajectory || sc->output.png[0] || sc->output.mp4[0]);
-    const double dtf = want_frames ? sc->output.frame_dt : INFINITY;
-    frame_out fo;
-    memset(&fo, 0, sizeof fo);
-    int rc = VB_OK;
-    if (want_frames) {
-        fo.f = vb_frame_create((size_t)p.N);
-        if (!fo.f) rc = vb_err_set(&ctx->err, VB_ERR_RUNTIME, "cg: out of memory for frames");
-#ifdef VIBRO_HAVE_SINK
-        if (rc == VB_OK && (sc->output.png[0] || sc->output.mp4[0])) {
-            fo.sink = vb_sink_open(sc, ctx->out_dir, ctx->force, &ctx->err);
-            if (!fo.sink && ctx->err.code != VB_OK) rc = ctx->err.code;
-        }
-#else
-        if (sc->output.png[0] || sc->output.mp4[0])
-            vb_log(VB_LOG_WARN, "cg: this build has no renderer; output.png / output.mp4 are ignored");
-#endif
-    }
+/* Runner state of one cg run. */
+typedef struct cg_run {
+    const vb_scene *sc;
+    vb_cg_params p;
+    vb_cg *w;
     cg_samples smp;
-    memset(&smp, 0, sizeof smp);
-    vb_progress pr;
-    vb_progress_begin(&pr, "cg", T_dur, ctx->quiet);
+    long ks;           /* index of the next sample time */
+    double wall0, run_s;
+} cg_run;
+
+static int cg_open(const vb_scene *sc, void **state, vb_err *err) {
+    cg_run *r = calloc(1, sizeof *r);
+    if (!r) return vb_err_set(err, VB_ERR_RUNTIME, "cg: out of memory");
+    *state = r;
+    r->sc = sc;
+    r->p = params_of(sc);
+    r->wall0 = vb_wall_time();
+    r->w = vb_cg_create(&r->p, err);
+    if (!r->w) return err->code ? err->code : VB_ERR_RUNTIME;
+    if (samples_push(&r->smp, r->w) != 0) return vb_err_set(err, VB_ERR_RUNTIME, "cg: out of memory");
+    r->ks = 1;
+    return VB_OK;
+}
+
+/* Advance to t through every sample time on the way (samples at k * run.sample_dt and at the end). */
+static int cg_advance(void *state, double t, vb_err *err) {
+    cg_run *r = state;
+    const double dts = r->sc->run.sample_dt, T_dur = r->sc->run.duration;
     double run0 = vb_wall_time();
-    long ks = 0, kf = 0;
-    if (rc == VB_OK && samples_push(&smp, w) != 0) rc = vb_err_set(&ctx->err, VB_ERR_RUNTIME, "cg: out of memory");
-    if (rc == VB_OK && want_frames) rc = emit_frame(sc, ctx, w, &fo);
-    ks = 1;
-    kf = 1;
-    while (rc == VB_OK) {
-        double ts = fmin((double)ks * dts, T_dur), tf = (double)kf * dtf;
-        double t = fmin(ts, tf);
-        if (t > T_dur) t = T_dur;
-        rc = vb_cg_run_until(w, t, &ctx->err);
+    int rc = VB_OK;
+    for (;;) {
+        double ts = fmin((double)r->ks * dts, T_dur);
+        double target = fmin(ts, t);
+        rc = vb_cg_run_until(r->w, target, err);
         if (rc != VB_OK) break;
-        int is_sample = t >= ts - GRID_EPS * dts;
-        int is_frame = want_frames && t >= tf - GRID_EPS * dtf;
-        if (is_sample) {
-            if (samples_push(&smp, w) != 0) {
-                rc = vb_err_set(&ctx->err, VB_ERR_RUNTIME, "cg: out of memory");
+        if (target >= ts - GRID_EPS * dts) {
+            if (samples_push(&r->smp, r->w) != 0) {
+                rc = vb_err_set(err, VB_ERR_RUNTIME, "cg: out of memory");
                 break;
             }
-            ks++;
+            r->ks++;
+            if (ts >= T_dur) break;
         }
-        if (is_frame) {
-            rc = emit_frame(sc, ctx, w, &fo);
-            kf++;
-        }
-        double el = vb_wall_time() - run0;
-        vb_progress_update(&pr, t, "coll/s", el > 0 ? (double)vb_cg_collisions(w) / el : 0.0);
-        if (t >= T_dur) break;
+        if (target >= t) break;
     }
-    vb_progress_end(&pr);
-    double run_s = vb_wall_time() - run0;
+    r->run_s += vb_wall_time() - run0;
+    return rc;
+}
 
+static int cg_frame(void *state, vb_frame *f, vb_err *err) {
+    cg_run *r = state;
+    if (vb_frame_reserve(f, (size_t)r->p.N) != 0 || vb_cg_fill_frame(r->w, f) != 0) return vb_err_set(err, VB_ERR_RUNTIME, "cg: out of memory for a frame");
+    return VB_OK;
+}
+
+static double cg_rate(void *state, const char **label) {
+    cg_run *r = state;
+    *label = "coll/s";
+    return r->run_s > 0 ? (double)vb_cg_collisions(r->w) / r->run_s : 0.0;
+}
+
+static int cg_finish(void *state, int status, vb_h5 *h5, cJSON *summary, vb_err *err) {
+    (void)status;
+    cg_run *r = state;
+    if (!r->w) return VB_OK;
+    vb_cg *w = r->w;
+    const vb_scene *sc = r->sc;
+    cg_samples *smp = &r->smp;
+    int rc = VB_OK;
     /* steady state over the window after the transient */
     vb_steady st;
     memset(&st, 0, sizeof st);
-    size_t n = smp.T.n;
+    size_t n = smp->T.n;
     double ta = NAN;
     int absorbing = vb_cg_absorbing(w, &ta);
-    if (n > 0) vb_steady_state(smp.T.t, smp.T.y, n, sc->run.transient, &st);
+    if (n > 0) vb_steady_state(smp->T.t, smp->T.y, n, sc->run.transient, &st);
     double T_ss = st.mean, T_ss_err = st.err;
     size_t k0 = 0;
-    while (k0 + 1 < n && smp.T.t[k0] < st.t_start) k0++;
-    double N = (double)p.N, L = vb_cg_box(w);
-    double span = n ? smp.T.t[n - 1] - smp.T.t[k0] : 0.0;
+    while (k0 + 1 < n && smp->T.t[k0] < st.t_start) k0++;
+    double N = (double)r->p.N, L = vb_cg_box(w);
+    double span = n ? smp->T.t[n - 1] - smp->T.t[k0] : 0.0;
     double Tw = NAN, rate = NAN, P = NAN;
     if (span > 0) {
-        Tw = (smp.cum_t[n - 1] - smp.cum_t[k0]) / span;
-        rate = 2.0 * (smp.coll[n - 1] - smp.coll[k0]) / (N * span);
-        P = (N * Tw + 0.5 * (smp.cum_vir[n - 1] - smp.cum_vir[k0]) / span) / (L * L);
+        Tw = (smp->cum_t[n - 1] - smp->cum_t[k0]) / span;
+        rate = 2.0 * (smp->coll[n - 1] - smp->coll[k0]) / (N * span);
+        P = (N * Tw + 0.5 * (smp->cum_vir[n - 1] - smp->cum_vir[k0]) / span) / (L * L);
     }
     if (absorbing) {
         /* T decays as exp(-2 gamma t) to zero: the steady state is T = 0 exactly */
         T_ss = 0;
         T_ss_err = 0;
     }
-    double enskog = Tw > 0 ? vb_cg_enskog_frequency(p.phi, Tw) : NAN;
+    double enskog = Tw > 0 ? vb_cg_enskog_frequency(r->p.phi, Tw) : NAN;
     double Z = Tw > 0 ? P * L * L / (N * Tw) : NAN;
     double colls = (double)vb_cg_collisions(w);
-    double cps = run_s > 0 ? colls / run_s : 0.0;
+    double cps = r->run_s > 0 ? colls / r->run_s : 0.0;
     const char *nb = vb_cg_neighbour_used(w) == VB_CG_NEIGHBOUR_NLIST ? "nlist" : "cells";
 
-    if (ctx->h5) {
-        int fail = write_h5(ctx->h5, &smp) | write_rate(ctx->h5, &smp, N);
-        vb_h5 *h = ctx->h5;
-        fail |= vb_h5_attr_double(h, "/results", "T_ss", T_ss, "m sigma^2/tau-hat^2");
-        fail |= vb_h5_attr_double(h, "/results", "T_ss_err", T_ss_err, "m sigma^2/tau-hat^2");
-        fail |= vb_h5_attr_double(h, "/results", "T_ss_t_start", st.t_start, "tau-hat");
-        fail |= vb_h5_attr_double(h, "/results", "T_final", vb_cg_temperature(w), "m sigma^2/tau-hat^2");
-        fail |= vb_h5_attr_long(h, "/results", "absorbing", absorbing);
-        fail |= vb_h5_attr_double(h, "/results", "t_absorbing", absorbing ? ta : NAN, "tau-hat");
-        fail |= vb_h5_attr_double(h, "/results", "collisions", colls, "-");
-        fail |= vb_h5_attr_double(h, "/results", "collisions_per_s", cps, "1/s");
-        fail |= vb_h5_attr_double(h, "/results", "collision_rate", rate, "1/tau-hat");
-        fail |= vb_h5_attr_double(h, "/results", "enskog_rate", enskog, "1/tau-hat");
-        fail |= vb_h5_attr_double(h, "/results", "pressure", P, "m/tau-hat^2");
-        fail |= vb_h5_attr_double(h, "/results", "Z", Z, "-");
-        fail |= vb_h5_attr_double(h, "/results", "box", L, "sigma");
-        fail |= vb_h5_attr_string(h, "/results", "neighbour", nb);
-        if (fail && rc == VB_OK) rc = vb_err_set(&ctx->err, VB_ERR_RUNTIME, "cg: cannot write results to the HDF5 file");
+    if (h5) {
+        int fail = write_h5(h5, smp) | write_rate(h5, smp, N);
+        fail |= vb_h5_attr_double(h5, "/results", "T_ss", T_ss, "m sigma^2/tau-hat^2");
+        fail |= vb_h5_attr_double(h5, "/results", "T_ss_err", T_ss_err, "m sigma^2/tau-hat^2");
+        fail |= vb_h5_attr_double(h5, "/results", "T_ss_t_start", st.t_start, "tau-hat");
+        fail |= vb_h5_attr_double(h5, "/results", "T_final", vb_cg_temperature(w), "m sigma^2/tau-hat^2");
+        fail |= vb_h5_attr_long(h5, "/results", "absorbing", absorbing);
+        fail |= vb_h5_attr_double(h5, "/results", "t_absorbing", absorbing ? ta : NAN, "tau-hat");
+        fail |= vb_h5_attr_double(h5, "/results", "t_end", vb_cg_time(w), "tau-hat");
+        fail |= vb_h5_attr_double(h5, "/results", "collisions", colls, "-");
+        fail |= vb_h5_attr_double(h5, "/results", "collisions_per_s", cps, "1/s");
+        fail |= vb_h5_attr_double(h5, "/results", "collision_rate", rate, "1/tau-hat");
+        fail |= vb_h5_attr_double(h5, "/results", "enskog_rate", enskog, "1/tau-hat");
+        fail |= vb_h5_attr_double(h5, "/results", "pressure", P, "m/tau-hat^2");
+        fail |= vb_h5_attr_double(h5, "/results", "Z", Z, "-");
+        fail |= vb_h5_attr_double(h5, "/results", "box", L, "sigma");
+        fail |= vb_h5_attr_string(h5, "/results", "neighbour", nb);
+        if (fail) rc = vb_err_set(err, VB_ERR_RUNTIME, "cg: cannot write results to the HDF5 file");
     }
-    if (ctx->summary) {
-        cJSON *s = ctx->summary;
+    if (summary) {
+        cJSON *s = summary;
         cJSON_AddNumberToObject(s, "T_ss", T_ss);
         cJSON_AddNumberToObject(s, "T_ss_err", T_ss_err);
         cJSON_AddNumberToObject(s, "T_ss_t_start", st.t_start);
@@ -250,6 +234,7 @@ int vb_run_cg(const vb_scene *sc, vb_run_ctx *ctx) {
             cJSON_AddNumberToObject(s, "t_absorbing", ta);
         else
             cJSON_AddNullToObject(s, "t_absorbing");
+        cJSON_AddNumberToObject(s, "t_end", vb_cg_time(w));
         cJSON_AddNumberToObject(s, "collisions", colls);
         cJSON_AddNumberToObject(s, "events", (double)vb_cg_events(w));
         cJSON_AddNumberToObject(s, "collisions_per_s", cps);
@@ -258,30 +243,25 @@ int vb_run_cg(const vb_scene *sc, vb_run_ctx *ctx) {
         cJSON_AddNumberToObject(s, "enskog_ratio", rate / enskog);
         cJSON_AddNumberToObject(s, "pressure", P);
         cJSON_AddNumberToObject(s, "Z", Z);
-        cJSON_AddNumberToObject(s, "henderson_Z", vb_cg_henderson_z(p.phi));
+        cJSON_AddNumberToObject(s, "henderson_Z", vb_cg_henderson_z(r->p.phi));
         cJSON_AddNumberToObject(s, "sync_fraction", vb_cg_sync_fraction(w));
         cJSON_AddStringToObject(s, "neighbour", nb);
         cJSON_AddNumberToObject(s, "bytes_per_disk", (double)vb_cg_memory_bytes(w) / N);
         cJSON_AddNumberToObject(s, "box", L);
-        cJSON_AddNumberToObject(s, "frames", (double)fo.step);
-        cJSON_AddNumberToObject(s, "wall_s", vb_wall_time() - wall0);
+        cJSON_AddNumberToObject(s, "wall_s", vb_wall_time() - r->wall0);
     }
-    if (!ctx->quiet)
-        vb_log(VB_LOG_INFO, "cg: t = %.6g, %.0f collisions (%.3g M/s), T_ss = %.6g +- %.2g%s", vb_cg_time(w), colls,
-               cps / 1e6, T_ss, T_ss_err, absorbing ? " (absorbing)" : "");
-#ifdef VIBRO_HAVE_SINK
-    if (fo.sink) {
-        vb_err e2;
-        vb_err_clear(&e2);
-        int src = vb_sink_close(fo.sink, &e2);
-        if (src != VB_OK && rc == VB_OK) {
-            ctx->err = e2;
-            rc = src;
-        }
-    }
-#endif
-    vb_frame_destroy(fo.f);
-    samples_free(&smp);
-    vb_cg_destroy(w);
+    vb_log(VB_LOG_INFO, "cg %s: t = %.6g, %.0f collisions (%.3g M/s), T_ss = %.6g +- %.2g%s", sc->run.label, vb_cg_time(w),
+           colls, cps / 1e6, T_ss, T_ss_err, absorbing ? " (absorbing)" : "");
     return rc;
 }
+
+static void cg_close(void *state) {
+    cg_run *r = state;
+    samples_free(&r->smp);
+    vb_cg_destroy(r->w);
+    free(r);
+}
+
+const vb_runner_ops vb_runner_cg = {"cg", cg_open, cg_advance, cg_frame, cg_rate, cg_finish, cg_close};
+
+int vb_run_cg(const vb_scene *sc, vb_run_ctx *ctx) { return vb_drive(sc, ctx); }

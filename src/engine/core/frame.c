@@ -12,7 +12,7 @@ static void arrays(vb_frame *f, double **out[NARR]) {
     out[6] = &f->phase; out[7] = &f->since;
 }
 
-static int reserve(vb_frame *f, size_t n) {
+int vb_frame_reserve(vb_frame *f, size_t n) {
     if (n <= f->cap && f->x) return 0;
     double **a[NARR];
     arrays(f, a);
@@ -31,7 +31,7 @@ vb_frame *vb_frame_create(size_t n) {
     vb_frame *f = calloc(1, sizeof *f);
     if (!f) return NULL;
     f->sigma = 1.0;
-    if (reserve(f, n) != 0) {
+    if (vb_frame_reserve(f, n) != 0) {
         vb_frame_destroy(f);
         return NULL;
     }
@@ -48,7 +48,7 @@ void vb_frame_destroy(vb_frame *f) {
 }
 
 int vb_frame_copy(vb_frame *dst, const vb_frame *src) {
-    if (reserve(dst, src->n) != 0) return -1;
+    if (vb_frame_reserve(dst, src->n) != 0) return -1;
     double **d[NARR], **s[NARR];
     arrays(dst, d);
     arrays((vb_frame *)src, s);

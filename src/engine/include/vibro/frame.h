@@ -40,6 +40,8 @@ typedef struct vb_frame {
 /// Allocate a frame for up to n grains (all arrays zeroed). Returns NULL on allocation failure.
 vb_frame *vb_frame_create(size_t n);
 void vb_frame_destroy(vb_frame *f);
+/// Make room for n grains (arrays zeroed when they grow). 0, or -1 on allocation failure.
+int vb_frame_reserve(vb_frame *f, size_t n);
 /// Copy src into dst (dst grows as needed). Returns 0 on success, -1 on allocation failure.
 int vb_frame_copy(vb_frame *dst, const vb_frame *src);
 

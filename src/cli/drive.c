@@ -1,0 +1,211 @@
+/* The common loop of the particle engines: samples (inside each runner), frames at exact frame
+ * times to the H5MD trajectory and to the frame sink, progress, Ctrl-C, and side-by-side panels
+ * that advance together frame by frame. */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "runner.h"
+#ifdef VIBRO_HAVE_SINK
+#include "sink.h"
+#endif
+
+/* Times within this fraction of the frame interval coincide with a frame time. */
+#define FRAME_EPS 1e-9
+/* Without frames, advance in this many chunks so that progress lines keep coming. */
+#define PROGRESS_CHUNKS 400
+
+const vb_runner_ops *vb_runner_for(vb_engine_kind k) {
+    switch (k) {
+#ifdef VIBRO_HAVE_RUN_CG
+    case VB_ENGINE_CG: return &vb_runner_cg;
+#endif
+#ifdef VIBRO_HAVE_RUN_DEM
+    case VB_ENGINE_DEM: return &vb_runner_dem;
+#endif
+    default: return NULL;
+    }
+}
+
+typedef struct lane {
+    const vb_scene *sc;
+    const vb_runner_ops *ops;
+    void *st;
+    vb_h5 *h5;
+    cJSON *summary;
+    vb_frame *f;
+    long frames;
+    double t;      /* time reached */
+    int done;
+} lane;
+
+static int emit(lane *l, vb_err *err) {
+    if (l->ops->frame(l->st, l->f, err) != VB_OK) return err->code ? err->code : VB_ERR_RUNTIME;
+    snprintf(l->f->label, sizeof l->f->label, "%s", l->sc->run.label);
+    if (l->sc->output.trajectory && l->h5 && vb_h5md_append(l->h5, l->f, l->frames) != 0)
+        return vb_err_set(err, VB_ERR_RUNTIME, "%s: cannot append frame %ld to the H5MD trajectory", l->sc->run.label, l->frames);
+    l->frames++;
+    return VB_OK;
+}
+
+/* Run n lanes; movie: the scene whose output.png / output.mp4 / render.* make the images. */
+static int drive_lanes(const vb_scene *movie, lane *ln, int n, vb_run_ctx *ctx) {
+    int rc = VB_OK;
+    double dtf = movie->output.frame_dt;
+    int want_frames = dtf > 0;
+    if (!want_frames) {
+        for (int i = 0; i < n; i++) want_frames |= ln[i].sc->output.trajectory;
+    }
+    void *sink = NULL;
+    for (int i = 0; i < n && rc == VB_OK; i++) {
+        ln[i].ops = vb_runner_for(ln[i].sc->engine);
+        if (!ln[i].ops) {
+            rc = vb_err_set(&ctx->err, VB_ERR_RUNTIME, "engine '%s' has no particle runner in this build",
+                            vb_engine_name(ln[i].sc->engine));
+            break;
+        }
+        rc = ln[i].ops->open(ln[i].sc, &ln[i].st, &ctx->err);
+        if (rc == VB_OK && want_frames && !(ln[i].f = vb_frame_create(0)))
+            rc = vb_err_set(&ctx->err, VB_ERR_RUNTIME, "out of memory for frames");
+    }
+    if (rc == VB_OK && (movie->output.png[0] || movie->output.mp4[0])) {
+#ifdef VIBRO_HAVE_SINK
+        sink = vb_sink_open(movie, ctx->out_dir, ctx->force, &ctx->err);
+        if (!sink && ctx->err.code != VB_OK) rc = ctx->err.code;
+#else
+        rc = vb_err_set(&ctx->err, VB_ERR_RUNTIME, "this build has no renderer: output.png / output.mp4 cannot be written");
+#endif
+    }
+    double total = 0;
+    for (int i = 0; i < n; i++) total += ln[i].sc->run.duration;
+    vb_progress pr;
+    vb_progress_begin(&pr, n > 1 ? "panels" : vb_engine_name(ln[0].sc->engine), total, ctx->quiet);
+    const vb_frame **set = calloc((size_t)n, sizeof *set);
+    if (!set && rc == VB_OK) rc = vb_err_set(&ctx->err, VB_ERR_RUNTIME, "out of memory");
+    double tmax = 0;
+    for (int i = 0; i < n; i++) tmax = fmax(tmax, ln[i].sc->run.duration);
+    double step = want_frames ? dtf : tmax / PROGRESS_CHUNKS;
+    for (long k = 0; rc == VB_OK; k++) {
+        double tk = fmin((double)k * step, tmax);
+        int frame_now = want_frames;
+        for (int i = 0; i < n && rc == VB_OK; i++) {
+            lane *l = &ln[i];
+            double dur = l->sc->run.duration;
+            if (!l->done) {
+                double target = fmin(tk, dur);
+                if (target > l->t) rc = l->ops->advance(l->st, target, &ctx->err);
+                l->t = target;
+                if (target >= dur) l->done = 1;
+            }
+            /* a panel that has ended shows its final state in the frames that follow */
+            if (rc == VB_OK && frame_now && tk <= dur * (1 + FRAME_EPS))
+                rc = emit(l, &ctx->err);
+            set[i] = l->f;
+        }
+        if (rc != VB_OK) break;
+#ifdef VIBRO_HAVE_SINK
+        if (sink && frame_now) {
+            rc = n > 1 ? vb_sink_push_panels(sink, set, n, &ctx->err) : vb_sink_push(sink, set[0], &ctx->err);
+            if (rc != VB_OK) break;
+        }
+#endif
+        double done = 0, rate = 0;
+        const char *label = NULL;
+        for (int i = 0; i < n; i++) {
+            done += ln[i].t;
+            rate += ln[i].ops->rate(ln[i].st, &label);
+        }
+        vb_progress_update(&pr, done, label, rate);
+        if (tk >= tmax * (1 - FRAME_EPS)) break;
+    }
+    vb_progress_end(&pr);
+    free(set);
+    /* results of every lane, also after an error or Ctrl-C: what was produced is kept */
+    for (int i = 0; i < n; i++) {
+        if (!ln[i].st) continue;
+        vb_err e2;
+        vb_err_clear(&e2);
+        int frc = ln[i].ops->finish(ln[i].st, rc, ln[i].h5, ln[i].summary, &e2);
+        if (frc != VB_OK && rc == VB_OK) {
+            ctx->err = e2;
+            rc = frc;
+        }
+        if (ln[i].summary) cJSON_AddNumberToObject(ln[i].summary, "frames", (double)ln[i].frames);
+    }
+#ifdef VIBRO_HAVE_SINK
+    if (sink) {
+        vb_err e2;
+        vb_err_clear(&e2);
+        int src = vb_sink_close(sink, &e2);
+        if (src != VB_OK && rc == VB_OK) {
+            ctx->err = e2;
+            rc = src;
+        }
+    }
+#endif
+    for (int i = 0; i < n; i++) {
+        if (ln[i].st) ln[i].ops->close(ln[i].st);
+        vb_frame_destroy(ln[i].f);
+    }
+    return rc;
+}
+
+int vb_drive(const vb_scene *sc, vb_run_ctx *ctx) {
+    lane l;
+    memset(&l, 0, sizeof l);
+    l.sc = sc;
+    l.h5 = ctx->h5;
+    l.summary = ctx->summary;
+    return drive_lanes(sc, &l, 1, ctx);
+}
+
+int vb_drive_panels(const vb_scene *sc, vb_run_ctx *ctx) {
+    int n = sc->npanels;
+    vb_scene *ps = calloc((size_t)n, sizeof *ps);
+    lane *ln = calloc((size_t)n, sizeof *ln);
+    vb_scene_errors *e = calloc(1, sizeof *e);
+    int rc = VB_OK;
+    if (!ps || !ln || !e) rc = vb_err_set(&ctx->err, VB_ERR_RUNTIME, "out of memory");
+    for (int i = 0; i < n && rc == VB_OK; i++) {
+        e->n = 0;
+        if (vb_scene_panel_resolve(sc, i, &ps[i], e) != 0) {
+            rc = vb_err_set(&ctx->err, VB_ERR_INPUT, "%s", e->msg[0]);
+            break;
+        }
+        ln[i].sc = &ps[i];
+        ln[i].summary = cJSON_CreateObject();
+        cJSON_AddStringToObject(ln[i].summary, "engine", vb_engine_name(ps[i].engine));
+        cJSON_AddStringToObject(ln[i].summary, "label", ps[i].run.label);
+        char path[1200];
+        if (vb_scene_h5_path(&ps[i], ctx->out_dir, path, sizeof path)) {
+            ln[i].h5 = vb_h5_create(path, ctx->force, &ps[i], &ctx->err);
+            if (!ln[i].h5) rc = ctx->err.code ? ctx->err.code : VB_ERR_RUNTIME;
+            cJSON_AddStringToObject(ln[i].summary, "hdf5", path);
+            if (ctx->h5) {
+                char key[32];
+                snprintf(key, sizeof key, "panel_%d", i + 1);
+                vb_h5_attr_string(ctx->h5, "/results", key, path);
+            }
+        }
+    }
+    if (rc == VB_OK) rc = drive_lanes(sc, ln, n, ctx);
+    const char *status = rc == VB_OK ? "ok" : rc == VB_ERR_CANCEL ? "interrupted" : "failed";
+    cJSON *arr = cJSON_AddArrayToObject(ctx->summary, "panels");
+    for (int i = 0; i < n && ps && ln; i++) {
+        if (ln[i].h5) {
+            vb_h5_attr_string(ln[i].h5, "/results", "status", status);
+            vb_err e2;
+            vb_err_clear(&e2);
+            if (vb_h5_commit(ln[i].h5, &e2) != VB_OK && rc == VB_OK) {
+                ctx->err = e2;
+                rc = VB_ERR_RUNTIME;
+            }
+        }
+        if (ln[i].summary) cJSON_AddItemToArray(arr, ln[i].summary);
+    }
+    if (ctx->h5) vb_h5_attr_long(ctx->h5, "/results", "panels", n);
+    free(ps);
+    free(ln);
+    free(e);
+    return rc;
+}

@@ -40,6 +40,9 @@ static const double DT_PER_TC_MIN = 10.0;   /* fewer steps per contact: restitut
                                                and fast impacts near the leapfrog bound dt < 2/omega */
 static const double PHI_MAX = 0.8;          /* initial states are built up to this packing */
 static const long CHUNK_STEPS = 2000;       /* steps between cancellation polls */
+#ifdef _OPENMP
+static const long AUTO_GRAINS_PER_THREAD = 2000;
+#endif
 
 vb_dem_params vb_dem_params_default(void) {
     vb_dem_params p;
@@ -966,7 +969,15 @@ vb_dem *vb_dem_create(const vb_dem_params *p, vb_err *err) {
     w->tan_gw = p->mu_gw > 0;
     w->rot = w->tan_gg || w->tan_gw;
 #ifdef _OPENMP
-    w->nthreads = p->threads > 0 ? p->threads : omp_get_max_threads();
+    if (p->threads > 0) {
+        w->nthreads = p->threads;
+    } else {
+        /* automatic: all cores, but at least AUTO_GRAINS_PER_THREAD grains each, since a step
+         * of a small cell is shorter than the two barriers a thread costs per step */
+        long by_size = (p->N + AUTO_GRAINS_PER_THREAD - 1) / AUTO_GRAINS_PER_THREAD;
+        int maxt = omp_get_max_threads();
+        w->nthreads = by_size < maxt ? (int)by_size : maxt;
+    }
 #else
     w->nthreads = 1;
 #endif

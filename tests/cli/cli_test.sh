@@ -120,6 +120,31 @@ CFG
     [ "$(wc -l < out.txt)" -eq 1 ] || { echo "FAIL: JSON summary is not one line"; fail=1; }
     expect_no_files
     ;;
+  sigint_movie)
+    # Ctrl-C during a movie: exit 130, a playable MP4 with the frames produced, a valid HDF5 file
+    cat > long.cfg <<'CFG'
+engine = "cg";
+run = { duration = 1e5; sample_dt = 1.0; label = "long"; };
+cg = { N = 3000; phi = 0.3; T0 = 0.05; };
+output = { mp4 = "long.mp4"; frame_dt = 0.5; fps = 25.0; };
+render = { width = 320; height = 240; };
+CFG
+    "$vibro" run long.cfg > out.txt 2> err.txt &
+    pid=$!
+    sleep 3
+    kill -INT $pid
+    wait $pid
+    st=$?
+    [ $st -eq 130 ] || { echo "FAIL: exit status $st after SIGINT, expected 130"; cat err.txt; fail=1; }
+    expect_err "interrupted; saving what was produced"
+    [ -f long.mp4 ] || { echo "FAIL: long.mp4 missing after SIGINT"; fail=1; }
+    [ -f long.h5 ] || { echo "FAIL: long.h5 missing after SIGINT"; fail=1; }
+    ls | grep -q 'tmp-\|\.part' && { echo "FAIL: temporary file left behind"; ls; fail=1; }
+    nf=$(ffprobe -v error -count_frames -select_streams v:0 -show_entries stream=nb_read_frames -of csv=p=0 long.mp4)
+    [ "${nf:-0}" -ge 1 ] 2>/dev/null || { echo "FAIL: long.mp4 does not decode (frames: '$nf')"; fail=1; }
+    h5dump -a /results/status long.h5 | grep -q '"interrupted"' || { echo "FAIL: /results/status is not interrupted"; h5dump -A long.h5 | head -40; fail=1; }
+    h5dump -d /timeseries/T long.h5 > /dev/null || { echo "FAIL: /timeseries/T unreadable"; fail=1; }
+    ;;
   *) echo "unknown case $case_name"; exit 2 ;;
 esac
 exit $fail

@@ -14,8 +14,10 @@ typedef struct demo_scene {
     const char *text;
 } demo_scene;
 
-/* Coarse-grained model with the paper's Fig. 3 parameters (Delta = 0.025, gamma = 0.01,
- * alpha = 0.95): the mean-free-path estimate puts phi_c near 0.09. */
+/* The demo's scenes. Coarse-grained runs use the paper's Fig. 3 parameters (Delta = 0.025,
+ * gamma = 0.01, alpha = 0.95): the mean-free-path estimate puts phi_c at 0.095 for tau_s = inf,
+ * and the theory puts the saddle-node of tau_s = 10 at phi* = 0.19. Side-by-side panels share
+ * one box size (N proportional to phi), so the two halves of a movie are drawn at one scale. */
 static const demo_scene scenes[] = {
     {"theory_fig3", "kinetic theory, Fig. 3 parameters, tau_s = inf",
      "engine = \"theory\"; run = { label = \"theory_fig3\"; };"
@@ -23,18 +25,22 @@ static const demo_scene scenes[] = {
     {"theory_fig3_tau10", "kinetic theory, Fig. 3 parameters, tau_s = 10",
      "engine = \"theory\"; run = { label = \"theory_fig3_tau10\"; };"
      "theory = { phi_min = 0.02; phi_max = 0.8; phi_step = 0.01; alpha = 0.95; delta = 0.025; gamma = 0.01; tau_s = 10.0; };"},
-    {"cg_absorbing", "cg below phi_c (phi = 0.05): activity dies out",
-     "engine = \"cg\"; run = { label = \"cg_absorbing\"; duration = 2000.0; seed = 11; sample_dt = 2.0; };"
-     "cg = { N = 2000; phi = 0.05; alpha = 0.95; delta = 0.025; gamma = 0.01; tau_s = \"inf\"; T0 = 0.05; };"},
-    {"cg_active", "cg above phi_c (phi = 0.25): active steady state",
-     "engine = \"cg\"; run = { label = \"cg_active\"; duration = 2000.0; seed = 11; sample_dt = 2.0; };"
-     "cg = { N = 2000; phi = 0.25; alpha = 0.95; delta = 0.025; gamma = 0.01; tau_s = \"inf\"; T0 = 0.05; };"},
-    {"dem_dilute", "DEM at phi = 0.05, h = 1.88, A = 0.105",
-     "engine = \"dem\"; run = { label = \"dem_dilute\"; duration = 60.0; seed = 5; };"
-     "dem = { N = 400; phi = 0.05; h = 1.88; A = 0.105; };"},
-    {"dem_dense", "DEM at phi = 0.45, h = 1.88, A = 0.105",
-     "engine = \"dem\"; run = { label = \"dem_dense\"; duration = 60.0; seed = 5; };"
-     "dem = { N = 400; phi = 0.45; h = 1.88; A = 0.105; };"},
+    {"cg_absorbing_vs_active",
+     "movie: cg, same hot start below (phi = 0.04) and above (phi = 0.25) phi_c, energy colouring",
+     "engine = \"cg\"; run = { label = \"cg_absorbing_vs_active\"; duration = 600.0; sample_dt = 1.0; seed = 11; };"
+     "cg = { N = 800; phi = 0.04; alpha = 0.95; delta = 0.025; gamma = 0.01; tau_s = \"inf\"; T0 = 0.05; };"
+     "output = { mp4 = \"cg_absorbing_vs_active.mp4\"; frame_dt = 2.0; fps = 30.0; crf = 23; };"
+     "render = { view = \"top\"; colour = \"energy\"; scale = \"log\"; cmin = 1e-6; cmax = 0.2; width = 1280; height = 720; };"
+     "panels = ( { name = \"cg_below_phic\"; label = \"phi = 0.04 < phi_c\"; set = (\"cg.phi=0.04\", \"cg.N=800\"); },"
+     "           { name = \"cg_above_phic\"; label = \"phi = 0.25 > phi_c\"; set = (\"cg.phi=0.25\", \"cg.N=5000\"); } );"},
+    {"cg_continuous_vs_discontinuous",
+     "movie: cg at phi = 0.15, tau_s = inf (active) against tau_s = 10 (collapses), sync colouring",
+     "engine = \"cg\"; run = { label = \"cg_continuous_vs_discontinuous\"; duration = 600.0; sample_dt = 1.0; seed = 12; };"
+     "cg = { N = 3000; phi = 0.15; alpha = 0.95; delta = 0.025; gamma = 0.01; tau_s = \"inf\"; T0 = 0.004; };"
+     "output = { mp4 = \"cg_continuous_vs_discontinuous.mp4\"; frame_dt = 2.0; fps = 30.0; crf = 23; };"
+     "render = { view = \"top\"; colour = \"sync\"; width = 1280; height = 720; };"
+     "panels = ( { name = \"cg_tau_inf\"; label = \"tau_s = inf (no synchronization)\"; set = (\"cg.tau_s=inf\"); },"
+     "           { name = \"cg_tau_10\"; label = \"tau_s = 10\"; set = (\"cg.tau_s=10\"); } );"},
 };
 
 static const char *demo_usage =
@@ -165,6 +171,21 @@ int vb_cmd_demo(int argc, char **argv) {
     printf("%-20s %-7s %-11s %-12s %-10s %-9s %s\n", "scene", "engine", "status", "T_ss", "T_ss_err", "absorbing", "other");
     for (int i = 0; i < nsc; i++) {
         if (!want[i]) continue;
+        cJSON *panels = res[i] ? cJSON_GetObjectItem(res[i], "panels") : NULL;
+        if (cJSON_IsArray(panels)) {
+            cJSON *st = cJSON_GetObjectItem(res[i], "status");
+            printf("%-20s %-7s %-11s movie %s/%s.mp4\n", scenes[i].name, vb_engine_name(sc[i].engine),
+                   cJSON_IsString(st) ? st->valuestring : "not run", o.out_dir, sc[i].run.label);
+            cJSON *pp;
+            cJSON_ArrayForEach(pp, panels) {
+                cJSON *ab = cJSON_GetObjectItem(pp, "absorbing"), *lb = cJSON_GetObjectItem(pp, "label");
+                printf("  %-18.18s %-7s %-11s %-12.5g %-10.3g %-9s\n", cJSON_IsString(lb) ? lb->valuestring : "",
+                       vb_engine_name(sc[i].engine), "", num(pp, "T_ss"), num(pp, "T_ss_err"),
+                       cJSON_IsBool(ab) ? (cJSON_IsTrue(ab) ? "yes" : "no") : "-");
+            }
+            cJSON_Delete(res[i]);
+            continue;
+        }
         cJSON *r = res[i];
         cJSON *st = r ? cJSON_GetObjectItem(r, "status") : NULL;
         cJSON *ab = r ? cJSON_GetObjectItem(r, "absorbing") : NULL;

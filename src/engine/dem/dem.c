@@ -155,6 +155,8 @@ static void pairs_free(dem_pairs *P) {
 static int pairs_copy(dem_pairs *dst, const dem_pairs *src) {
     if (pairs_reserve(dst, src->n) != 0) return -1;
     size_t n = src->n;
+    dst->n = n;
+    if (n == 0) return 0;
     memcpy(dst->i, src->i, n * sizeof(int));
     memcpy(dst->j, src->j, n * sizeof(int));
     const double *s[] = {src->sx, src->sy, src->hx, src->hy, src->hz, src->fx, src->fy, src->fz, src->tx, src->ty, src->tz};

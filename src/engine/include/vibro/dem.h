@@ -15,6 +15,7 @@
 #include "vibro/common.h"
 #include "vibro/frame.h"
 #include "vibro/stats.h"
+#include "vibro/sync.h"
 
 #ifdef __cplusplus
 extern "C" {
@@ -152,6 +153,54 @@ double vb_dem_hertz_time(double m_eff, double R_eff, double E_eff, double v);
 /// dimensionless step dtau = dt / t0 (t0 = d0 / v, d0 = (m* v^2 / K)^(2/5)); dtau = 0: the exact
 /// (continuous-time) relation. Returns c >= 0; *e_meas gets the restitution found.
 double vb_dem_damping_for_restitution(double e, double dtau, double *e_meas);
+
+/* ---------------------------------------------------------------- observables */
+
+/// What a DEM run records. Defaults: vb_dem_obs_params_default().
+typedef struct vb_dem_obs_params {
+    double sample_dt;   ///< time between T samples, drive periods, in (0, 1]; default 0.25
+    int sync;           ///< record z, vz for the synchronization measures (vibro/sync.h); default 0
+    int sync_samples_per_period; ///< samples of z, vz per drive period, in [4, 4096]; default 32
+    int sync_window;    ///< drive periods analysed per measurement; default 16
+    int sync_average;   ///< measurements (one per period, the last ones) averaged into s, c; default 8
+} vb_dem_obs_params;
+vb_dem_obs_params vb_dem_obs_params_default(void);
+
+/// Recorder of a DEM run's time series.
+typedef struct vb_dem_obs vb_dem_obs;
+vb_dem_obs *vb_dem_obs_create(const vb_dem *w, const vb_dem_obs_params *p, vb_err *err);
+void vb_dem_obs_destroy(vb_dem_obs *o);
+/// Run w to time t (drive periods), stopping at every sample time on the way: T every
+/// sample_dt; at every whole period the floor / ceiling contact fractions and the grain-grain
+/// collision rate of that period (and a synchronization measurement when asked); z, vz every
+/// 1 / sync_samples_per_period. Same returns as vb_dem_step.
+int vb_dem_obs_advance(vb_dem_obs *o, vb_dem *w, double t, vb_err *err);
+
+/// Recorded series: "T" (m (sigma f)^2, every sample_dt), per period (time = end of the
+/// period): "floor_frac", "ceil_frac" (fraction of grains that touched the plate), "coll_rate"
+/// (grain-grain collisions per grain per period), and with sync: "s", "c" (per measurement).
+/// NULL for an unknown name.
+const vb_series *vb_dem_obs_series(const vb_dem_obs *o, const char *name);
+/// Per-grain phases of the last synchronization measurement (NULL before one).
+const double *vb_dem_obs_phases(const vb_dem_obs *o);
+
+/// Steady-state results of a run.
+typedef struct vb_dem_result {
+    vb_steady T;          ///< T_ss with error (MSER-5 transient + block averaging, vibro/stats.h)
+    int absorbing;        ///< T below T_absorb from t_absorbing to the end, for at least
+                          ///< max(2 periods, 10 % of the run)
+    double t_absorbing;   ///< first time from which T stays below T_absorb (NAN if never), periods
+    double T_final;       ///< last T sample, m (sigma f)^2
+    double floor_frac, ceil_frac; ///< mean per-period contact fractions after the transient
+    double coll_rate;     ///< mean grain-grain collisions per grain per period after the transient
+    int has_sync;         ///< s, c measured
+    double s, s_floor, s_shuffled; ///< synchronization degree (mean of the last measurements),
+                                   ///< random-phase floor sqrt(pi/(4N)), shuffled control
+    double c;             ///< synchronized fraction (mean of the last measurements)
+    int c_period;         ///< orbit period of the largest group at the last measurement (0 = aperiodic)
+} vb_dem_result;
+/// transient: periods discarded (< 0: automatic, MSER-5); T_absorb in m (sigma f)^2.
+void vb_dem_obs_result(const vb_dem_obs *o, double transient, double T_absorb, vb_dem_result *r);
 
 #ifdef __cplusplus
 }

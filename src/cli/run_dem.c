@@ -1,0 +1,215 @@
+/* Driver of the "dem" engine (soft frictional spheres between vibrating plates, vibro/dem.h)
+ * for `vibro run`.
+ *
+ * Samples T(t) every run.sample_dt (drive periods) and, per period, the fractions of grains that
+ * touched the floor / ceiling and the grain-grain collision rate; with dem.phase the
+ * synchronization measures s, c (vibro/sync.h, 32 samples per period over 16-period windows).
+ * Frames, trajectories, the sink and panels are handled by the common loop (drive.c).
+ *
+ * HDF5: /timeseries/{t, T, period_t, floor_frac, ceil_frac, coll_rate[, sync_t, s, c]},
+ * /results attributes. JSON summary keys (besides those of every engine): T_ss, T_ss_err,
+ * T_ss_t_start, T_final, absorbing, t_absorbing (null if not absorbing), s, s_floor,
+ * s_shuffled, c, c_period (null without dem.phase), floor_frac, ceil_frac, coll_rate,
+ * grain_steps_per_s, steps, steps_per_period, dt_s, threads, e_gg_meas, e_gw_meas, box, wall_s. */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "runner.h"
+#include "vibro/dem.h"
+
+static vb_dem_params params_of(const vb_scene *sc) {
+    const vb_scene_dem *d = &sc->dem;
+    vb_dem_params p = vb_dem_params_default();
+    p.N = d->N;
+    p.phi = d->phi;
+    p.h = d->h;
+    p.A = d->A;
+    p.f = d->f;
+    p.sigma = d->sigma;
+    p.m = d->m;
+    p.E = d->E;
+    p.nu = d->nu;
+    p.e_gg = d->e_gg;
+    p.e_gw = d->e_gw;
+    p.mu_gg = d->mu_gg;
+    p.mu_gw = d->mu_gw;
+    p.g = d->g;
+    p.dt_per_tc = d->dt_per_tc;
+    p.v0 = d->v0;
+    p.skin = d->skin;
+    p.T_absorb = d->T_absorb;
+    p.seed = vb_scene_seed(sc);
+    p.threads = sc->run.threads;
+    p.phase = d->phase;
+    return p;
+}
+
+typedef struct dem_run {
+    const vb_scene *sc;
+    vb_dem_params p;
+    vb_dem *w;
+    vb_dem_obs *obs;
+    double wall0, run_s;
+    long steps0;
+} dem_run;
+
+static int dem_open(const vb_scene *sc, void **state, vb_err *err) {
+    dem_run *r = calloc(1, sizeof *r);
+    if (!r) return vb_err_set(err, VB_ERR_RUNTIME, "dem: out of memory");
+    *state = r;
+    r->sc = sc;
+    r->p = params_of(sc);
+    r->wall0 = vb_wall_time();
+    r->w = vb_dem_create(&r->p, err);
+    if (!r->w) return err->code ? err->code : VB_ERR_RUNTIME;
+    vb_dem_obs_params op = vb_dem_obs_params_default();
+    op.sample_dt = sc->run.sample_dt;
+    op.sync = sc->dem.phase;
+    r->obs = vb_dem_obs_create(r->w, &op, err);
+    if (!r->obs) return err->code ? err->code : VB_ERR_RUNTIME;
+    r->steps0 = vb_dem_steps(r->w);
+    /* the t = 0 sample */
+    return vb_dem_obs_advance(r->obs, r->w, 0.0, err);
+}
+
+static int dem_advance(void *state, double t, vb_err *err) {
+    dem_run *r = state;
+    double t0 = vb_wall_time();
+    int rc = vb_dem_obs_advance(r->obs, r->w, fmin(t, r->sc->run.duration), err);
+    r->run_s += vb_wall_time() - t0;
+    return rc;
+}
+
+static int dem_frame(void *state, vb_frame *f, vb_err *err) {
+    dem_run *r = state;
+    if (vb_frame_reserve(f, (size_t)r->p.N) != 0 || vb_dem_fill_frame(r->w, f) != 0)
+        return vb_err_set(err, VB_ERR_RUNTIME, "dem: out of memory for a frame");
+    const double *ph = vb_dem_obs_phases(r->obs);
+    if (ph) {
+        memcpy(f->phase, ph, (size_t)r->p.N * sizeof(double));
+        f->has_phase = 1;
+    }
+    return VB_OK;
+}
+
+static double grain_steps_per_s(const dem_run *r) {
+    double steps = (double)(vb_dem_steps(r->w) - r->steps0);
+    return r->run_s > 0 ? steps * (double)r->p.N / r->run_s : 0.0;
+}
+
+static double dem_rate(void *state, const char **label) {
+    *label = "grain-steps/s";
+    return grain_steps_per_s(state);
+}
+
+static int write_series(vb_h5 *h, const char *tname, const char *yname, const vb_series *s, const char *unit) {
+    if (!s) return 0;
+    return vb_h5_write_1d(h, tname, s->t, s->n, "drive periods") | vb_h5_write_1d(h, yname, s->y, s->n, unit);
+}
+
+static void add_number_or_null(cJSON *s, const char *key, double v) {
+    if (isfinite(v))
+        cJSON_AddNumberToObject(s, key, v);
+    else
+        cJSON_AddNullToObject(s, key);
+}
+
+static int dem_finish(void *state, int status, vb_h5 *h5, cJSON *summary, vb_err *err) {
+    (void)status;
+    dem_run *r = state;
+    if (!r->w || !r->obs) return VB_OK;
+    const vb_scene *sc = r->sc;
+    vb_dem_result res;
+    vb_dem_obs_result(r->obs, sc->run.transient, r->p.T_absorb, &res);
+    vb_dem_info info;
+    vb_dem_get_info(r->w, &info);
+    double gsps = grain_steps_per_s(r);
+    int rc = VB_OK;
+    if (h5) {
+        const vb_series *T = vb_dem_obs_series(r->obs, "T");
+        int fail = write_series(h5, "timeseries/t", "timeseries/T", T, "m (sigma f)^2");
+        fail |= write_series(h5, "timeseries/period_t", "timeseries/floor_frac", vb_dem_obs_series(r->obs, "floor_frac"), "-");
+        const vb_series *cf = vb_dem_obs_series(r->obs, "ceil_frac"), *cr = vb_dem_obs_series(r->obs, "coll_rate");
+        fail |= vb_h5_write_1d(h5, "timeseries/ceil_frac", cf->y, cf->n, "-");
+        fail |= vb_h5_write_1d(h5, "timeseries/coll_rate", cr->y, cr->n, "collisions per grain per period");
+        if (res.has_sync) {
+            const vb_series *s = vb_dem_obs_series(r->obs, "s"), *c = vb_dem_obs_series(r->obs, "c");
+            fail |= write_series(h5, "timeseries/sync_t", "timeseries/s", s, "-");
+            fail |= vb_h5_write_1d(h5, "timeseries/c", c->y, c->n, "-");
+        }
+        const char *R = "/results", *E = "m (sigma f)^2";
+        fail |= vb_h5_attr_double(h5, R, "T_ss", res.T.mean, E);
+        fail |= vb_h5_attr_double(h5, R, "T_ss_err", res.T.err, E);
+        fail |= vb_h5_attr_double(h5, R, "T_ss_t_start", res.T.t_start, "drive periods");
+        fail |= vb_h5_attr_double(h5, R, "T_final", res.T_final, E);
+        fail |= vb_h5_attr_long(h5, R, "absorbing", res.absorbing);
+        fail |= vb_h5_attr_double(h5, R, "t_absorbing", res.t_absorbing, "drive periods");
+        fail |= vb_h5_attr_double(h5, R, "s", res.s, "-");
+        fail |= vb_h5_attr_double(h5, R, "s_floor", res.s_floor, "-");
+        fail |= vb_h5_attr_double(h5, R, "s_shuffled", res.s_shuffled, "-");
+        fail |= vb_h5_attr_double(h5, R, "c", res.c, "-");
+        fail |= vb_h5_attr_long(h5, R, "c_period", res.c_period);
+        fail |= vb_h5_attr_double(h5, R, "floor_frac", res.floor_frac, "-");
+        fail |= vb_h5_attr_double(h5, R, "ceil_frac", res.ceil_frac, "-");
+        fail |= vb_h5_attr_double(h5, R, "coll_rate", res.coll_rate, "collisions per grain per period");
+        fail |= vb_h5_attr_double(h5, R, "t_end", vb_dem_time(r->w), "drive periods");
+        fail |= vb_h5_attr_double(h5, R, "grain_steps_per_s", gsps, "1/s");
+        fail |= vb_h5_attr_double(h5, R, "dt", info.dt_s, "s");
+        fail |= vb_h5_attr_long(h5, R, "steps_per_period", info.steps_per_period);
+        fail |= vb_h5_attr_double(h5, R, "tc_gg", info.tc_gg, "s");
+        fail |= vb_h5_attr_double(h5, R, "e_gg_meas", info.e_gg_meas, "-");
+        fail |= vb_h5_attr_double(h5, R, "e_gw_meas", info.e_gw_meas, "-");
+        fail |= vb_h5_attr_double(h5, R, "damp_gg", info.damp_gg, "-");
+        fail |= vb_h5_attr_double(h5, R, "damp_gw", info.damp_gw, "-");
+        fail |= vb_h5_attr_double(h5, R, "box", info.box, "sigma");
+        if (fail) rc = vb_err_set(err, VB_ERR_RUNTIME, "dem: cannot write results to the HDF5 file");
+    }
+    if (summary) {
+        cJSON *s = summary;
+        if (!cJSON_GetObjectItem(s, "engine")) cJSON_AddStringToObject(s, "engine", "dem");
+        add_number_or_null(s, "T_ss", res.T.mean);
+        add_number_or_null(s, "T_ss_err", res.T.err);
+        add_number_or_null(s, "T_ss_t_start", res.T.t_start);
+        add_number_or_null(s, "T_final", res.T_final);
+        cJSON_AddBoolToObject(s, "absorbing", res.absorbing);
+        if (res.absorbing)
+            cJSON_AddNumberToObject(s, "t_absorbing", res.t_absorbing);
+        else
+            cJSON_AddNullToObject(s, "t_absorbing");
+        add_number_or_null(s, "s", res.s);
+        add_number_or_null(s, "s_floor", res.s_floor);
+        add_number_or_null(s, "s_shuffled", res.s_shuffled);
+        add_number_or_null(s, "c", res.c);
+        if (res.has_sync)
+            cJSON_AddNumberToObject(s, "c_period", res.c_period);
+        else
+            cJSON_AddNullToObject(s, "c_period");
+        add_number_or_null(s, "floor_frac", res.floor_frac);
+        add_number_or_null(s, "ceil_frac", res.ceil_frac);
+        add_number_or_null(s, "coll_rate", res.coll_rate);
+        cJSON_AddNumberToObject(s, "grain_steps_per_s", gsps);
+        cJSON_AddNumberToObject(s, "steps", (double)vb_dem_steps(r->w));
+        cJSON_AddNumberToObject(s, "steps_per_period", (double)info.steps_per_period);
+        cJSON_AddNumberToObject(s, "dt_s", info.dt_s);
+        cJSON_AddNumberToObject(s, "threads", vb_dem_threads(r->w));
+        cJSON_AddNumberToObject(s, "e_gg_meas", info.e_gg_meas);
+        cJSON_AddNumberToObject(s, "e_gw_meas", info.e_gw_meas);
+        cJSON_AddNumberToObject(s, "box", info.box);
+        cJSON_AddNumberToObject(s, "wall_s", vb_wall_time() - r->wall0);
+    }
+    vb_log(VB_LOG_INFO, "dem %s: t = %.6g periods, %.3g grain-steps/s, T_ss = %.6g +- %.2g%s", sc->run.label,
+           vb_dem_time(r->w), gsps, res.T.mean, res.T.err, res.absorbing ? " (absorbing)" : "");
+    return rc;
+}
+
+static void dem_close(void *state) {
+    dem_run *r = state;
+    vb_dem_obs_destroy(r->obs);
+    vb_dem_destroy(r->w);
+    free(r);
+}
+
+const vb_runner_ops vb_runner_dem = {"dem", dem_open, dem_advance, dem_frame, dem_rate, dem_finish, dem_close};
+
+int vb_run_dem(const vb_scene *sc, vb_run_ctx *ctx) { return vb_drive(sc, ctx); }

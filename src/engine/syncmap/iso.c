@@ -214,8 +214,63 @@ static int fly(const vb_iso *m, vb_iso_state *s, long target) {
     return contact;
 }
 
+/* Contact steps from the current state (in contact) until the contact ends or `target`. The
+ * state lives in locals (the plate tables could alias *s) and the plate phase is counted, not
+ * divided. Returns the largest overlap met (> max_ov: stopped there). */
+static double contact(const vb_iso *m, vb_iso_state *s, long target) {
+    const double dt = m->dt, gdt = m->gdt, K = m->K, G = m->G, h = m->h, max_ov = m->max_ov;
+    const double *restrict ztab = m->zb, *restrict vtab = m->vw;
+    const long spp = m->spp;
+    double z = s->z, vh = s->vh, a = s->a, dmax = 0;
+    long step = s->step, ph = step % spp, nf = 0, nc = 0, cs = 0;
+    int wall = s->wall;
+    while (step < target && wall) {
+        /* one engine step: contact kick, gravity kick, drift, plate force at the new position */
+        vh += a * dt;
+        vh -= gdt;
+        z += vh * dt;
+        step++;
+        ph = ph + 1 == spp ? 0 : ph + 1;
+        double zb = ztab[ph], vw = vtab[ph];
+        double df = GRAIN_R - (z - zb);
+        double dc = GRAIN_R - (zb + h - z);
+        int ws = 0;
+        a = 0.0;
+        if (df > 0) {
+            double sd = sqrt(df), qd = sqrt(sd);
+            double Fn = K * df * sd - G * qd * (vh - vw);
+            if (Fn < 0) Fn = 0;
+            a += Fn;
+            ws |= 1;
+            nf += !(wall & 1);
+            if (df > dmax) dmax = df;
+        }
+        if (dc > 0) {
+            double sd = sqrt(dc), qd = sqrt(sd);
+            double Fn = K * dc * sd - G * qd * (-(vh - vw));
+            if (Fn < 0) Fn = 0;
+            a += -Fn;
+            ws |= 2;
+            nc += !(wall & 2);
+            if (dc > dmax) dmax = dc;
+        }
+        wall = ws;
+        cs += ws != 0;
+        if (dmax > max_ov) break;
+    }
+    s->z = z;
+    s->vh = vh;
+    s->a = a;
+    s->wall = wall;
+    s->step = step;
+    s->impacts_floor += nf;
+    s->impacts_ceil += nc;
+    s->contact_steps += cs;
+    return dmax;
+}
+
 int vb_iso_advance(const vb_iso *m, vb_iso_state *s, long target, vb_err *err) {
-    const double dt = m->dt, gdt = m->gdt;
+    const double dt = m->dt;
     while (s->step < target) {
         if (!s->wall) {
             if (!fly(m, s, target)) return VB_OK;
@@ -225,14 +280,7 @@ int vb_iso_advance(const vb_iso *m, vb_iso_state *s, long target, vb_err *err) {
             if (d > m->max_ov) goto overlap;
             continue;
         }
-        /* one engine step: contact kick, gravity kick, drift, plate force at the new position */
-        s->vh += s->a * dt;
-        s->vh -= gdt;
-        s->z += s->vh * dt;
-        s->step++;
-        double d = plate_force(m, s, s->vh, 1);
-        if (s->wall) s->contact_steps++;
-        if (d > m->max_ov) goto overlap;
+        if (contact(m, s, target) > m->max_ov) goto overlap;
     }
     return VB_OK;
 overlap:

@@ -116,11 +116,22 @@ typedef struct boundary { double z, vh; int wall; } boundary;
 typedef struct grain_scratch {
     double *rz, *rv;      /* samples of the last max_period periods [period slot][sample] */
     long *rf, *rc;        /* impacts of those periods */
+    long *rp;             /* period held by each slot (-1: not sampled) */
     boundary *b;          /* states at the last max_period + 2 whole periods */
 } grain_scratch;
 
 static int same_state(const boundary *a, const boundary *b, double tol) {
     return a->wall == b->wall && fabs(a->z - b->z) <= tol && fabs(a->vh - b->vh) <= tol;
+}
+
+/* Period in ring slot dst := period in slot src (samples and impacts). */
+static void copy_period(grain_scratch *ws, int S, long dst, long src) {
+    if (src != dst) {
+        memcpy(ws->rz + dst * S, ws->rz + src * S, (size_t)S * sizeof(double));
+        memcpy(ws->rv + dst * S, ws->rv + src * S, (size_t)S * sizeof(double));
+    }
+    ws->rf[dst] = ws->rf[src];
+    ws->rc[dst] = ws->rc[src];
 }
 
 static void run_grain(const vb_syncmap_params *p, const vb_iso *m, size_t i, grain_scratch *ws, grain_out *o) {
@@ -142,58 +153,63 @@ static void run_grain(const vb_syncmap_params *p, const vb_iso *m, size_t i, gra
         o->status = st;
         return;
     }
-    long ff_from = -1, ff_period = 0;
+    /* copy_from: first period copied from the ring (-1: none yet); the ff_period periods
+     * after a detection are integrated with samples, so the ring holds one whole orbit */
+    long copy_from = -1, ff_period = 0;
+    for (int k = 0; k < R; k++) ws->rp[k] = -1;
     for (long per = 0; per < total; per++) {
         long slot = per % R;
-        if (ff_from < 0) {
+        if (copy_from >= 0 && per >= copy_from) {
+            copy_period(ws, S, slot, (per - ff_period) % R);
+        } else {
             st = vb_iso_advance(m, &s, per * in.steps_per_period, &o->err);
             if (st != VB_OK) {
                 o->status = st;
                 return;
             }
+            ws->rp[slot] = -1;
             boundary *bn = &ws->b[per % NB];
             bn->z = s.z;
             bn->vh = s.vh;
             bn->wall = s.wall;
-            if (p->ff_tol > 0 && per >= 2)
+            if (copy_from < 0 && p->ff_tol > 0 && per >= 2)
                 for (int k = 1; k <= R && per - 1 - k >= 0; k++)
                     if (same_state(bn, &ws->b[(per - k) % NB], p->ff_tol) &&
                         same_state(&ws->b[(per - 1) % NB], &ws->b[(per - 1 - k) % NB], p->ff_tol)) {
-                        ff_from = per;
+                        int have = 1; /* the ring already holds periods per - k .. per - 1 */
+                        for (long q = per - k; q < per; q++) have &= ws->rp[q % R] == q;
+                        copy_from = have ? per : per + k;
                         ff_period = k;
                         o->fast_forwarded = 1;
                         break;
                     }
-        }
-        if (ff_from >= 0) {
-            long src = (per - ff_period) % R;
-            if (src != slot) {
-                memcpy(ws->rz + slot * S, ws->rz + src * S, (size_t)S * sizeof(double));
-                memcpy(ws->rv + slot * S, ws->rv + src * S, (size_t)S * sizeof(double));
-            }
-            ws->rf[slot] = ws->rf[src];
-            ws->rc[slot] = ws->rc[src];
-        } else {
-            long f0 = s.impacts_floor, c0 = s.impacts_ceil;
-            for (int j = 0; j < S; j++) {
-                long target = vb_iso_step_at(m, (double)per + (double)j / (double)S);
-                st = vb_iso_advance(m, &s, target, &o->err);
+            /* transient periods are sampled only to fill the ring of a detected orbit, and
+             * for grains touching a plate at the whole period (resting grains, whose samples
+             * cost nothing next to their contact steps, can then be copied at once) */
+            if (copy_from == per) {
+                copy_period(ws, S, slot, (per - ff_period) % R);
+            } else if (per >= P || copy_from >= 0 || s.wall) {
+                ws->rp[slot] = per;
+                long f0 = s.impacts_floor, c0 = s.impacts_ceil;
+                for (int j = 0; j < S; j++) {
+                    long target = vb_iso_step_at(m, (double)per + (double)j / (double)S);
+                    st = vb_iso_advance(m, &s, target, &o->err);
+                    if (st != VB_OK) {
+                        o->status = st;
+                        return;
+                    }
+                    ws->rz[slot * S + j] = s.z;
+                    ws->rv[slot * S + j] = vb_iso_velocity(m, &s);
+                }
+                /* impacts begun before the next whole period count in this one */
+                st = vb_iso_advance(m, &s, (per + 1) * in.steps_per_period, &o->err);
                 if (st != VB_OK) {
                     o->status = st;
                     return;
                 }
-                ws->rz[slot * S + j] = s.z;
-                ws->rv[slot * S + j] = vb_iso_velocity(m, &s);
+                ws->rf[slot] = s.impacts_floor - f0;
+                ws->rc[slot] = s.impacts_ceil - c0;
             }
-            /* impacts begun before the next whole period: advance there now (the next
-             * period's boundary step), so that they count in this period */
-            st = vb_iso_advance(m, &s, (per + 1) * in.steps_per_period, &o->err);
-            if (st != VB_OK) {
-                o->status = st;
-                return;
-            }
-            ws->rf[slot] = s.impacts_floor - f0;
-            ws->rc[slot] = s.impacts_ceil - c0;
         }
         if (per >= P) {
             size_t q0 = (size_t)(per - P) * (size_t)S;
@@ -320,8 +336,9 @@ int vb_syncmap_point_run(const vb_syncmap_params *p, double A, double h, vb_sync
         ws.rv = malloc((size_t)R * (size_t)S * sizeof(double));
         ws.rf = malloc((size_t)R * sizeof(long));
         ws.rc = malloc((size_t)R * sizeof(long));
+        ws.rp = malloc((size_t)R * sizeof(long));
         ws.b = malloc((size_t)(R + 2) * sizeof(boundary));
-        int ok = ws.rz && ws.rv && ws.rf && ws.rc && ws.b;
+        int ok = ws.rz && ws.rv && ws.rf && ws.rc && ws.rp && ws.b;
         if (!ok) {
 #pragma omp atomic write
             oom = 1;
@@ -354,6 +371,7 @@ int vb_syncmap_point_run(const vb_syncmap_params *p, double A, double h, vb_sync
         free(ws.rv);
         free(ws.rf);
         free(ws.rc);
+        free(ws.rp);
         free(ws.b);
     }
     vb_iso_destroy(m);

@@ -9,7 +9,8 @@ Reads
   * optionally a sweep table written by `vibro sweep` over a cg scene (/tables/sweep with
     columns cg.phi, T_ss, T_ss_err, absorbing, and cg.tau_s when it was varied).
 Draws, per tau_s, the stable (solid) and unstable (dashed) theory branches, the simulation
-points with their one-sigma errors (absorbing runs as open markers at T = 0), the mean-free-path
+points with their one-sigma errors (runs that ended absorbing, or were still decaying with
+T_final < T_ss / 2, as open markers at T = 0), the mean-free-path
 phi_c (dashed vertical line) and a semi-log inset of the low-phi region for tau_s = inf.
 
 Run with Debian's python3 (python3-matplotlib, python3-h5py):
@@ -25,6 +26,9 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+
+
+DECAYING = 0.5
 
 
 def tau_label(tau):
@@ -86,6 +90,10 @@ def seed_average(sw, tau):
         T = sw["T_ss"][s]
         E = sw["T_ss_err"][s] if "T_ss_err" in sw else np.zeros_like(T)
         A = sw["absorbing"][s] if "absorbing" in sw else np.zeros_like(T)
+        if "T_final" in sw:
+            # still decaying at the end of the run (T_final < DECAYING * T_ss): on its way to the
+            # absorbing state, so not an active steady state
+            A = np.maximum(A, (sw["T_final"][s] < DECAYING * T).astype(float))
         n = len(T)
         m = float(np.nanmean(T))
         err = math.sqrt(float(np.nansum(E ** 2))) / n
@@ -117,6 +125,7 @@ def main(argv):
     ins = ax.inset_axes([0.53, 0.1, 0.44, 0.42])
 
     phi_c = ths[0]["phi_c"]
+    labelled = set()
     for i, th in enumerate(ths):
         c = colours[th["tau"]]
         br = branches(th)
@@ -138,8 +147,9 @@ def main(argv):
             act = rows[:, 3] < 0.5
             m = markers[i % len(markers)]
             rows[:, 0] += 0.0025 * (i - 0.5 * (len(ths) - 1))  # side by side where the curves coincide
-            ax.errorbar(rows[act, 0], rows[act, 1], yerr=rows[act, 2], fmt=m, ms=4.5, color=c, capsize=2,
-                        label=tau_label(th["tau"]) + " simulation")
+            label = None if th["tau"] in labelled else tau_label(th["tau"]) + " simulation"
+            labelled.add(th["tau"])
+            ax.errorbar(rows[act, 0], rows[act, 1], yerr=rows[act, 2], fmt=m, ms=4.5, color=c, capsize=2, label=label)
             ax.plot(rows[~act, 0], np.zeros(np.count_nonzero(~act)), m, ms=4.5, color=c, mfc="white")
             if math.isinf(th["tau"]):
                 ins.errorbar(rows[act, 0], rows[act, 1], yerr=rows[act, 2], fmt=m, ms=3.5, color=c, capsize=1.5)
@@ -148,7 +158,7 @@ def main(argv):
 
     for axis in (ax, ins):
         axis.axvline(phi_c, color="0.35", ls=(0, (4, 3)), lw=1.0)
-    ax.text(phi_c, 0.55, r" $\phi_c$ (mean free path)", transform=ax.get_xaxis_transform(), va="center", ha="left",
+    ax.text(phi_c, 0.38, r" $\phi_c$ (mean free path)", transform=ax.get_xaxis_transform(), va="center", ha="left",
             color="0.3", fontsize=8, rotation=90)
     p = ths[0]["params"]
     ax.set_xlabel(r"packing fraction $\phi$")
@@ -163,7 +173,7 @@ def main(argv):
     ins.set_title(r"$1/\tau_s = 0$, semi-log", fontsize=8)
     ins.tick_params(labelsize=7)
     fig.text(0.99, 0.005, "solid: stable, dashed: unstable branch; open circle: saddle-node $\\phi^*$; "
-             "open markers: absorbing runs", ha="right", va="bottom", fontsize=6.5, color="0.3")
+             "open markers: runs absorbing or still decaying at their end (T_final < T_ss / 2)", ha="right", va="bottom", fontsize=6.5, color="0.3")
     fig.tight_layout()
     fig.savefig(a.out, dpi=a.dpi)
     print("wrote", a.out)

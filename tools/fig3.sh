@@ -3,7 +3,7 @@
 # (N = 20000, Delta = 0.025, gamma = 0.01, alpha = 0.95) for tau_s = inf, 100 and 10, against the
 # kinetic theory (stable and unstable branches, mean-free-path phi_c), with a semi-log inset.
 #
-#   tools/fig3.sh                 theory + simulations (about 5 minutes on 2 cores)
+#   tools/fig3.sh                 theory + simulations (69 cg runs, about 11 minutes on 2 shared cores)
 #   tools/fig3.sh --theory-only   the theory curves alone (a second)
 #
 # Environment: VIBRO (default build/src/cli/vibro), WORK (default build/fig3: intermediate HDF5

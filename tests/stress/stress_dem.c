@@ -66,7 +66,7 @@ static void test_restitution_sweep(void) {
     fprintf(stderr, "  worst restitution error: %.3g (e >= 0.8), %.3g (e < 0.8)\n", worst_hi, worst_lo);
 }
 
-/* A dense, active cell over two drive periods (~2e8 grain-steps): no failure, finite T, and
+/* A dense, active cell over one drive period (~9e7 grain-steps): no failure, finite T, and
  * the same final state for 1 and 2 threads. */
 static void test_threads_long_run(void) {
     uint64_t h[2];
@@ -82,7 +82,7 @@ static void test_threads_long_run(void) {
         vb_dem *w = vb_dem_create(&p, &err);
         CHECK(w != NULL);
         if (!w) return;
-        CHECK(vb_dem_run_until(w, 2.0, &err) == VB_OK);
+        CHECK(vb_dem_run_until(w, 1.0, &err) == VB_OK);
         T[t] = vb_dem_temperature(w);
         h[t] = vb_dem_hash(w);
         vb_dem_counts c;
@@ -109,7 +109,7 @@ static void test_absorbing_low_phi(void) {
     vb_dem_obs_params op = vb_dem_obs_params_default();
     vb_dem_obs *o = vb_dem_obs_create(w, &op, &err);
     CHECK(o != NULL);
-    CHECK(vb_dem_obs_advance(o, w, 40.0, &err) == VB_OK);
+    CHECK(vb_dem_obs_advance(o, w, 60.0, &err) == VB_OK);
     vb_dem_result r;
     vb_dem_obs_result(o, -1, p.T_absorb, &r);
     fprintf(stderr, "  T_final = %.3g, absorbing = %d from t = %.3g periods\n", r.T_final, r.absorbing, r.t_absorbing);

@@ -432,6 +432,7 @@ static const unsigned char COL_FLOOR[3] = {0x3a, 0x3a, 0x40}; /* cell interior b
 static const unsigned char COL_PLATE[3] = {0x9a, 0x9c, 0xa3}; /* side-view plates */
 static const unsigned char COL_TEXT[3] = {0xe8, 0xe8, 0xe8};
 static const unsigned char COL_PLAIN[3] = {0xc8, 0x9b, 0x5a};  /* plain grains: brass */
+static const unsigned char COL_NO_PHASE[3] = {0x80, 0x80, 0x80}; /* phase not defined yet */
 static const unsigned char COL_KICKED[3] = {0xf0, 0x8a, 0x24}; /* since < tau_s: collisions still kick */
 static const unsigned char COL_SYNCED[3] = {0x3d, 0x7e, 0xc9}; /* since >= tau_s: synchronized */
 
@@ -575,7 +576,10 @@ static void grain_colour(const vb_render_params *p, const vb_frame *f, size_t i,
         vb_colour_viridis(t, rgb);
         break;
     }
-    case VB_COLOUR_PHASE: vb_colour_cyclic(f->phase[i], rgb); break;
+    case VB_COLOUR_PHASE: /* phases need some drive periods of history; grey until then, said in the footer */
+        if (f->has_phase) vb_colour_cyclic(f->phase[i], rgb);
+        else memcpy(rgb, COL_NO_PHASE, 3);
+        break;
     case VB_COLOUR_SYNC: memcpy(rgb, f->since[i] < f->tau_s ? COL_KICKED : COL_SYNCED, 3); break;
     case VB_COLOUR_PLAIN: memcpy(rgb, COL_PLAIN, 3); break;
     }
@@ -587,9 +591,6 @@ static int frame_check(const vb_render_params *p, const vb_frame *f, int k, vb_e
                           f->lx, f->ly);
     if (!(f->sigma > 0.0))
         return vb_err_set(err, VB_ERR_INPUT, "render: frame %d sigma = %g: must be > 0 (length units)", k, f->sigma);
-    if (p->colour == VB_COLOUR_PHASE && !f->has_phase)
-        return vb_err_set(err, VB_ERR_INPUT, "render: colour = phase, but frame %d has no vertical phases "
-                          "(dem.phase = true computes them)", k);
     if (p->colour == VB_COLOUR_SYNC && !f->has_since)
         return vb_err_set(err, VB_ERR_INPUT, "render: colour = sync, but frame %d has no times since the last "
                           "collision (cg frames only)", k);
@@ -1034,15 +1035,19 @@ static void draw_header(vb_renderer *r, vb_image *img, const vb_frame *f, const 
     vb_font_draw(r->font, img, line, g->header.x + g->header.w - w, base, size, COL_TEXT);
 }
 
-static void draw_footer(vb_renderer *r, vb_image *img, int footer_h, const colour_range *cr) {
+static void draw_footer(vb_renderer *r, vb_image *img, int footer_h, const colour_range *cr, int no_phase) {
     const vb_render_params *p = &r->p;
     if (footer_h <= 0) return;
     int S = text_size(p);
     int y0 = p->height - footer_h;
     /* Bar centred, moved right (and shortened) when its label on the left would not fit. */
     int bw = p->width * 2 / 5, bh = S, bx = (p->width - bw) / 2, by = y0 + S / 2;
-    if (p->colour == VB_COLOUR_ENERGY) {
-        int need = vb_font_width(r->font, "kinetic energy ½m(vx² + vy²), log scale", S) + 3 * S;
+    const char *label = p->colour == VB_COLOUR_ENERGY
+                            ? (p->scale == VB_SCALE_LOG ? "kinetic energy ½m(vx² + vy²), log scale"
+                                                        : "kinetic energy ½m(vx² + vy²)")
+                            : (no_phase ? "vertical phase (grey: not defined yet)" : "vertical phase");
+    if (p->colour != VB_COLOUR_SYNC) {
+        int need = vb_font_width(r->font, label, S) + 3 * S;
         if (bx < need) {
             bx = need;
             if (bx + bw > p->width - 2 * S) bw = p->width - 2 * S - bx;
@@ -1071,13 +1076,10 @@ static void draw_footer(vb_renderer *r, vb_image *img, int footer_h, const colou
         else vb_colour_cyclic(2.0 * M_PI * t, c);
         vb_image_fill(img, bx + i, by, 1, bh, c);
     }
-    const char *label;
     if (p->colour == VB_COLOUR_ENERGY) {
-        label = p->scale == VB_SCALE_LOG ? "kinetic energy ½m(vx² + vy²), log scale" : "kinetic energy ½m(vx² + vy²)";
         fmt_num(a, sizeof a, cr->lo);
         fmt_num(b, sizeof b, cr->hi);
     } else {
-        label = "vertical phase";
         snprintf(a, sizeof a, "0");
         snprintf(b, sizeof b, "2π");
         int wm = vb_font_width(r->font, "π", S);
@@ -1142,7 +1144,9 @@ int vb_render_panels(vb_renderer *r, const vb_frame *const *fr, int n, vb_image 
     readback(r, out);
     if (check_gl(r, "drawing and readback", err)) return err->code;
     for (int k = 0; k < n; k++) draw_header(r, out, fr[k], &g[k], n);
-    draw_footer(r, out, footer_h, &cr);
+    int no_phase = 0;
+    for (int k = 0; k < n; k++) no_phase |= !fr[k]->has_phase;
+    draw_footer(r, out, footer_h, &cr, r->p.colour == VB_COLOUR_PHASE && no_phase);
     return VB_OK;
 }
 

@@ -272,8 +272,8 @@ static void test_render_errors(void) {
     p.view = VB_VIEW_TOP;
     vb_render_destroy(r);
     r = vb_render_create(&p, &err);
-    CHECK(vb_render_frame(r, c, img, &err) == VB_ERR_INPUT);
-    CHECK_STR_CONTAINS(err.msg, "no vertical phases");
+    /* Phases not defined yet (the first drive periods of a run): drawn grey, said in the footer. */
+    CHECK(vb_render_frame(r, c, img, &err) == VB_OK);
     vb_image *small = vb_image_create(GW / 2, GH);
     CHECK(vb_render_frame(r, d, small, &err) == VB_ERR_INPUT);
     CHECK_STR_CONTAINS(err.msg, "does not match");

@@ -36,7 +36,7 @@ typedef enum vb_view {
 
 typedef enum vb_colouring {
     VB_COLOUR_ENERGY = 0, ///< horizontal kinetic energy (m/2)(vx^2+vy^2), viridis
-    VB_COLOUR_PHASE = 1,  ///< vertical phase in [0, 2 pi), cyclic map (needs frame->has_phase)
+    VB_COLOUR_PHASE = 1,  ///< vertical phase in [0, 2 pi), cyclic map (grey while !frame->has_phase)
     VB_COLOUR_SYNC = 2,   ///< cg: time since last collision below / above tau_s (needs has_since)
     VB_COLOUR_PLAIN = 3   ///< one colour
 } vb_colouring;

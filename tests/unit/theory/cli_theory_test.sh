@@ -106,7 +106,7 @@ sweep_interrupt)
   [ -s sw.h5 ] || { echo "FAIL: sw.h5 not saved"; fail=1; }
   [ -e sw.h5.runs ] && { echo "FAIL: runs directory left behind"; fail=1; }
   has err.txt "1 ok, 0 failed, interrupted"
-  pgrep -f "$work" >/dev/null && { echo "FAIL: children still running"; fail=1; }
+  if command -v pgrep >/dev/null; then pgrep -f "$work" >/dev/null && { echo "FAIL: children still running"; fail=1; }; fi
   ;;
 *) echo "unknown case $case_name"; exit 2 ;;
 esac

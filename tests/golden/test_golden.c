@@ -536,6 +536,28 @@ static void test_sink(void) {
     CHECK(vb_sink_open(&sc, dir, 0, &err) == NULL);
     CHECK(err.code == VB_ERR_INPUT);
     CHECK_STR_CONTAINS(err.msg, "--force");
+
+    /* Side-by-side panels: one movie frame per pair of frames; a wrong count is refused. */
+    sc.output.png[0] = 0;
+    snprintf(sc.output.mp4, sizeof sc.output.mp4, "panels.mp4");
+    sc.npanels = 2;
+    memset(sc.panels, 0, sizeof sc.panels);
+    sc.panels[0].nset = sc.panels[1].nset = 1;
+    snprintf(sc.panels[0].set[0], sizeof sc.panels[0].set[0], "cg.tau_s=7.5");
+    snprintf(sc.panels[1].set[0], sizeof sc.panels[1].set[0], "cg.tau_s=inf");
+    s = vb_sink_open(&sc, dir, 1, &err);
+    CHECK(s != NULL);
+    if (s) {
+        vb_frame *g = synth_frame(VB_FRAME_CG, 330, 0.45, 0.3, 41);
+        const vb_frame *pair[2] = {f, g};
+        for (int i = 0; i < 4; i++) CHECK(vb_sink_push_panels(s, pair, 2, &err) == VB_OK);
+        CHECK(vb_sink_push(s, f, &err) == VB_ERR_INPUT);
+        CHECK_STR_CONTAINS(err.msg, "2 panels");
+        CHECK(vb_sink_close(s, &err) == VB_OK);
+        snprintf(path, sizeof path, "%s/panels.mp4", dir);
+        CHECK(access(path, F_OK) == 0);
+        vb_frame_destroy(g);
+    }
     vb_frame_destroy(f);
 }
 

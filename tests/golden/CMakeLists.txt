@@ -1,3 +1,7 @@
+# Renderer and video tests need vb_render (VIBRO_RENDER=ON).
+if(NOT TARGET vb_render)
+  return()
+endif()
 # Renderer and video tests: golden images (label golden) and unit cases (label unit).
 # References live in tests/golden/ref/; they change only through the golden_update target.
 vibro_test_exe(test_golden test_golden.c synth.c ${PROJECT_SOURCE_DIR}/src/cli/sink.c)

@@ -37,15 +37,18 @@ void cg_set_gamma(vb_cg *w, double gamma) {
 /* ------------------------------------------------------------------------------------------ */
 /* Event calendar: nslot buckets of width bw in frame time, a window [cur, cur + nslot) of bucket
  * indices maps one-to-one onto the slots; later events wait in an overflow list that is merged
- * in every nslot/2 bucket advances, before any of them can become due. */
+ * in every nslot/2 bucket advances, before any of them can become due. Buckets are circular
+ * doubly linked lists through compact nodes (event time and links, 16 bytes) with a sentinel
+ * node per bucket: node i < n is disk i, node n + s the sentinel of slot s, node n + nslot that
+ * of the overflow list; insertion and removal then need no branch on empty lists. */
 
-static inline void cal_link(vb_cg *w, int32_t *headp, int32_t i, int32_t tag) {
-    cg_event *e = &w->e[i];
-    e->qprev = -1;
-    e->qnext = *headp;
-    if (*headp >= 0) w->e[*headp].qprev = i;
-    *headp = i;
-    e->qslot = tag;
+static inline void cal_link(vb_cg *w, int32_t head, int32_t i) {
+    cg_qnode *q = w->q;
+    int32_t nx = q[head].next;
+    q[i].prev = head;
+    q[i].next = nx;
+    q[nx].prev = i;
+    q[head].next = i;
 }
 
 static inline void cal_insert(vb_cg *w, int32_t i) {
@@ -54,14 +57,18 @@ static inline void cal_insert(vb_cg *w, int32_t i) {
         e->qslot = -1;
         return;
     }
+    w->q[i].t = e->w;
     double b = e->w * w->inv_bw;
     if (b < (double)(w->cur + (int64_t)w->nslot)) {
         int64_t k = (int64_t)b;
         if (k < w->cur) k = w->cur;
-        cal_link(w, &w->slot[k & w->mask], i, (int32_t)(k & w->mask));
+        int32_t sl = (int32_t)(k & w->mask);
+        cal_link(w, (int32_t)w->n + sl, i);
+        e->qslot = sl;
         w->n_cal++;
     } else {
-        cal_link(w, &w->ovf, i, -2);
+        cal_link(w, w->q_ovf, i);
+        e->qslot = -2;
         w->n_ovf++;
     }
 }
@@ -69,25 +76,22 @@ static inline void cal_insert(vb_cg *w, int32_t i) {
 static inline void cal_remove(vb_cg *w, int32_t i) {
     cg_event *e = &w->e[i];
     if (e->qslot == -1) return;
-    if (e->qprev >= 0)
-        w->e[e->qprev].qnext = e->qnext;
-    else if (e->qslot == -2)
-        w->ovf = e->qnext;
-    else
-        w->slot[e->qslot] = e->qnext;
-    if (e->qnext >= 0) w->e[e->qnext].qprev = e->qprev;
-    if (e->qslot == -2)
-        w->n_ovf--;
-    else
-        w->n_cal--;
+    cg_qnode *q = w->q;
+    int32_t pv = q[i].prev, nx = q[i].next;
+    q[pv].next = nx;
+    q[nx].prev = pv;
+    int ovf = e->qslot == -2;
+    w->n_ovf -= ovf;
+    w->n_cal -= 1 - ovf;
     e->qslot = -1;
 }
 
 static void cal_migrate(vb_cg *w) {
-    int32_t i = w->ovf;
+    const int32_t h = w->q_ovf;
+    int32_t i = w->q[h].next;
     double lim = (double)(w->cur + (int64_t)w->nslot);
-    while (i >= 0) {
-        int32_t nx = w->e[i].qnext;
+    while (i != h) {
+        int32_t nx = w->q[i].next;
         if (w->e[i].w * w->inv_bw < lim) {
             cal_remove(w, i);
             cal_insert(w, i);
@@ -97,14 +101,18 @@ static void cal_migrate(vb_cg *w) {
     w->next_migrate = w->cur + (int64_t)(w->nslot / 2);
 }
 
+static void cal_clear(vb_cg *w) {
+    int32_t m = (int32_t)w->n + (int32_t)w->nslot;
+    for (int32_t s = (int32_t)w->n; s <= m; s++) w->q[s].next = w->q[s].prev = s;
+    w->n_cal = w->n_ovf = 0;
+}
+
 /* (Re)build the calendar with bucket width bw around the current frame time. */
 static void cal_rebuild(vb_cg *w, double bw) {
     if (!(bw > 0) || !isfinite(bw)) bw = 1.0;
     w->bw = bw;
     w->inv_bw = 1.0 / bw;
-    for (uint32_t s = 0; s < w->nslot; s++) w->slot[s] = -1;
-    w->ovf = -1;
-    w->n_cal = w->n_ovf = 0;
+    cal_clear(w);
     double c = floor(w->w_now * w->inv_bw);
     w->cur = c > 0 ? (int64_t)c : 0;
     w->next_migrate = w->cur + (int64_t)(w->nslot / 2);
@@ -131,30 +139,32 @@ static double cal_width_estimate(const vb_cg *w) {
 
 /* Disk with the earliest event, or -1 if none is scheduled. */
 static inline int32_t cal_peek(vb_cg *w) {
+    const cg_qnode *q = w->q;
     for (;;) {
         if (w->n_cal == 0) {
             if (w->n_ovf == 0) return -1;
             double mn = INFINITY;
-            for (int32_t i = w->ovf; i >= 0; i = w->e[i].qnext)
-                if (w->e[i].w < mn) mn = w->e[i].w;
+            for (int32_t i = q[w->q_ovf].next; i != w->q_ovf; i = q[i].next)
+                if (q[i].t < mn) mn = q[i].t;
             double c = floor(mn * w->inv_bw);
             if (c > (double)w->cur) w->cur = (int64_t)c;
             cal_migrate(w);
             continue;
         }
-        int32_t i = w->slot[w->cur & w->mask];
-        if (i < 0) {
+        const int32_t h = (int32_t)w->n + (int32_t)(w->cur & w->mask);
+        int32_t i = q[h].next;
+        if (i == h) {
             w->cur++;
             if (w->cur >= w->next_migrate) cal_migrate(w);
             continue;
         }
         int32_t best = i;
-        double bwv = w->e[i].w;
-        for (i = w->e[i].qnext; i >= 0; i = w->e[i].qnext)
-            if (w->e[i].w < bwv) {
-                bwv = w->e[i].w;
-                best = i;
-            }
+        double bt = q[i].t;
+        for (i = q[i].next; i != h; i = q[i].next) {
+            double t = q[i].t;
+            best = t < bt ? i : best;
+            bt = t < bt ? t : bt;
+        }
         return best;
     }
 }
@@ -175,37 +185,50 @@ static inline double wrap_d(double dx, double L, double hL) {
     return dx;
 }
 
-/* Frame-time lead until i (updated to wn, position xi, yi, velocity vxi, vyi) touches j; best is
- * the lead to beat. Returns best or the smaller lead (setting *bp = j). The root is the smaller
- * one of |dr + dv s|^2 = sigma^2 in the cancellation-free form c / (-b + sqrt(b^2 - a c)); a pair
- * that overlaps by round-off while approaching collides at once (no overlap can grow, no event
- * lies in the past). */
-static inline double pair_lead(const vb_cg *w, int32_t j, double wn, double xi, double yi, double vxi,
-                               double vyi, double best, int32_t *bp) {
+/* Try disk j as the collision partner of disk i: (dx, dy) = r_i - r_j (periodic image chosen),
+ * (dvx, dvy) = V_i - V_j at the current frame time. *best is the frame-time lead to beat; a
+ * smaller one replaces it and sets *bp = j. The root is the smaller one of |dr + dv s|^2 = sigma^2
+ * in the cancellation-free form c / (-b + sqrt(b^2 - a c)); a pair that overlaps by round-off
+ * while approaching collides at once (no overlap can grow, no event lies in the past). Receding
+ * pairs (b >= 0), pairs whose root cannot beat *best (s >= c / (-2 b)) and the excluded disk
+ * skip are rejected by one test (one branch: these outcomes are unpredictable), before any
+ * division or square root. */
+static inline void pair_core(double dx, double dy, double dvx, double dvy, int32_t j, int32_t skip, double *best,
+                             int32_t *bp) {
+    double b = dx * dvx + dy * dvy;
+    double c = dx * dx + dy * dy - 1.0;
+    if ((b < 0) & (c < (-2.0 * b) * *best) & (j != skip)) {
+        double s = 0;
+        if (c > 0) {
+            double a = dvx * dvx + dvy * dvy;
+            double disc = b * b - a * c;
+            if (!(disc > 0)) return;
+            s = c / (-b + sqrt(disc));
+        }
+        if (s < *best) {
+            *best = s;
+            *bp = j;
+        }
+    }
+}
+
+/* Disk j against disk i (updated to wn: xi, yi, vxi, vyi) with the image shift (ox, oy) of i. */
+static inline void pair_try(const cg_disk *dj, int32_t j, int32_t skip, double wn, double xi, double yi, double vxi,
+                            double vyi, double ox, double oy, double *best, int32_t *bp) {
+    double dtj = wn - dj->w;
+    double dx = xi - (dj->x + dj->vx * dtj) + ox;
+    double dy = yi - (dj->y + dj->vy * dtj) + oy;
+    pair_core(dx, dy, vxi - dj->vx, vyi - dj->vy, j, skip, best, bp);
+}
+
+/* Same with the nearest periodic image found per pair (single-cell boxes). */
+static inline void pair_try_wrap(const vb_cg *w, int32_t j, int32_t skip, double wn, double xi, double yi,
+                                 double vxi, double vyi, double *best, int32_t *bp) {
     const cg_disk *dj = &w->d[j];
     double dtj = wn - dj->w;
     double dx = wrap_d(xi - (dj->x + dj->vx * dtj), w->L, w->hL);
     double dy = wrap_d(yi - (dj->y + dj->vy * dtj), w->L, w->hL);
-    double dvx = vxi - dj->vx, dvy = vyi - dj->vy;
-    double b = dx * dvx + dy * dvy;
-    if (b >= 0) return best;
-    double c = dx * dx + dy * dy - 1.0;
-    double s;
-    if (c <= 0) {
-        s = 0;
-    } else {
-        /* s >= c / (-2 b): skip the square root when that already loses */
-        if (c >= best * (-2.0 * b)) return best;
-        double a = dvx * dvx + dvy * dvy;
-        double disc = b * b - a * c;
-        if (disc <= 0) return best;
-        s = c / (-b + sqrt(disc));
-    }
-    if (s < best) {
-        *bp = j;
-        return s;
-    }
-    return best;
+    pair_core(dx, dy, vxi - dj->vx, vyi - dj->vy, j, skip, best, bp);
 }
 
 /* Lead until disk i leaves its cell (cells mode); *dir receives the direction. */
@@ -247,7 +270,10 @@ static inline double shell_lead(const vb_cg *w, int32_t i) {
     double c = px * px + py * py - w->shell * w->shell;
     if (c >= 0) return 0;
     double sq = sqrt(b * b - a * c);
-    return b <= 0 ? (-b + sq) / a : -c / (b + sq);
+    /* the positive root in its cancellation-free form; selects instead of a branch */
+    int neg = b <= 0;
+    double num = neg ? -b + sq : -c, den = neg ? a : b + sq;
+    return num / den;
 }
 
 static inline void schedule(vb_cg *w, int32_t i, double s_move, int32_t move_type, int32_t dir) {
@@ -282,49 +308,74 @@ static inline void set_collision(vb_cg *w, int32_t i, double best, int32_t bp) {
     }
 }
 
-/* Scan the disks of cell (cx, cy) (coordinates already wrapped). */
-static inline double scan_cell(const vb_cg *w, int32_t c, int32_t i, int32_t skip, double xi, double yi,
-                               double vxi, double vyi, double best, int32_t *bp) {
+static inline int32_t wrapc(int32_t c, int32_t nc) { return c < 0 ? c + nc : (c >= nc ? c - nc : c); }
+
+/* Image shift of a disk in neighbour cell c (unwrapped cell coordinate) seen from a disk in the
+ * box: cells mode keeps every position inside its own cell, so the cell alone tells the image. */
+static inline double cell_shift(int32_t c, int32_t nc, double L) { return c < 0 ? L : (c >= nc ? -L : 0.0); }
+
+/* Scan the disks of cell c with image shift (ox, oy) against disk i. */
+static inline void scan_cell(const vb_cg *w, int32_t c, int32_t i, int32_t skip, double xi, double yi,
+                             double vxi, double vyi, double ox, double oy, double *best, int32_t *bp) {
     const double wn = w->w_now;
-    for (int32_t j = w->head[c]; j >= 0; j = w->d[j].cnext) {
-        if (j == i || j == skip) continue;
-        best = pair_lead(w, j, wn, xi, yi, vxi, vyi, best, bp);
-    }
-    return best;
+    const cg_disk *d = w->d;
+    /* disk i itself (own cell, no shift) has dr = dv = 0, so b = 0 rejects it without a test */
+    (void)i;
+    for (int32_t j = w->head[c]; j >= 0; j = d[j].cnext) pair_try(&d[j], j, skip, wn, xi, yi, vxi, vyi, ox, oy, best, bp);
 }
 
-static inline int32_t wrapc(int32_t c, int32_t nc) { return c < 0 ? c + nc : (c >= nc ? c - nc : c); }
+/* Scan the 3 x 3 block of cells around disk i (nc >= 3), or the single cell (nc = 1). */
+static inline void scan_block(const vb_cg *w, const cg_disk *di, int32_t i, int32_t skip, double *best, int32_t *bp) {
+    const double xi = di->x, yi = di->y, vxi = di->vx, vyi = di->vy;
+    const int32_t nc = w->nc;
+    if (nc == 1) {
+        const double wn = w->w_now;
+        for (int32_t j = w->head[0]; j >= 0; j = w->d[j].cnext) pair_try_wrap(w, j, skip, wn, xi, yi, vxi, vyi, best, bp);
+        return;
+    }
+    for (int32_t oy = -1; oy <= 1; oy++) {
+        int32_t cy = di->cy + oy;
+        int32_t row = wrapc(cy, nc) * nc;
+        double sy = cell_shift(cy, nc, w->L);
+        for (int32_t ox = -1; ox <= 1; ox++) {
+            int32_t cx = di->cx + ox;
+            scan_cell(w, row + wrapc(cx, nc), i, skip, xi, yi, vxi, vyi, cell_shift(cx, nc, w->L), sy, best, bp);
+        }
+    }
+}
+
+/* Neighbour-list entries: disk index in the low bits, image code of the partner relative to the
+ * list's owner in the top four (two bits per axis: 0 none, 1 +L, 2 -L; see w->img). */
+#define NL_IDX_MASK 0x0FFFFFFFu
+#define NL_IMG_SHIFT 28
 
 /* Full prediction for disk i (updated to now): every neighbour but skip, plus the next
  * crossing / shell exit; schedules the event. */
 static void predict_full(vb_cg *w, int32_t i, int32_t skip) {
     cg_disk *di = &w->d[i];
     disk_update(di, w->w_now);
-    const double xi = di->x, yi = di->y, vxi = di->vx, vyi = di->vy;
     double best = INFINITY;
     int32_t bp = -1;
     if (w->mode == VB_CG_NEIGHBOUR_NLIST) {
-        const int32_t *lst = w->nl + (size_t)i * (size_t)w->nl_cap;
+        const double xi = di->x, yi = di->y, vxi = di->vx, vyi = di->vy, wn = w->w_now;
+        const uint32_t *lst = w->nl + (size_t)i * (size_t)w->nl_cap;
+        const cg_disk *d = w->d;
         int32_t m = w->nl_n[i];
         for (int32_t k = 0; k < m; k++) {
-            int32_t j = lst[k];
-            if (j == skip) continue;
-            best = pair_lead(w, j, w->w_now, xi, yi, vxi, vyi, best, &bp);
+            uint32_t en = lst[k];
+            int32_t j = (int32_t)(en & NL_IDX_MASK);
+            double ox = 0, oy = 0;
+            if (en > NL_IDX_MASK) {
+                ox = w->img[(en >> NL_IMG_SHIFT) & 3u];
+                oy = w->img[en >> (NL_IMG_SHIFT + 2)];
+            }
+            pair_try(&d[j], j, skip, wn, xi, yi, vxi, vyi, ox, oy, &best, &bp);
         }
         set_collision(w, i, best, bp);
         schedule(w, i, shell_lead(w, i), EV_SHELL, 0);
         return;
     }
-    if (w->nc == 1) {
-        best = scan_cell(w, 0, i, skip, xi, yi, vxi, vyi, best, &bp);
-    } else {
-        const int32_t nc = w->nc;
-        for (int32_t oy = -1; oy <= 1; oy++) {
-            int32_t row = wrapc(di->cy + oy, nc) * nc;
-            for (int32_t ox = -1; ox <= 1; ox++)
-                best = scan_cell(w, row + wrapc(di->cx + ox, nc), i, skip, xi, yi, vxi, vyi, best, &bp);
-        }
-    }
+    scan_block(w, di, i, skip, &best, &bp);
     set_collision(w, i, best, bp);
     int32_t dir;
     double sc = cell_lead(w, di, &dir);
@@ -399,13 +450,21 @@ static void cross_cell(vb_cg *w, int32_t i, int32_t dir) {
     int32_t bp = e->cpartner;
     double best0 = best;
     if (dir <= 1) {
-        int32_t col = wrapc(di->cx + (dir == 0 ? 1 : -1), nc);
-        for (int32_t oy = -1; oy <= 1; oy++)
-            best = scan_cell(w, wrapc(di->cy + oy, nc) * nc + col, i, -1, xi, yi, vxi, vyi, best, &bp);
+        int32_t cx = di->cx + (dir == 0 ? 1 : -1);
+        int32_t col = wrapc(cx, nc);
+        double sx = cell_shift(cx, nc, w->L);
+        for (int32_t oy = -1; oy <= 1; oy++) {
+            int32_t cy = di->cy + oy;
+            scan_cell(w, wrapc(cy, nc) * nc + col, i, -1, xi, yi, vxi, vyi, sx, cell_shift(cy, nc, w->L), &best, &bp);
+        }
     } else {
-        int32_t row = wrapc(di->cy + (dir == 2 ? 1 : -1), nc) * nc;
-        for (int32_t ox = -1; ox <= 1; ox++)
-            best = scan_cell(w, row + wrapc(di->cx + ox, nc), i, -1, xi, yi, vxi, vyi, best, &bp);
+        int32_t cy = di->cy + (dir == 2 ? 1 : -1);
+        int32_t row = wrapc(cy, nc) * nc;
+        double sy = cell_shift(cy, nc, w->L);
+        for (int32_t ox = -1; ox <= 1; ox++) {
+            int32_t cx = di->cx + ox;
+            scan_cell(w, row + wrapc(cx, nc), i, -1, xi, yi, vxi, vyi, cell_shift(cx, nc, w->L), sy, &best, &bp);
+        }
     }
     if (best < best0) set_collision(w, i, best, bp);
     int32_t ndir;
@@ -415,7 +474,7 @@ static void cross_cell(vb_cg *w, int32_t i, int32_t dir) {
 
 static int nl_grow(vb_cg *w) {
     int cap = w->nl_cap * 2;
-    int32_t *nl = malloc((size_t)w->n * (size_t)cap * sizeof *nl);
+    uint32_t *nl = malloc((size_t)w->n * (size_t)cap * sizeof *nl);
     if (!nl) return -1;
     for (long i = 0; i < w->n; i++)
         memcpy(nl + (size_t)i * (size_t)cap, w->nl + (size_t)i * (size_t)w->nl_cap,
@@ -427,28 +486,33 @@ static int nl_grow(vb_cg *w) {
     return 0;
 }
 
-static inline void nl_push(vb_cg *w, int32_t i, int32_t j) {
+static inline void nl_push(vb_cg *w, int32_t i, uint32_t entry) {
     if (w->nl_n[i] == w->nl_cap) VB_ASSERT(nl_grow(w) == 0);
-    w->nl[(size_t)i * (size_t)w->nl_cap + (size_t)w->nl_n[i]++] = j;
+    w->nl[(size_t)i * (size_t)w->nl_cap + (size_t)w->nl_n[i]++] = entry;
 }
 
 static inline void nl_erase(vb_cg *w, int32_t i, int32_t j) {
-    int32_t *l = w->nl + (size_t)i * (size_t)w->nl_cap;
+    uint32_t *l = w->nl + (size_t)i * (size_t)w->nl_cap;
     int32_t m = w->nl_n[i];
     for (int32_t k = 0; k < m; k++)
-        if (l[k] == j) {
+        if ((l[k] & NL_IDX_MASK) == (uint32_t)j) {
             l[k] = l[m - 1];
             w->nl_n[i] = m - 1;
             return;
         }
 }
 
-/* Append to i's list every disk whose list centre lies within sigma + 2 shell of i's centre;
- * symmetric: also appends i to theirs when both is set. */
+/* Image code of a centre difference d (in (-L, L)): 1 if the partner's image is at +L, 2 at -L. */
+static inline uint32_t img_code(double d, double hL) { return d < -hL ? 1u : (d > hL ? 2u : 0u); }
+/* The code of the reverse pair (j seen from i instead of i from j). */
+static inline uint32_t img_flip(uint32_t c) { return c == 0 ? 0u : 3u - c; }
+
+/* Append to i's list every disk whose list centre lies within sigma + 2 shell of i's centre,
+ * with the image code of the pair; symmetric: also appends i to theirs when both is set. */
 static void nl_collect(vb_cg *w, int32_t i, int both) {
     const cg_disk *di = &w->d[i];
     const int32_t nc = w->nc;
-    const double cxi = w->lcx[i], cyi = w->lcy[i];
+    const double cxi = w->lcx[i], cyi = w->lcy[i], hL = w->hL;
     int32_t cells[9];
     int ncell = 0;
     if (nc == 1) {
@@ -461,11 +525,13 @@ static void nl_collect(vb_cg *w, int32_t i, int both) {
     for (int k = 0; k < ncell; k++)
         for (int32_t j = w->head[cells[k]]; j >= 0; j = w->d[j].cnext) {
             if (j == i) continue;
-            double dx = wrap_d(cxi - w->lcx[j], w->L, w->hL);
-            double dy = wrap_d(cyi - w->lcy[j], w->L, w->hL);
+            double rx = cxi - w->lcx[j], ry = cyi - w->lcy[j];
+            uint32_t gx = img_code(rx, hL), gy = img_code(ry, hL);
+            double dx = rx + w->img[gx], dy = ry + w->img[gy];
             if (dx * dx + dy * dy < w->rlist2) {
-                nl_push(w, i, j);
-                if (both) nl_push(w, j, i);
+                nl_push(w, i, (uint32_t)j | gx << NL_IMG_SHIFT | gy << (NL_IMG_SHIFT + 2));
+                if (both)
+                    nl_push(w, j, (uint32_t)i | img_flip(gx) << NL_IMG_SHIFT | img_flip(gy) << (NL_IMG_SHIFT + 2));
             }
         }
 }
@@ -474,8 +540,8 @@ static void nl_collect(vb_cg *w, int32_t i, int both) {
 static void rebuild_list(vb_cg *w, int32_t i) {
     cg_disk *di = &w->d[i];
     disk_update(di, w->w_now);
-    int32_t *l = w->nl + (size_t)i * (size_t)w->nl_cap;
-    for (int32_t k = 0; k < w->nl_n[i]; k++) nl_erase(w, l[k], i);
+    uint32_t *l = w->nl + (size_t)i * (size_t)w->nl_cap;
+    for (int32_t k = 0; k < w->nl_n[i]; k++) nl_erase(w, (int32_t)(l[k] & NL_IDX_MASK), i);
     w->nl_n[i] = 0;
     di->x = wrap_pos(di->x, w->L);
     di->y = wrap_pos(di->y, w->L);
@@ -493,8 +559,9 @@ static void rebuild_list(vb_cg *w, int32_t i) {
 /* Collisions                                                                                  */
 
 static inline void acc_temperature(vb_cg *w, double u) {
-    /* integral of T dt = S/(2N) (1 - gamma u) du between collisions (dt = du / (1 - gamma u)) */
-    w->acc_tdt += w->S / (2.0 * (double)w->n) * (u - w->w_acc) * (1.0 - 0.5 * w->gamma * (u + w->w_acc));
+    /* integral of S f^2 dt = S (1 - gamma u) du between collisions (f = 1 - gamma u, dt = du / f);
+     * T = S f^2 / (2N), the factor 1/(2N) is applied when the mean is read */
+    w->acc_tdt += w->S * (u - w->w_acc) * (1.0 - 0.5 * w->gamma * (u + w->w_acc));
     w->w_acc = u;
 }
 
@@ -591,7 +658,6 @@ int cg_process_until(vb_cg *w, double w_stop) {
             break;
         default:
             e->w = INFINITY;
-            e->qslot = -1;
             break;
         }
     }

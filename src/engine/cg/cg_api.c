@@ -87,6 +87,10 @@ vb_cg *vb_cg_create(const vb_cg_params *p, vb_err *err) {
     w->n = n;
     w->L = sqrt(M_PI * (double)n / (4.0 * p->phi));
     w->hL = 0.5 * w->L;
+    w->img[0] = 0;
+    w->img[1] = w->L;
+    w->img[2] = -w->L;
+    w->img[3] = 0;
     w->alpha = p->alpha;
     w->delta = p->delta;
     w->tau_s = p->tau_s;
@@ -102,7 +106,7 @@ vb_cg *vb_cg_create(const vb_cg_params *p, vb_err *err) {
     double l_mfp = M_PI / (8.0 * M_SQRT2 * p->phi * vb_cg_henderson_chi(p->phi));
     double side = fmax(CELL_MIN_SIDE, CELL_MFP_FRACTION * l_mfp);
     if (w->mode == VB_CG_NEIGHBOUR_NLIST) {
-        w->shell = NLIST_SHELL;
+        w->shell = getenv("CGSHELL") ? atof(getenv("CGSHELL")) : NLIST_SHELL;
         w->rlist2 = (1.0 + 2.0 * w->shell) * (1.0 + 2.0 * w->shell);
         side = (1.0 + 2.0 * w->shell) * CELL_MIN_SIDE;
     }
@@ -116,20 +120,20 @@ vb_cg *vb_cg_create(const vb_cg_params *p, vb_err *err) {
     w->mask = ns - 1;
     w->bw = 1.0;
     w->inv_bw = 1.0;
-    w->ovf = -1;
     w->d = track(w, (size_t)n * sizeof(cg_disk), 1);
     w->e = track(w, (size_t)n * sizeof(cg_event), 0);
     w->t_last = track(w, (size_t)n * sizeof(double), 0);
     w->head = track(w, (size_t)w->nc * (size_t)w->nc * sizeof(int32_t), 0);
-    w->slot = track(w, (size_t)ns * sizeof(int32_t), 0);
+    w->q = track(w, ((size_t)n + ns + 1) * sizeof(cg_qnode), 0);
+    w->q_ovf = (int32_t)(n + (long)ns);
     w->perm = track(w, (size_t)n * sizeof(int32_t), 0);
-    int ok = w->d && w->e && w->t_last && w->head && w->slot && w->perm;
+    int ok = w->d && w->e && w->t_last && w->head && w->q && w->perm;
     if (w->mode == VB_CG_NEIGHBOUR_NLIST) {
         /* disks whose centres lie within sigma + 3 shell of a disk: at most the hexagonal packing
          * count of that disc plus a margin; lists grow if ever needed */
         double R = 1.0 + 3.0 * w->shell + 0.5;
         w->nl_cap = (int)ceil(M_PI * R * R / (sqrt(3.0) / 2.0)) + 2;
-        w->nl = track(w, (size_t)n * (size_t)w->nl_cap * sizeof(int32_t), 0);
+        w->nl = track(w, (size_t)n * (size_t)w->nl_cap * sizeof(uint32_t), 0);
         w->nl_n = track(w, (size_t)n * sizeof(int32_t), 0);
         w->lcx = track(w, (size_t)n * sizeof(double), 0);
         w->lcy = track(w, (size_t)n * sizeof(double), 0);
@@ -143,7 +147,7 @@ vb_cg *vb_cg_create(const vb_cg_params *p, vb_err *err) {
     }
     memset(w->e, 0, (size_t)n * sizeof(cg_event));
     memset(w->d, 0, (size_t)n * sizeof(cg_disk));
-    for (uint32_t s = 0; s < ns; s++) w->slot[s] = -1;
+    for (long s = n; s <= (long)w->q_ovf; s++) w->q[s].next = w->q[s].prev = (int32_t)s;
     gsl_rng_set(w->rng, p->seed);
     if (cg_init_state(w, err) != VB_OK) {
         vb_cg_destroy(w);
@@ -159,7 +163,7 @@ void vb_cg_destroy(vb_cg *w) {
     free(w->e);
     free(w->t_last);
     free(w->head);
-    free(w->slot);
+    free(w->q);
     free(w->perm);
     free(w->nl);
     free(w->nl_n);
@@ -181,10 +185,10 @@ static void coast_to(vb_cg *w, double t) {
     if (w->gamma > 0) {
         /* exact integral of T dt = S/(2N) (f1^2 - f2^2) / (2 gamma), f = exp(-gamma (t - t_ref)) */
         double f1 = 1.0 - w->gamma * w->w_acc, f2 = exp(-w->gamma * (t - w->t_ref));
-        w->acc_tdt += w->S / (2.0 * (double)w->n) * (f1 * f1 - f2 * f2) / (2.0 * w->gamma);
+        w->acc_tdt += w->S * (f1 * f1 - f2 * f2) / (2.0 * w->gamma);
         w->w_acc = u;
     } else {
-        w->acc_tdt += w->S / (2.0 * (double)w->n) * (u - w->w_acc);
+        w->acc_tdt += w->S * (u - w->w_acc);
         w->w_acc = u;
     }
     w->w_now = u;
@@ -225,7 +229,7 @@ int vb_cg_run_until(vb_cg *w, double t, vb_err *err) {
             /* the requested time: disks stay lazily where they are, the clock moves */
             if (w_end > w->w_acc) {
                 double S = w->S;
-                w->acc_tdt += S / (2.0 * (double)w->n) * (w_end - w->w_acc) * (1.0 - 0.5 * w->gamma * (w_end + w->w_acc));
+                w->acc_tdt += S * (w_end - w->w_acc) * (1.0 - 0.5 * w->gamma * (w_end + w->w_acc));
                 w->w_acc = w_end;
             }
             w->w_now = w_end;
@@ -310,7 +314,7 @@ double vb_cg_window(const vb_cg *w) { return w->t_now - w->win_t0; }
 double vb_cg_mean_temperature(const vb_cg *w) {
     double span = w->t_now - w->win_t0;
     if (!(span > 0)) return vb_cg_temperature(w);
-    return w->acc_tdt / span;
+    return w->acc_tdt / (2.0 * (double)w->n) / span;
 }
 
 double vb_cg_pressure(const vb_cg *w) {

@@ -33,6 +33,12 @@ typedef struct cg_disk {
     int32_t id;               /* external index (disks are reordered spatially at rebuilds) */
 } cg_disk;
 
+/* Calendar node: event time and bucket links (see cg.c). */
+typedef struct cg_qnode {
+    double t;
+    int32_t next, prev;
+} cg_qnode;
+
 /* Per-disk event data. */
 typedef struct cg_event {
     double w;         /* scheduled event, frame time; INFINITY = none */
@@ -42,7 +48,7 @@ typedef struct cg_event {
     uint32_t pcount;  /* partner's ncoll at prediction (EV_COLL) */
     int32_t cpartner; /* partner of cw */
     uint32_t cpcount; /* its ncoll at prediction */
-    int32_t qnext, qprev, qslot; /* calendar links; qslot: slot, -1 not queued, -2 overflow list */
+    int32_t qslot;    /* calendar slot, -1 not queued, -2 overflow list */
 } cg_event;
 
 struct vb_cg {
@@ -74,16 +80,17 @@ struct vb_cg {
     double shell;           /* nlist: shell radius, sigma */
     double rlist2;          /* nlist: (sigma + 2 shell)^2 */
     int nl_cap;             /* nlist: capacity of each list */
-    int32_t *nl;            /* nlist: n * nl_cap neighbour indices */
+    uint32_t *nl;           /* nlist: n * nl_cap entries (index | image code, see cg.c) */
+    double img[4];          /* image shifts by code: 0, +L, -L, 0 */
     int32_t *nl_n;          /* nlist: list lengths */
     double *lcx, *lcy;      /* nlist: list centres */
 
     /* calendar */
-    int32_t *slot;
+    cg_qnode *q;            /* n disk nodes, nslot bucket sentinels, one overflow sentinel */
+    int32_t q_ovf;          /* index of the overflow sentinel, n + nslot */
     uint32_t nslot, mask;
     int64_t cur, next_migrate;
     double bw, inv_bw;      /* bucket width in frame time */
-    int32_t ovf;            /* overflow list head */
     long n_cal, n_ovf;
     uint64_t tune_pops;     /* pops since the last width check */
     double tune_w;          /* frame time of the last width check */
@@ -94,7 +101,7 @@ struct vb_cg {
     double S;               /* sum of |V|^2 */
     double t_last_coll;     /* real time of the last collision */
     double win_t0;          /* averaging window start, real time */
-    double acc_tdt;         /* integral of T dt over the window up to frame time w_acc */
+    double acc_tdt;         /* integral of 2N T dt (= S f^2 dt) over the window up to frame time w_acc */
     double w_acc;
     double vir;             /* sum of sigma m J over the window's collisions */
     uint64_t win_coll0;

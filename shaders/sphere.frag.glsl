@@ -11,6 +11,7 @@ flat in vec3 v_centre;
 flat in vec3 v_world;
 flat in float v_radius;
 flat in vec3 v_colour;
+flat in float v_half;
 
 uniform mat4 u_proj;
 uniform mat3 u_eye_to_world;  // rotation part of the inverse view matrix
@@ -27,13 +28,19 @@ void main() {
     vec3 hit, n;
     float cover;  // fraction of the pixel inside the silhouette (linear ramp one pixel wide)
 #ifdef ORTHO
+#ifdef POINTS
+    vec2 d = (gl_PointCoord * 2.0 - 1.0) * vec2(v_half, -v_half);  // point coordinates run downwards
+    vec3 pos = vec3(v_centre.xy + d, v_pos.z);
+#else
     vec2 d = v_pos.xy - v_centre.xy;
+    vec3 pos = v_pos;
+#endif
     float rho2 = dot(d, d);
     float rho = sqrt(rho2);
     cover = clamp((r - rho) * u_px + 0.5, 0.0, 1.0);
     if (cover <= 0.0) discard;
     float nz = sqrt(max(r * r - rho2, 0.0));
-    hit = vec3(v_pos.xy, v_centre.z + nz);
+    hit = vec3(pos.xy, v_centre.z + nz);
     n = vec3(d, nz) / max(r, rho);
     vec3 h = u_half;
 #else

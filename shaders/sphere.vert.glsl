@@ -7,12 +7,14 @@ uniform mat4 u_view;      // world -> eye (rigid)
 uniform mat4 u_proj;      // eye -> clip
 uniform float u_margin;   // extra half-size of the quad, eye units (anti-aliasing ramp)
 uniform float u_grow;     // quad half-size / radius (covers a perspective silhouette)
+uniform float u_px;       // pixels per eye unit (orthographic views; POINTS)
 
 out vec3 v_pos;             // eye-space point on the quad
 flat out vec3 v_centre;     // eye-space sphere centre
 flat out vec3 v_world;      // world-space sphere centre
 flat out float v_radius;
 flat out vec3 v_colour;     // linear RGB
+flat out float v_half;      // quad half-size, eye units
 
 vec3 srgb_to_linear(vec3 c) {
     // IEC 61966-2-1 decoding
@@ -31,6 +33,13 @@ void main() {
     // which is seen under the same angle at the nearer plane.
     p.xy = c.xy * ((c.z + r) / c.z) + corner * half_size;
 #endif
+#ifdef POINTS
+    // One point sprite per grain (cheaper to set up than two triangles); the fragment shader
+    // rebuilds the eye-space position from gl_PointCoord.
+    p = vec3(c.xy, c.z + r);
+    gl_PointSize = 2.0 * half_size * u_px;
+#endif
+    v_half = half_size;
     v_pos = p;
     v_centre = c;
     v_world = a_sphere.xyz;

@@ -143,7 +143,11 @@ struct vb_renderer {
     vb_gl_backend *be;
     vb_gl gl;
     GLuint fbo, rb_colour, rb_depth;
-    sphere_prog ortho, ortho_flat, ortho_alpha, persp;
+    /* Orthographic impostors as point sprites (one vertex per grain, cheapest to set up) or, when
+     * a grain is wider than the largest point size, as instanced quads; with the edge ramp faded
+     * to the floor colour (flat) or blended (alpha). */
+    sphere_prog ortho_flat_pt, ortho_alpha_pt, ortho_flat_quad, ortho_alpha_quad, persp;
+    float max_point;  /* largest point size, pixels */
     flat_prog flat;
     GLuint vao_inst, vbo_inst, vao_flat, vbo_flat;
     inst *inst;
@@ -266,10 +270,18 @@ static int setup_gl(vb_renderer *r, vb_err *err) {
         return vb_err_set(err, VB_ERR_RUNTIME, "render: framebuffer %d x %d incomplete (status 0x%04x)", r->p.width,
                           r->p.height, st);
 
-    if (make_sphere_prog(r, &r->ortho, "#define ORTHO 1\n", err)) return err->code;
-    if (make_sphere_prog(r, &r->ortho_flat, "#define ORTHO 1\n#define FLAT_DEPTH 1\n", err)) return err->code;
-    if (make_sphere_prog(r, &r->ortho_alpha, "#define ORTHO 1\n#define FLAT_DEPTH 1\n#define ALPHA_EDGE 1\n", err))
-        return err->code;
+    static const char *const FLAT = "#define ORTHO 1\n#define FLAT_DEPTH 1\n";
+    static const char *const ALPHA = "#define ORTHO 1\n#define FLAT_DEPTH 1\n#define ALPHA_EDGE 1\n";
+    char defs[160];
+    snprintf(defs, sizeof defs, "%s#define POINTS 1\n", FLAT);
+    if (make_sphere_prog(r, &r->ortho_flat_pt, defs, err)) return err->code;
+    snprintf(defs, sizeof defs, "%s#define POINTS 1\n", ALPHA);
+    if (make_sphere_prog(r, &r->ortho_alpha_pt, defs, err)) return err->code;
+    if (make_sphere_prog(r, &r->ortho_flat_quad, FLAT, err)) return err->code;
+    if (make_sphere_prog(r, &r->ortho_alpha_quad, ALPHA, err)) return err->code;
+    GLint range[2] = {1, 1};
+    gl->GetIntegerv(GL_POINT_SIZE_RANGE, range);
+    r->max_point = (float)range[1];
     if (make_sphere_prog(r, &r->persp, "#define BOX_CLIP 1\n#define ALPHA_EDGE 1\n", err)) return err->code;
     r->flat.id = link(r, "flat.vert.glsl", "flat.frag.glsl", "", err);
     if (!r->flat.id) return err->code;
@@ -332,8 +344,9 @@ void vb_render_destroy(vb_renderer *r) {
     if (!r) return;
     if (r->be && r->gl.DeleteProgram) {
         const vb_gl *gl = &r->gl;
-        GLuint progs[5] = {r->ortho.id, r->ortho_flat.id, r->ortho_alpha.id, r->persp.id, r->flat.id};
-        for (int i = 0; i < 5; i++)
+        GLuint progs[6] = {r->ortho_flat_pt.id, r->ortho_alpha_pt.id, r->ortho_flat_quad.id,
+                           r->ortho_alpha_quad.id, r->persp.id, r->flat.id};
+        for (int i = 0; i < 6; i++)
             if (progs[i]) gl->DeleteProgram(progs[i]);
         GLuint bufs[2] = {r->vbo_inst, r->vbo_flat}, vaos[2] = {r->vao_inst, r->vao_flat};
         gl->DeleteBuffers(2, bufs);
@@ -475,6 +488,18 @@ static void gl_rect(vb_renderer *r, rect a) {
     r->gl.Viewport(a.x, y, a.w, a.h);
     r->gl.Scissor(a.x, y, a.w, a.h);
 }
+
+/* Point sprites are dropped whole when their centre leaves the viewport (GL clips points by
+ * their centre), which would lose the periodic images centred just outside the box. So the
+ * viewport is widened by a guard band of gpx pixels on every side, the projection by the same
+ * amount in world units, and the scissor keeps drawing inside rectangle a. */
+static void gl_rect_guard(vb_renderer *r, rect a, int gpx) {
+    int y = r->p.height - a.y - a.h;
+    r->gl.Viewport(a.x - gpx, y - gpx, a.w + 2 * gpx, a.h + 2 * gpx);
+    r->gl.Scissor(a.x, y, a.w, a.h);
+}
+
+static int guard_px(const vb_frame *f, double px) { return (int)ceil(0.5 * f->sigma * px + AA_MARGIN_PX) + 2; }
 
 static double wrap(double x, double l) {
     double w = fmod(x, l);
@@ -715,6 +740,19 @@ static void draw_instances(vb_renderer *r, size_t m) {
     gl->DrawArraysInstanced(GL_TRIANGLE_STRIP, 0, 4, (GLsizei)m);
 }
 
+/* Orthographic grains of radius rad at scale px (pixels per grain diameter) with the flat or
+ * blended edge ramp: point sprites while they fit the largest point size, else quads. */
+static void draw_ortho(vb_renderer *r, int alpha, const mat4 *view, const mat4 *proj, double px, const double clip[4],
+                       double rad, size_t m);
+
+static void draw_points(vb_renderer *r, size_t m) {
+    const vb_gl *gl = &r->gl;
+    gl->Enable(GL_PROGRAM_POINT_SIZE);
+    gl->BindVertexArray(r->vao_inst);
+    gl->DrawArraysInstanced(GL_POINTS, 0, 1, (GLsizei)m);
+    gl->Disable(GL_PROGRAM_POINT_SIZE);
+}
+
 /* Flat geometry: nv world-space vertices drawn as mode with one colour (linear alpha a). */
 static void draw_flat(vb_renderer *r, const mat4 *mvp, GLenum mode, const float *v, int nv, const unsigned char c[3],
                       float a) {
@@ -728,6 +766,16 @@ static void draw_flat(vb_renderer *r, const mat4 *mvp, GLenum mode, const float 
     gl->BindBuffer(GL_ARRAY_BUFFER, r->vbo_flat);
     gl->BufferData(GL_ARRAY_BUFFER, (GLsizeiptr)(nv * 3 * sizeof(float)), v, GL_STREAM_DRAW);
     gl->DrawArrays(mode, 0, nv);
+}
+
+static void draw_ortho(vb_renderer *r, int alpha, const mat4 *view, const mat4 *proj, double px, const double clip[4],
+                       double rad, size_t m) {
+    int points = 2.0 * (rad * px + AA_MARGIN_PX) + 1.0 <= r->max_point;
+    const sphere_prog *sp = points ? (alpha ? &r->ortho_alpha_pt : &r->ortho_flat_pt)
+                                   : (alpha ? &r->ortho_alpha_quad : &r->ortho_flat_quad);
+    use_sphere(r, sp, view, proj, px, 1.0, clip, COL_FLOOR);
+    if (points) draw_points(r, m);
+    else draw_instances(r, m);
 }
 
 /* ---- views -------------------------------------------------------------------------------- */
@@ -744,7 +792,11 @@ static int draw_top(vb_renderer *r, const vb_frame *f, const panel_geom *g, cons
     double zlo = f->kind == VB_FRAME_DEM ? f->z_floor - 1.0 : -1.0;
     double zhi = f->kind == VB_FRAME_DEM ? f->z_floor + f->h + 1.0 : 1.0;
     mat4 view = mat_identity();
-    mat4 proj = mat_ortho(0.0, f->lx, 0.0, f->ly, -zhi, -zlo);
+    /* [0, lx] x [0, ly] fills the view rectangle; the guard band extends it by gpx pixels. */
+    int gpx = guard_px(f, g->scale);
+    double gx = gpx * f->lx / g->view.w, gy = gpx * f->ly / g->view.h;
+    mat4 proj = mat_ortho(-gx, f->lx + gx, -gy, f->ly + gy, -zhi, -zlo);
+    gl_rect_guard(r, g->view, gpx);
     double clip[4] = {0.0, f->lx, 0.0, f->ly};
     /* Orthographic fast path without a depth buffer (per-pixel depth writes disable early depth
      * rejection and cost about a quarter more here). 2D disks never overlap. Spheres of one radius
@@ -759,8 +811,7 @@ static int draw_top(vb_renderer *r, const vb_frame *f, const panel_geom *g, cons
         gl->BlendFunc(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA);
     }
     upload_instances(r, m);
-    use_sphere(r, dem ? &r->ortho_alpha : &r->ortho_flat, &view, &proj, g->scale, 1.0, clip, COL_FLOOR);
-    draw_instances(r, m);
+    draw_ortho(r, dem, &view, &proj, g->scale, clip, 0.5 * f->sigma, m);
     gl->Disable(GL_BLEND);
     return VB_OK;
 }
@@ -795,7 +846,10 @@ static int draw_side(vb_renderer *r, const vb_frame *f, const panel_geom *g, con
         gl->ClearDepth(1.0);
         gl->Clear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
         double x0 = j * sw;
-        mat4 proj = mat_ortho(x0, x0 + sw, g->zlo, g->zhi, yc - hw, yc + hw);
+        int gpx = guard_px(f, g->scale);
+        double gx = gpx * sw / s.w, gz = gpx * (g->zhi - g->zlo) / s.h;
+        mat4 proj = mat_ortho(x0 - gx, x0 + sw + gx, g->zlo - gz, g->zhi + gz, yc - hw, yc + hw);
+        gl_rect_guard(r, s, gpx);
         mat4 mvp = mat_mul(proj, view);
         /* Plates: bands below the floor and above the ceiling, at the back of the slab. */
         gl->Disable(GL_DEPTH_TEST);
@@ -808,8 +862,7 @@ static int draw_side(vb_renderer *r, const vb_frame *f, const panel_geom *g, con
         draw_flat(r, &mvp, GL_TRIANGLE_STRIP, top, 4, COL_PLATE, 1.0f);
         gl->Enable(GL_BLEND);
         gl->BlendFunc(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA);
-        use_sphere(r, &r->ortho_alpha, &view, &proj, g->scale, 1.0, clip, COL_FLOOR);
-        draw_instances(r, m);
+        draw_ortho(r, 1, &view, &proj, g->scale, clip, 0.5 * f->sigma, m);
         gl->Disable(GL_BLEND);
     }
     return VB_OK;

@@ -185,6 +185,25 @@ static void test_side_energy_lab_window(void) {
     one("side_energy_lab_window", p, dem_frame());
 }
 
+/* One grain straddling a corner of a tiny periodic box: its four periodic images fill the four
+ * corners. At about 270 pixels per diameter the grain is wider than llvmpipe's largest point
+ * sprite (255), so this also covers the quad path of the orthographic impostors. */
+static void test_top_zoom_periodic(void) {
+    vb_frame *f = vb_frame_create(1);
+    f->kind = VB_FRAME_CG;
+    f->lx = f->ly = 1.1;
+    f->x[0] = 0.15;
+    f->y[0] = 1.02;
+    f->vx[0] = 0.3;
+    f->vy[0] = -0.2;
+    f->phi = M_PI / (4.0 * 1.1 * 1.1);
+    f->T = 0.065;
+    f->t = 2.5;
+    vb_render_params p = vb_render_params_default();
+    p.colour = VB_COLOUR_PLAIN;
+    one("top_zoom_periodic", p, f);
+}
+
 static void test_oblique_energy_dem(void) {
     vb_render_params p = vb_render_params_default();
     p.view = VB_VIEW_OBLIQUE;
@@ -674,6 +693,7 @@ int main(int argc, char **argv) {
         {"top_plain_no_overlay", test_top_plain_no_overlay},
         {"side_phase_dem", test_side_phase_dem},
         {"side_energy_lab_window", test_side_energy_lab_window},
+        {"top_zoom_periodic", test_top_zoom_periodic},
         {"oblique_energy_dem", test_oblique_energy_dem},
         {"oblique_sync_cg", test_oblique_sync_cg},
         {"two_panel_text", test_two_panel_text},
@@ -694,7 +714,7 @@ int main(int argc, char **argv) {
         /* only the image cases write references */
         static const char *golden[] = {"test_golden", "top_energy_log_cg", "top_energy_linear_dem", "top_sync_cg",
                                        "top_phase_dem", "top_plain_no_overlay", "side_phase_dem",
-                                       "side_energy_lab_window", "oblique_energy_dem", "oblique_sync_cg",
+                                       "side_energy_lab_window", "top_zoom_periodic", "oblique_energy_dem", "oblique_sync_cg",
                                        "two_panel_text"};
         if (argc < 2) {
             argc = (int)(sizeof golden / sizeof *golden);

@@ -271,6 +271,15 @@ int vb_syncmap_measure(const vb_syncmap_params *p, size_t n, const double *z, co
     r->c_err = sqrt(r->c * (1.0 - r->c) / (double)n);
     /* bootstrap over grains of the last measurement's phases */
     const double *th = vb_sync_phases(sy);
+    double *cs = malloc(2 * n * sizeof *cs);
+    if (!cs) {
+        vb_sync_destroy(sy);
+        return vb_err_set(err, VB_ERR_RUNTIME, "syncmap: out of memory");
+    }
+    for (size_t k = 0; k < n; k++) {
+        cs[2 * k] = cos(th[k]);
+        cs[2 * k + 1] = sin(th[k]);
+    }
     uint64_t rng = mix64((uint64_t)p->dem.seed + 0x5DEECE66DULL);
     double m1 = 0, m2 = 0;
     for (int b = 0; b < BOOTSTRAP; b++) {
@@ -278,8 +287,8 @@ int vb_syncmap_measure(const vb_syncmap_params *p, size_t n, const double *z, co
         for (size_t k = 0; k < n; k++) {
             size_t j = (size_t)(uniform(&rng) * (double)n);
             if (j >= n) j = n - 1;
-            re += cos(th[j]);
-            im += sin(th[j]);
+            re += cs[2 * j];
+            im += cs[2 * j + 1];
         }
         double sb = hypot(re, im) / (double)n;
         m1 += sb;
@@ -288,6 +297,7 @@ int vb_syncmap_measure(const vb_syncmap_params *p, size_t n, const double *z, co
     m1 /= BOOTSTRAP;
     m2 /= BOOTSTRAP;
     r->s_err = sqrt(fmax(m2 - m1 * m1, 0.0));
+    free(cs);
     vb_sync_destroy(sy);
     return VB_OK;
 }

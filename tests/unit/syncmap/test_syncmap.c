@@ -262,16 +262,17 @@ static void liftoff_threshold(void) {
     }
 }
 
-/* Period-1 orbit on the floor (Luck & Mehta 1993; hard-ball limit): flights of one period leave
- * at u = g/2 and return at -g/2, so restitution u - v_p = e (g/2 + v_p) fixes the plate speed at
- * impact v_p = (g/2)(1 - e)/(1 + e) = 2 pi A cos(2 pi phi*); the orbit is stable for
- * pi (1-e)/(1+e) < Gamma cos-branch with decelerating plate (sin > 0). A grain started near it
- * converges: impacts once per period at phase phi*, leaves at g/2. */
+/* Period-1 orbit on the floor (hard-ball limit of the bouncing ball, e.g. Luck & Mehta 1993):
+ * flights of one period leave at u = g/2 and come back at -g/2, so the impact rule
+ * u - v_p = e (g/2 + v_p) fixes the plate speed at impact, v_p = (g/2)(1 - e)/(1 + e)
+ * = 2 pi A cos(2 pi phi*), with the decelerating-plate root phi* in (0, 1/4) the stable one.
+ * A grain started near it converges: one impact per period at phase phi*, leaving at g/2. */
 static void period1_orbit(void) {
     vb_dem_params p = vb_dem_params_default();
     const double e = 0.9, g = reduced_g(&p);
     p.e_gw = e;
-    p.A = 0.0274; /* Gamma = 0.774: inside the stable range (0.165, 1.016) of Luck & Mehta */
+    p.A = 0.0274; /* Gamma = 0.774: the orbit exists for Gamma >= pi (1-e)/(1+e) = 0.165 (cos <= 1)
+                     and is stable here (the test checks the convergence) */
     p.h = 1.85;
     p.v_tc = g / (1 + e); /* impact speed g/2 + v_p: the damping is calibrated at it */
     vb_err err;

@@ -165,13 +165,30 @@ static const char *shader_text(const char *name) {
     return NULL;
 }
 
+static GLuint compile_text(vb_renderer *r, GLenum type, const char *name, const char *body, const char *defines,
+                           vb_err *err);
+
 static GLuint compile(vb_renderer *r, GLenum type, const char *name, const char *defines, vb_err *err) {
-    const vb_gl *gl = &r->gl;
     const char *body = shader_text(name);
     if (!body) {
         vb_err_set(err, VB_ERR_RUNTIME, "render: shader %s is not embedded in this build", name);
         return 0;
     }
+    return compile_text(r, type, name, body, defines, err);
+}
+
+int vb_render_check_fragment_shader(vb_renderer *r, const char *source, vb_err *err) {
+    vb_err_clear(err);
+    if (r->be->make_current(r->be, err)) return err->code;
+    GLuint s = compile_text(r, GL_FRAGMENT_SHADER, "(given source)", source, "", err);
+    if (!s) return err->code;
+    r->gl.DeleteShader(s);
+    return VB_OK;
+}
+
+static GLuint compile_text(vb_renderer *r, GLenum type, const char *name, const char *body, const char *defines,
+                           vb_err *err) {
+    const vb_gl *gl = &r->gl;
     char head[256];
     snprintf(head, sizeof head, "#version 330 core\n%s#line 1\n", defines);
     const char *src[2] = {head, body};

@@ -24,6 +24,10 @@ void vb_font_close(vb_font *f);
 int vb_font_draw(vb_font *f, vb_image *img, const char *utf8, int x, int y, int size, const unsigned char rgb[3]);
 int vb_font_width(vb_font *f, const char *utf8, int size);
 
+/* Compile a fragment shader (GLSL 330 core, "#version" line prepended) with the renderer's
+ * context; the error carries the GL info log. For tests of the shader error path. */
+int vb_render_check_fragment_shader(vb_renderer *r, const char *source, vb_err *err);
+
 /* Filled rectangle (clipped), sRGB colour. */
 void vb_image_fill(vb_image *img, int x, int y, int w, int h, const unsigned char rgb[3]);
 

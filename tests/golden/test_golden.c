@@ -304,6 +304,20 @@ static void test_render_errors(void) {
     vb_frame_destroy(c);
     vb_frame_destroy(d);
     vb_render_destroy(r);
+    /* A shader that does not compile is an error carrying the compiler's log. */
+    p = vb_render_params_default();
+    p.width = 64;
+    p.height = 48;
+    r = vb_render_create(&p, &err);
+    CHECK(r != NULL);
+    if (r) {
+        CHECK(vb_render_check_fragment_shader(r, "out vec4 o; void main() { o = vec4(1.0); }\n", &err) == VB_OK);
+        CHECK(vb_render_check_fragment_shader(r, "out vec4 o; void main() { o = undefined_thing; }\n", &err) ==
+              VB_ERR_RUNTIME);
+        CHECK_STR_CONTAINS(err.msg, "failed to compile");
+        CHECK_STR_CONTAINS(err.msg, "undefined_thing");
+        vb_render_destroy(r);
+    }
     p = vb_render_params_default();
     p.font_file = "/nonexistent/font.ttf";
     CHECK(vb_render_create(&p, &err) == NULL);

@@ -19,9 +19,16 @@ static const char *json_help =
     "  T_ss, T_ss_err  steady-state horizontal temperature and its one-sigma error\n"
     "                  (cg: m sigma^2/tau-hat^2; dem: m (sigma f)^2)\n"
     "  absorbing       true when the run ended in the absorbing state\n"
-    "cg: collisions, collisions_per_s, t_absorbing (tau-hat; null when active), and engine extras\n"
-    "dem: s (synchronization degree), grain_steps_per_s, and engine extras\n"
-    "theory: phi_c_mfp, phi_star and the branch table (see vibro theory --help)\n";
+    "cg: collisions, collisions_per_s, t_absorbing (tau-hat; null when active), t_end, events,\n"
+    "    collision_rate and enskog_rate (1/tau-hat) and their ratio enskog_ratio, pressure, Z and\n"
+    "    henderson_Z (virial and hard-disk compressibility), sync_fraction, neighbour, bytes_per_disk\n"
+    "dem: s, s_floor, s_shuffled (synchronization degree, random floor, shuffled control), c and\n"
+    "    c_period (synchronized fraction and its orbit period), floor_frac, ceil_frac, coll_rate,\n"
+    "    grain_steps_per_s, steps, steps_per_period, dt_s, threads, e_gg_meas, e_gw_meas, box\n"
+    "theory: phi_c_mfp, phi_star, T_star, n_phi, n_rows, rows (phi, T, stability, dGdT, branch,\n"
+    "    omega, dbar), T_inf_closed_max_rel; with a single phi also T_ss (largest stable root)\n"
+    "panels (scenes with side-by-side panels): \"panels\": one object per panel with its engine's keys\n"
+    "Non-finite numbers (NaN, inf) are printed as null.\n";
 
 static const char *output_help =
     "HDF5 output layout (one file per run, h5dump / h5py readable):\n"

@@ -801,8 +801,7 @@ static int draw_top(vb_renderer *r, const vb_frame *f, const panel_geom *g, cons
     const vb_gl *gl = &r->gl;
     gl_rect(r, g->view);
     set_clear(r, COL_FLOOR);
-    gl->ClearDepth(1.0);
-    gl->Clear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
+    gl->Clear(GL_COLOR_BUFFER_BIT); /* orthographic views use no depth buffer */
     if (reserve_inst(r, 4 * f->n + 4, err)) return err->code;
     size_t m = build_instances(r, f, cr, 0);
     /* Looking down -z: eye = world; depth window covers the grains' heights. */
@@ -860,8 +859,7 @@ static int draw_side(vb_renderer *r, const vb_frame *f, const panel_geom *g, con
         rect s = {g->view.x + (g->view.w - strip_w) / 2, g->view.y + j * (strip_h + gap), strip_w, strip_h};
         gl_rect(r, s);
         set_clear(r, COL_FLOOR);
-        gl->ClearDepth(1.0);
-        gl->Clear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
+        gl->Clear(GL_COLOR_BUFFER_BIT);
         double x0 = j * sw;
         int gpx = guard_px(f, g->scale);
         double gx = gpx * sw / s.w, gz = gpx * (g->zhi - g->zlo) / s.h;
@@ -1201,7 +1199,7 @@ int vb_render_panels(vb_renderer *r, const vb_frame *const *fr, int n, vb_image 
     gl->Disable(GL_SCISSOR_TEST);
     gl->Viewport(0, 0, r->p.width, r->p.height);
     set_clear(r, COL_BG);
-    gl->Clear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
+    gl->Clear(GL_COLOR_BUFFER_BIT); /* the oblique view clears its own depth */
     gl->Enable(GL_SCISSOR_TEST);
     for (int k = 0; k < n; k++) {
         int rc = r->p.view == VB_VIEW_TOP    ? draw_top(r, fr[k], &g[k], &cr, err)

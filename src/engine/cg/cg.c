@@ -231,32 +231,17 @@ static inline void pair_try_wrap(const vb_cg *w, int32_t j, int32_t skip, double
     pair_core(dx, dy, vxi - dj->vx, vyi - dj->vy, j, skip, best, bp);
 }
 
-/* Lead until disk i leaves its cell (cells mode); *dir receives the direction. */
+/* Lead until disk i leaves its cell (cells mode); *dir receives the direction (0: +x, 1: -x,
+ * 2: +y, 3: -y). The cell walls come from the table w->cb (cb[c] = c lc, cb[nc] = L exactly);
+ * written with selects: the signs of the velocity components are unpredictable. */
 static inline double cell_lead(const vb_cg *w, const cg_disk *di, int32_t *dir) {
-    double sx = INFINITY, sy = INFINITY;
-    int dx = 0, dy = 2;
-    if (di->vx > 0) {
-        double xb = (di->cx + 1 == w->nc) ? w->L : (di->cx + 1) * w->lc;
-        sx = (xb - di->x) / di->vx;
-    } else if (di->vx < 0) {
-        sx = (di->cx * w->lc - di->x) / di->vx;
-        dx = 1;
-    }
-    if (di->vy > 0) {
-        double yb = (di->cy + 1 == w->nc) ? w->L : (di->cy + 1) * w->lc;
-        sy = (yb - di->y) / di->vy;
-    } else if (di->vy < 0) {
-        sy = (di->cy * w->lc - di->y) / di->vy;
-        dy = 3;
-    }
-    double s;
-    if (sx <= sy) {
-        s = sx;
-        *dir = dx;
-    } else {
-        s = sy;
-        *dir = dy;
-    }
+    int px = di->vx > 0, py = di->vy > 0;
+    double xb = w->cb[di->cx + px], yb = w->cb[di->cy + py];
+    double sx = di->vx != 0 ? (xb - di->x) / di->vx : INFINITY;
+    double sy = di->vy != 0 ? (yb - di->y) / di->vy : INFINITY;
+    int ux = sx <= sy;
+    double s = ux ? sx : sy;
+    *dir = ux ? 1 - px : 3 - py;
     return s > 0 ? s : 0;
 }
 
@@ -314,34 +299,89 @@ static inline int32_t wrapc(int32_t c, int32_t nc) { return c < 0 ? c + nc : (c 
  * box: cells mode keeps every position inside its own cell, so the cell alone tells the image. */
 static inline double cell_shift(int32_t c, int32_t nc, double L) { return c < 0 ? L : (c >= nc ? -L : 0.0); }
 
-/* Scan the disks of cell c with image shift (ox, oy) against disk i. */
-static inline void scan_cell(const vb_cg *w, int32_t c, int32_t i, int32_t skip, double xi, double yi,
-                             double vxi, double vyi, double ox, double oy, double *best, int32_t *bp) {
-    const double wn = w->w_now;
+/* Cells are arrays of ccap disk indices (a multiple of 4) with a count. The disks of k cells are
+ * gathered without a data-dependent branch: every cell copies all its ccap slots (16-byte
+ * blocks) and the write position advances by its count only, so unused slots are overwritten by
+ * the next cell. With gq, each gathered disk also gets the number q of its cell in the list (for
+ * image shifts; only needed where the block touches the box sides). */
+static inline int gather(vb_cg *w, const int32_t *cs, int k, uint8_t *gq) {
+    const uint32_t cap = (uint32_t)w->ccap;
+    int32_t *restrict gj = w->gj;
+    const int32_t *restrict ce = w->ce;
+    int m = 0;
+    if (cap == 4) {
+#pragma GCC unroll 9
+        for (int q = 0; q < k; q++) {
+            memcpy(gj + m, ce + (size_t)cs[q] * 4u, 4 * sizeof *gj);
+            if (gq) memset(gq + m, q, 4);
+            m += w->cn[cs[q]];
+        }
+        return m;
+    }
+#pragma GCC unroll 9
+    for (int q = 0; q < k; q++) {
+        const int32_t *src = ce + (size_t)cs[q] * (size_t)cap;
+        for (uint32_t t = 0; t < cap; t += 4) memcpy(gj + m + t, src + t, 4 * sizeof *gj);
+        if (gq) memset(gq + m, q, cap);
+        m += w->cn[cs[q]];
+    }
+    return m;
+}
+
+/* The 3 x 3 block of cells around cell (cx, cy) (nc >= 3), with image shifts; returns whether
+ * any shift is non-zero. */
+static inline int block_cells(const vb_cg *w, int32_t cx, int32_t cy, int32_t cs[9], double sx[9], double sy[9]) {
+    const int32_t nc = w->nc;
+    int q = 0;
+    for (int32_t oy = -1; oy <= 1; oy++) {
+        int32_t y = cy + oy;
+        int32_t row = wrapc(y, nc) * nc;
+        double shy = cell_shift(y, nc, w->L);
+        for (int32_t ox = -1; ox <= 1; ox++, q++) {
+            int32_t x = cx + ox;
+            cs[q] = row + wrapc(x, nc);
+            sx[q] = cell_shift(x, nc, w->L);
+            sy[q] = shy;
+        }
+    }
+    return cx == 0 || cy == 0 || cx == nc - 1 || cy == nc - 1;
+}
+
+/* Pairs of disk i (updated to now) with the m gathered disks; image shifts by cell number when
+ * sx is given, none otherwise. Disk i itself (own cell, no shift) has dr = dv = 0, so b = 0
+ * rejects it without a test. */
+static inline void scan_gathered(const vb_cg *w, const cg_disk *di, int m, const double *sx, const double *sy,
+                                 int32_t skip, double *best, int32_t *bp) {
+    const double xi = di->x, yi = di->y, vxi = di->vx, vyi = di->vy, wn = w->w_now;
     const cg_disk *d = w->d;
-    /* disk i itself (own cell, no shift) has dr = dv = 0, so b = 0 rejects it without a test */
-    (void)i;
-    for (int32_t j = w->head[c]; j >= 0; j = d[j].cnext) pair_try(&d[j], j, skip, wn, xi, yi, vxi, vyi, ox, oy, best, bp);
+    const int32_t *gj = w->gj;
+    if (sx) {
+        const uint8_t *gq = w->gq;
+        for (int t = 0; t < m; t++) {
+            int32_t j = gj[t];
+            pair_try(&d[j], j, skip, wn, xi, yi, vxi, vyi, sx[gq[t]], sy[gq[t]], best, bp);
+        }
+        return;
+    }
+    for (int t = 0; t < m; t++) {
+        int32_t j = gj[t];
+        pair_try(&d[j], j, skip, wn, xi, yi, vxi, vyi, 0.0, 0.0, best, bp);
+    }
 }
 
 /* Scan the 3 x 3 block of cells around disk i (nc >= 3), or the single cell (nc = 1). */
-static inline void scan_block(const vb_cg *w, const cg_disk *di, int32_t i, int32_t skip, double *best, int32_t *bp) {
-    const double xi = di->x, yi = di->y, vxi = di->vx, vyi = di->vy;
-    const int32_t nc = w->nc;
-    if (nc == 1) {
-        const double wn = w->w_now;
-        for (int32_t j = w->head[0]; j >= 0; j = w->d[j].cnext) pair_try_wrap(w, j, skip, wn, xi, yi, vxi, vyi, best, bp);
+static inline void scan_block(vb_cg *w, const cg_disk *di, int32_t skip, double *best, int32_t *bp) {
+    if (w->nc == 1) {
+        const double xi = di->x, yi = di->y, vxi = di->vx, vyi = di->vy, wn = w->w_now;
+        const int32_t m = w->cn[0];
+        for (int32_t t = 0; t < m; t++) pair_try_wrap(w, w->ce[t], skip, wn, xi, yi, vxi, vyi, best, bp);
         return;
     }
-    for (int32_t oy = -1; oy <= 1; oy++) {
-        int32_t cy = di->cy + oy;
-        int32_t row = wrapc(cy, nc) * nc;
-        double sy = cell_shift(cy, nc, w->L);
-        for (int32_t ox = -1; ox <= 1; ox++) {
-            int32_t cx = di->cx + ox;
-            scan_cell(w, row + wrapc(cx, nc), i, skip, xi, yi, vxi, vyi, cell_shift(cx, nc, w->L), sy, best, bp);
-        }
-    }
+    int32_t cs[9];
+    double sx[9], sy[9];
+    int edge = block_cells(w, di->cx, di->cy, cs, sx, sy);
+    int m = gather(w, cs, 9, edge ? w->gq : NULL);
+    scan_gathered(w, di, m, edge ? sx : NULL, sy, skip, best, bp);
 }
 
 /* Neighbour-list entries: disk index in the low bits, image code of the partner relative to the
@@ -375,7 +415,7 @@ static void predict_full(vb_cg *w, int32_t i, int32_t skip) {
         schedule(w, i, shell_lead(w, i), EV_SHELL, 0);
         return;
     }
-    scan_block(w, di, i, skip, &best, &bp);
+    scan_block(w, di, skip, &best, &bp);
     set_collision(w, i, best, bp);
     int32_t dir;
     double sc = cell_lead(w, di, &dir);
@@ -385,22 +425,42 @@ static void predict_full(vb_cg *w, int32_t i, int32_t skip) {
 /* ------------------------------------------------------------------------------------------ */
 /* Cells and neighbour lists                                                                   */
 
-static inline void cell_unlink(vb_cg *w, int32_t i) {
-    cg_disk *di = &w->d[i];
-    if (di->cprev >= 0)
-        w->d[di->cprev].cnext = di->cnext;
-    else
-        w->head[di->cy * w->nc + di->cx] = di->cnext;
-    if (di->cnext >= 0) w->d[di->cnext].cprev = di->cprev;
+/* Room for at least need disks in every cell: larger arrays, same contents. */
+static void cell_grow(vb_cg *w, int32_t need) {
+    int32_t cap = (need + 3) / 4 * 4;
+    if (cap <= w->ccap) return;
+    size_t ncell = (size_t)w->nc * (size_t)w->nc;
+    int32_t *ce = calloc(ncell * (size_t)cap, sizeof *ce);
+    int32_t *gj = malloc((size_t)(10 * cap) * sizeof *gj);
+    uint8_t *gq = malloc((size_t)(10 * cap));
+    VB_ASSERT(ce && gj && gq);
+    for (size_t c = 0; c < ncell; c++)
+        memcpy(ce + c * (size_t)cap, w->ce + c * (size_t)w->ccap, (size_t)w->cn[c] * sizeof *ce);
+    w->bytes += (ncell * sizeof *ce + 10 * (sizeof *gj + 1)) * (size_t)(cap - w->ccap);
+    free(w->ce);
+    free(w->gj);
+    free(w->gq);
+    w->ce = ce;
+    w->gj = gj;
+    w->gq = gq;
+    w->ccap = cap;
 }
 
-static inline void cell_link(vb_cg *w, int32_t i) {
+static inline void cell_remove(vb_cg *w, int32_t i) {
+    const cg_disk *di = &w->d[i];
+    int32_t c = di->cy * w->nc + di->cx;
+    int32_t *e = w->ce + (size_t)c * (size_t)w->ccap;
+    int32_t last = e[--w->cn[c]];
+    e[di->cslot] = last;
+    w->d[last].cslot = di->cslot;
+}
+
+static inline void cell_add(vb_cg *w, int32_t i) {
     cg_disk *di = &w->d[i];
     int32_t c = di->cy * w->nc + di->cx;
-    di->cprev = -1;
-    di->cnext = w->head[c];
-    if (di->cnext >= 0) w->d[di->cnext].cprev = i;
-    w->head[c] = i;
+    if (w->cn[c] == w->ccap) cell_grow(w, w->ccap + 4);
+    di->cslot = w->cn[c]++;
+    w->ce[(size_t)c * (size_t)w->ccap + (size_t)di->cslot] = i;
 }
 
 static inline int32_t cell_coord(const vb_cg *w, double x) {
@@ -418,54 +478,45 @@ static inline double wrap_pos(double x, double L) {
     return x;
 }
 
+/* Cell steps of the crossing directions 0: +x, 1: -x, 2: +y, 3: -y. */
+static const int32_t STEP_X[4] = {1, -1, 0, 0}, STEP_Y[4] = {0, 0, 1, -1};
+
 /* Cell crossing of disk i (cells mode): move it, check the three newly adjacent cells. */
 static void cross_cell(vb_cg *w, int32_t i, int32_t dir) {
     cg_disk *di = &w->d[i];
     disk_update(di, w->w_now);
-    cell_unlink(w, i);
+    cell_remove(w, i);
     const int32_t nc = w->nc;
-    switch (dir) {
-    case 0:
-        if (++di->cx == nc) { di->cx = 0; di->x -= w->L; }
-        break;
-    case 1:
-        if (--di->cx < 0) { di->cx = nc - 1; di->x += w->L; }
-        break;
-    case 2:
-        if (++di->cy == nc) { di->cy = 0; di->y -= w->L; }
-        break;
-    default:
-        if (--di->cy < 0) { di->cy = nc - 1; di->y += w->L; }
-        break;
-    }
-    cell_link(w, i);
+    const int32_t stx = STEP_X[dir], sty = STEP_Y[dir];
+    di->cx += stx;
+    di->cy += sty;
+    /* through the box side: the position jumps by L with the cell */
+    if (di->cx == nc) { di->cx = 0; di->x -= w->L; }
+    if (di->cx < 0) { di->cx = nc - 1; di->x += w->L; }
+    if (di->cy == nc) { di->cy = 0; di->y -= w->L; }
+    if (di->cy < 0) { di->cy = nc - 1; di->y += w->L; }
+    cell_add(w, i);
     if (nc == 1) {
         cal_remove(w, i);
         predict_full(w, i, -1);
         return;
     }
-    const double xi = di->x, yi = di->y, vxi = di->vx, vyi = di->vy;
     cg_event *e = &w->e[i];
     double best = e->cw - w->w_now; /* the stored prediction stays a candidate */
     int32_t bp = e->cpartner;
     double best0 = best;
-    if (dir <= 1) {
-        int32_t cx = di->cx + (dir == 0 ? 1 : -1);
-        int32_t col = wrapc(cx, nc);
-        double sx = cell_shift(cx, nc, w->L);
-        for (int32_t oy = -1; oy <= 1; oy++) {
-            int32_t cy = di->cy + oy;
-            scan_cell(w, wrapc(cy, nc) * nc + col, i, -1, xi, yi, vxi, vyi, sx, cell_shift(cy, nc, w->L), &best, &bp);
-        }
-    } else {
-        int32_t cy = di->cy + (dir == 2 ? 1 : -1);
-        int32_t row = wrapc(cy, nc) * nc;
-        double sy = cell_shift(cy, nc, w->L);
-        for (int32_t ox = -1; ox <= 1; ox++) {
-            int32_t cx = di->cx + ox;
-            scan_cell(w, row + wrapc(cx, nc), i, -1, xi, yi, vxi, vyi, cell_shift(cx, nc, w->L), sy, &best, &bp);
-        }
+    /* the new strip: one cell further along the step, three cells across it */
+    int32_t cs[3];
+    double sx[3], sy[3];
+    for (int32_t q = 0; q < 3; q++) {
+        int32_t x = di->cx + stx + (q - 1) * sty * sty, y = di->cy + sty + (q - 1) * stx * stx;
+        cs[q] = wrapc(y, nc) * nc + wrapc(x, nc);
+        sx[q] = cell_shift(x, nc, w->L);
+        sy[q] = cell_shift(y, nc, w->L);
     }
+    int edge = di->cx <= 1 || di->cy <= 1 || di->cx >= nc - 2 || di->cy >= nc - 2;
+    int m = gather(w, cs, 3, edge ? w->gq : NULL);
+    scan_gathered(w, di, m, edge ? sx : NULL, sy, -1, &best, &bp);
     if (best < best0) set_collision(w, i, best, bp);
     int32_t ndir;
     double sc = cell_lead(w, di, &ndir);
@@ -491,15 +542,13 @@ static inline void nl_push(vb_cg *w, int32_t i, uint32_t entry) {
     w->nl[(size_t)i * (size_t)w->nl_cap + (size_t)w->nl_n[i]++] = entry;
 }
 
+/* Remove j from i's list (where it is: the lists are symmetric); a select finds it. */
 static inline void nl_erase(vb_cg *w, int32_t i, int32_t j) {
     uint32_t *l = w->nl + (size_t)i * (size_t)w->nl_cap;
-    int32_t m = w->nl_n[i];
-    for (int32_t k = 0; k < m; k++)
-        if ((l[k] & NL_IDX_MASK) == (uint32_t)j) {
-            l[k] = l[m - 1];
-            w->nl_n[i] = m - 1;
-            return;
-        }
+    int32_t m = w->nl_n[i], pos = m - 1;
+    for (int32_t k = 0; k < m; k++) pos = (l[k] & NL_IDX_MASK) == (uint32_t)j ? k : pos;
+    l[pos] = l[m - 1];
+    w->nl_n[i] = m - 1;
 }
 
 /* Image code of a centre difference d (in (-L, L)): 1 if the partner's image is at +L, 2 at -L. */
@@ -508,32 +557,38 @@ static inline uint32_t img_code(double d, double hL) { return d < -hL ? 1u : (d 
 static inline uint32_t img_flip(uint32_t c) { return c == 0 ? 0u : 3u - c; }
 
 /* Append to i's list every disk whose list centre lies within sigma + 2 shell of i's centre,
- * with the image code of the pair; symmetric: also appends i to theirs when both is set. */
+ * with the image code of the pair; symmetric: also appends i to theirs when both is set. The
+ * candidates from the cells are first compacted without branches (write always, advance when
+ * selected). */
 static void nl_collect(vb_cg *w, int32_t i, int both) {
     const cg_disk *di = &w->d[i];
-    const int32_t nc = w->nc;
-    const double cxi = w->lcx[i], cyi = w->lcy[i], hL = w->hL;
-    int32_t cells[9];
-    int ncell = 0;
-    if (nc == 1) {
-        cells[ncell++] = 0;
+    const double cxi = w->lcx[i], cyi = w->lcy[i], hL = w->hL, r2 = w->rlist2;
+    int m;
+    if (w->nc == 1) {
+        m = w->cn[0];
+        memcpy(w->gj, w->ce, (size_t)m * sizeof *w->gj);
     } else {
-        for (int32_t oy = -1; oy <= 1; oy++)
-            for (int32_t ox = -1; ox <= 1; ox++)
-                cells[ncell++] = wrapc(di->cy + oy, nc) * nc + wrapc(di->cx + ox, nc);
+        int32_t cs[9];
+        double sx[9], sy[9];
+        block_cells(w, di->cx, di->cy, cs, sx, sy);
+        m = gather(w, cs, 9, NULL);
     }
-    for (int k = 0; k < ncell; k++)
-        for (int32_t j = w->head[cells[k]]; j >= 0; j = w->d[j].cnext) {
-            if (j == i) continue;
-            double rx = cxi - w->lcx[j], ry = cyi - w->lcy[j];
-            uint32_t gx = img_code(rx, hL), gy = img_code(ry, hL);
-            double dx = rx + w->img[gx], dy = ry + w->img[gy];
-            if (dx * dx + dy * dy < w->rlist2) {
-                nl_push(w, i, (uint32_t)j | gx << NL_IMG_SHIFT | gy << (NL_IMG_SHIFT + 2));
-                if (both)
-                    nl_push(w, j, (uint32_t)i | img_flip(gx) << NL_IMG_SHIFT | img_flip(gy) << (NL_IMG_SHIFT + 2));
-            }
-        }
+    int32_t *gj = w->gj;
+    int k = 0;
+    for (int t = 0; t < m; t++) {
+        int32_t j = gj[t];
+        double rx = cxi - w->lcx[j], ry = cyi - w->lcy[j];
+        double dx = rx + w->img[img_code(rx, hL)], dy = ry + w->img[img_code(ry, hL)];
+        gj[k] = j;
+        k += (dx * dx + dy * dy < r2) & (j != i);
+    }
+    for (int t = 0; t < k; t++) {
+        int32_t j = gj[t];
+        double rx = cxi - w->lcx[j], ry = cyi - w->lcy[j];
+        uint32_t gx = img_code(rx, hL), gy = img_code(ry, hL);
+        nl_push(w, i, (uint32_t)j | gx << NL_IMG_SHIFT | gy << (NL_IMG_SHIFT + 2));
+        if (both) nl_push(w, j, (uint32_t)i | img_flip(gx) << NL_IMG_SHIFT | img_flip(gy) << (NL_IMG_SHIFT + 2));
+    }
 }
 
 /* Shell exit of disk i: new centre at its position, new list. */
@@ -545,10 +600,10 @@ static void rebuild_list(vb_cg *w, int32_t i) {
     w->nl_n[i] = 0;
     di->x = wrap_pos(di->x, w->L);
     di->y = wrap_pos(di->y, w->L);
-    cell_unlink(w, i);
+    cell_remove(w, i);
     di->cx = cell_coord(w, di->x);
     di->cy = cell_coord(w, di->y);
-    cell_link(w, i);
+    cell_add(w, i);
     w->lcx[i] = di->x;
     w->lcy[i] = di->y;
     nl_collect(w, i, 1);
@@ -685,8 +740,46 @@ void cg_sync_all(vb_cg *w) {
     w->ev_since_rb = 0;
 }
 
-/* Reorder disks along the cells (cache locality), rebuild cells / lists from the positions,
- * predict every event and rebuild the calendar. Disks must be synchronized (w = w_now). */
+/* Rank of each cell along a Z-order (Morton) curve: cells close in the plane get close ranks,
+ * so disks sorted by it are close in memory in both directions, not only along rows. */
+void cg_cell_order(vb_cg *w) {
+    const int32_t nc = w->nc;
+    const size_t ncell = (size_t)nc * (size_t)nc;
+    uint64_t *key = malloc(ncell * sizeof *key);
+    if (!key) {
+        for (size_t c = 0; c < ncell; c++) w->crank[c] = (int32_t)c;
+        return;
+    }
+    for (int32_t y = 0; y < nc; y++)
+        for (int32_t x = 0; x < nc; x++) {
+            uint64_t z = 0;
+            for (int b = 0; b < 16; b++)
+                z |= (uint64_t)((x >> b) & 1) << (2 * b) | (uint64_t)((y >> b) & 1) << (2 * b + 1);
+            key[(size_t)y * (size_t)nc + (size_t)x] = z << 32 | (uint64_t)((size_t)y * (size_t)nc + (size_t)x);
+        }
+    /* radix sort of the keys, 8 bits a pass (the low 32 bits are the cell, unique) */
+    uint64_t *tmp = malloc(ncell * sizeof *tmp);
+    if (tmp) {
+        for (int pass = 4; pass < 8; pass++) {
+            size_t cnt[257] = {0};
+            for (size_t c = 0; c < ncell; c++) cnt[((key[c] >> (8 * pass)) & 0xFF) + 1]++;
+            for (int k = 0; k < 256; k++) cnt[k + 1] += cnt[k];
+            for (size_t c = 0; c < ncell; c++) tmp[cnt[(key[c] >> (8 * pass)) & 0xFF]++] = key[c];
+            uint64_t *sw = key;
+            key = tmp;
+            tmp = sw;
+        }
+        for (size_t r = 0; r < ncell; r++) w->crank[key[r] & 0xFFFFFFFFu] = (int32_t)r;
+    } else {
+        for (size_t c = 0; c < ncell; c++) w->crank[c] = (int32_t)c;
+    }
+    free(key);
+    free(tmp);
+}
+
+/* Reorder disks along the Z-order of their cells (cache locality), rebuild cells / lists from
+ * the positions, predict every event and rebuild the calendar. Disks must be synchronized
+ * (w = w_now). */
 void cg_rebuild_all(vb_cg *w) {
     const long n = w->n;
     const int32_t nc = w->nc;
@@ -697,18 +790,19 @@ void cg_rebuild_all(vb_cg *w) {
         di->cx = cell_coord(w, di->x);
         di->cy = cell_coord(w, di->y);
     }
-    /* counting sort by cell: disks that are close in space become close in memory */
+    /* counting sort by cell rank: disks that are close in space become close in memory */
     size_t ncell = (size_t)nc * (size_t)nc;
-    for (size_t c = 0; c < ncell; c++) w->head[c] = 0;
-    for (long i = 0; i < n; i++) w->head[w->d[i].cy * nc + w->d[i].cx]++;
-    int32_t acc = 0;
-    for (size_t c = 0; c < ncell; c++) {
-        int32_t k = w->head[c];
-        w->head[c] = acc;
+    int32_t *cnt = w->cn;
+    for (size_t c = 0; c < ncell; c++) cnt[c] = 0;
+    for (long i = 0; i < n; i++) cnt[w->crank[w->d[i].cy * nc + w->d[i].cx]]++;
+    int32_t acc = 0, most = 0;
+    for (size_t r = 0; r < ncell; r++) {
+        int32_t k = cnt[r];
+        if (k > most) most = k;
+        cnt[r] = acc;
         acc += k;
     }
-    for (long i = 0; i < n; i++) w->perm[w->head[w->d[i].cy * nc + w->d[i].cx]++] = (int32_t)i;
-    /* apply the permutation through the event array as scratch (events are rebuilt below) */
+    for (long i = 0; i < n; i++) w->perm[cnt[w->crank[w->d[i].cy * nc + w->d[i].cx]]++] = (int32_t)i;
     cg_disk *tmp = (cg_disk *)aligned_alloc(64, (size_t)n * sizeof(cg_disk));
     double *tl = malloc((size_t)n * sizeof(double));
     if (tmp && tl) {
@@ -721,12 +815,9 @@ void cg_rebuild_all(vb_cg *w) {
     }
     free(tmp);
     free(tl);
-    for (size_t c = 0; c < ncell; c++) w->head[c] = -1;
-    for (long i = 0; i < n; i++) {
-        cg_disk *di = &w->d[i];
-        di->cnext = di->cprev = -1;
-    }
-    for (long i = n - 1; i >= 0; i--) cell_link(w, (int32_t)i);
+    for (size_t c = 0; c < ncell; c++) w->cn[c] = 0;
+    cell_grow(w, most);
+    for (long i = 0; i < n; i++) cell_add(w, (int32_t)i);
     if (w->mode == VB_CG_NEIGHBOUR_NLIST) {
         for (long i = 0; i < n; i++) {
             w->lcx[i] = w->d[i].x;

@@ -14,6 +14,8 @@
 #define CELL_MIN_SIDE (1.0 + 1e-9)
 /* Cells mode: cell side as a fraction of the mean free path when that exceeds sigma. */
 #define CELL_MFP_FRACTION 0.45
+/* Cells of a side below this hold at most 4 disks (sqrt(2) sigma, with room for round-off). */
+#define CELL_CAP4_SIDE 1.414
 /* Tolerated overlap of user-supplied positions (vb_cg_set_state), sigma. */
 #define SET_STATE_OVERLAP_TOL 1e-12
 
@@ -123,11 +125,25 @@ vb_cg *vb_cg_create(const vb_cg_params *p, vb_err *err) {
     w->d = track(w, (size_t)n * sizeof(cg_disk), 1);
     w->e = track(w, (size_t)n * sizeof(cg_event), 0);
     w->t_last = track(w, (size_t)n * sizeof(double), 0);
-    w->head = track(w, (size_t)w->nc * (size_t)w->nc * sizeof(int32_t), 0);
+    const size_t ncell = (size_t)w->nc * (size_t)w->nc;
+    /* cell capacity: a square of side below sqrt(2) sigma holds at most 4 disk centres at
+     * mutual distance >= sigma (5 points need a side of sqrt(2)); larger cells get the mean
+     * occupancy plus a Poisson margin, and denser spots grow the arrays (cell_grow) */
+    double occ = (double)n / (double)ncell;
+    if (w->lc < CELL_CAP4_SIDE)
+        w->ccap = 4;
+    else
+        w->ccap = ((int32_t)ceil(occ + 6.0 * sqrt(occ) + 2.0) + 3) / 4 * 4;
+    w->cn = track(w, ncell * sizeof(int32_t), 0);
+    w->ce = track(w, ncell * (size_t)w->ccap * sizeof(int32_t), 0);
+    w->crank = track(w, ncell * sizeof(int32_t), 0);
+    w->cb = track(w, ((size_t)w->nc + 1) * sizeof(double), 0);
+    w->gj = track(w, (size_t)(10 * w->ccap) * sizeof(int32_t), 0);
+    w->gq = track(w, (size_t)(10 * w->ccap), 0);
     w->q = track(w, ((size_t)n + ns + 1) * sizeof(cg_qnode), 0);
     w->q_ovf = (int32_t)(n + (long)ns);
     w->perm = track(w, (size_t)n * sizeof(int32_t), 0);
-    int ok = w->d && w->e && w->t_last && w->head && w->q && w->perm;
+    int ok = w->d && w->e && w->t_last && w->cn && w->ce && w->crank && w->cb && w->gj && w->gq && w->q && w->perm;
     if (w->mode == VB_CG_NEIGHBOUR_NLIST) {
         /* disks whose centres lie within sigma + 3 shell of a disk: at most the hexagonal packing
          * count of that disc plus a margin; lists grow if ever needed */
@@ -147,7 +163,12 @@ vb_cg *vb_cg_create(const vb_cg_params *p, vb_err *err) {
     }
     memset(w->e, 0, (size_t)n * sizeof(cg_event));
     memset(w->d, 0, (size_t)n * sizeof(cg_disk));
+    memset(w->cn, 0, ncell * sizeof(int32_t));
+    memset(w->ce, 0, ncell * (size_t)w->ccap * sizeof(int32_t));
     for (long s = n; s <= (long)w->q_ovf; s++) w->q[s].next = w->q[s].prev = (int32_t)s;
+    for (int32_t c = 0; c < w->nc; c++) w->cb[c] = c * w->lc;
+    w->cb[w->nc] = w->L;
+    cg_cell_order(w);
     gsl_rng_set(w->rng, p->seed);
     if (cg_init_state(w, err) != VB_OK) {
         vb_cg_destroy(w);
@@ -162,7 +183,12 @@ void vb_cg_destroy(vb_cg *w) {
     free(w->d);
     free(w->e);
     free(w->t_last);
-    free(w->head);
+    free(w->cn);
+    free(w->ce);
+    free(w->crank);
+    free(w->cb);
+    free(w->gj);
+    free(w->gq);
     free(w->q);
     free(w->perm);
     free(w->nl);

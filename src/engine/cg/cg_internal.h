@@ -27,10 +27,11 @@ typedef struct cg_disk {
     double y;
     double vx, vy;            /* reduced velocity dr/du, sigma/tau-hat */
     double w;                 /* local frame time of (x, y) */
-    int32_t cnext, cprev;     /* links of the cell list (cells: current cell; nlist: cell of the list centre) */
+    int32_t cslot;            /* slot in its cell's array (cells: current cell; nlist: cell of the list centre) */
     uint32_t ncoll;           /* collision counter: invalidates partners' predictions */
     int32_t cx, cy;           /* cell coordinates */
     int32_t id;               /* external index (disks are reordered spatially at rebuilds) */
+    int32_t pad;
 } cg_disk;
 
 /* Calendar node: event time and bucket links (see cg.c). */
@@ -76,7 +77,13 @@ struct vb_cg {
     int mode;               /* VB_CG_NEIGHBOUR_CELLS or _NLIST */
     int nc;                 /* cells per side (1 = a single cell, every pair checked) */
     double lc, inv_lc;      /* cell side */
-    int32_t *head;          /* nc * nc cell heads */
+    int32_t ccap;           /* disks a cell can hold (multiple of 4; grows when needed) */
+    int32_t *cn;            /* nc * nc cell counts */
+    int32_t *ce;            /* nc * nc * ccap cell contents */
+    int32_t *crank;         /* nc * nc: rank of each cell along the Z-order curve */
+    double *cb;             /* nc + 1 cell walls: cb[c] = c lc, cb[nc] = L */
+    int32_t *gj;            /* 10 ccap: disks gathered from cells */
+    uint8_t *gq;            /* 10 ccap: the cell number of each gathered disk */
     double shell;           /* nlist: shell radius, sigma */
     double rlist2;          /* nlist: (sigma + 2 shell)^2 */
     int nl_cap;             /* nlist: capacity of each list */
@@ -114,6 +121,7 @@ struct vb_cg {
 
 /* cg.c */
 void cg_rebuild_all(vb_cg *w);
+void cg_cell_order(vb_cg *w);
 int cg_process_until(vb_cg *w, double w_stop);
 void cg_sync_all(vb_cg *w);
 void cg_set_gamma(vb_cg *w, double gamma);

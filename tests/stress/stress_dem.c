@@ -44,8 +44,9 @@ static double head_on(double e, double v, int plate) {
 }
 
 /* e in [0.5, 1], speeds over a factor 30 around the calibration speed 0.66 sigma f: within
- * 0.5 % for e >= 0.8 (the issue's requirement for the default 0.9), 1.5 % below (stronger
- * damping: the half-step velocity in the damping term leaves an error that grows with c). */
+ * 0.5 % everywhere (measured worst 0.09 % for e >= 0.8, 0.36 % below: the calibration is exact
+ * at 0.66 sigma f and the second-order step error changes with the impact speed as
+ * dt / t0 ~ v^(1/5); with half-step velocities in the damping it was 0.33 % and 1.07 %). */
 static void test_restitution_sweep(void) {
     const double es[] = {0.5, 0.65, 0.8, 0.9, 0.95, 1.0};
     const double vs[] = {0.1, 0.33, 0.66, 1.3, 3.0};
@@ -59,7 +60,7 @@ static void test_restitution_sweep(void) {
                     CHECK_REL(em, es[i], 0.005);
                     worst_hi = fmax(worst_hi, rel);
                 } else {
-                    CHECK_REL(em, es[i], 0.015);
+                    CHECK_REL(em, es[i], 0.005);
                     worst_lo = fmax(worst_lo, rel);
                 }
             }

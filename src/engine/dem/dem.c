@@ -12,8 +12,17 @@
  * E* = E / (2 (1 - nu^2)), G* = G / (2 (2 - nu)), G = E / (2 (1 + nu)); R* = 1/4 (grain-grain),
  * 1/2 (grain-plate); m* = 1/2, 1.
  * Integration: velocity Verlet for positions and spins in its leapfrog form (velocities kept at
- * half steps; the damping and tangential terms use the half-step velocities, as LAMMPS
- * fix nve/sphere does).
+ * half steps). Forces at t depend on the velocity at t; the leapfrog only has v(t - dt/2). The
+ * tangential spring grows by the half-step slip times dt (midpoint rule, second order), and the
+ * damping terms (normal and tangential) take the predicted full-step velocity
+ *   v*(t) = v(t - dt/2) + a(t - dt) dt / 2,
+ * which is v(t) + O(dt^2), so dissipative contacts converge at second order in dt (with the
+ * half-step velocity itself, as LAMMPS fix nve/sphere uses, they are first order). On the first
+ * step of a contact the damping factor d^(1/4) is replaced by its mean over the kick interval
+ * from the interpolated onset (vb_dem_onset_mean): its steep rise otherwise makes the
+ * restitution depend on where the first contact step falls (a spread ~ dt^(5/4)); likewise the
+ * tangential spring of a fresh contact starts from the slip over the time since that onset, not
+ * over a whole step (a first-order error of the stick regime otherwise).
  * Neighbours: a 2D cell grid in x-y builds a Verlet list of pairs within 1 + skin; it is rebuilt
  * when a grain has moved skin/2 in x-y. Contact state is per pair and carried across rebuilds.
  * Threads: each thread owns a fixed range of grains and of pairs. Pair terms are computed once
@@ -172,7 +181,8 @@ static void bind_fields(vb_dem *w) {
     size_t n = w->n;
     double **f[G_NFIELDS] = {&w->x, &w->y, &w->z, &w->vx, &w->vy, &w->vz, &w->wx, &w->wy, &w->wz,
                              &w->awx, &w->awy, &w->awz, &w->twx, &w->twy, &w->twz, &w->x0, &w->y0,
-                             &w->sfx, &w->sfy, &w->scx, &w->scy};
+                             &w->sfx, &w->sfy, &w->scx, &w->scy, &w->pvx, &w->pvy, &w->pvz,
+                             &w->pwx, &w->pwy, &w->pwz};
     for (int k = 0; k < G_NFIELDS; k++) *f[k] = b + (size_t)k * n;
 }
 
@@ -315,31 +325,43 @@ static int rebuild(vb_dem *w) {
 
 /* ---------------------------------------------------------------- kernels */
 
+/* Time since the interpolated start of a contact found with overlap d at approach speed v_a:
+ * the tangential spring of a fresh contact has only grown for that long (at most dt). */
+static inline double contact_age(double d, double v_a, double dt) {
+    return v_a > 0 && d < v_a * dt ? d / v_a : dt;
+}
+
 /* Plate contact of grain i (s = +1 floor, normal +z; s = -1 ceiling, normal -z) with overlap d,
  * plate velocity vw; adds to the acceleration a and angular acceleration al and updates the
  * spring (hx, hy). */
-static inline void plate_contact(const vb_dem *w, size_t i, double s, double d, double vw, double *hx,
-                                 double *hy, double a[3], double al[3]) {
-    double sd = sqrt(d), qd = sqrt(sd);
-    double vn = s * (w->vz[i] - vw); /* separation speed along the normal */
+static inline void plate_contact(const vb_dem *w, size_t i, double s, double d, double vw, int onset,
+                                 double *hx, double *hy, double a[3], double al[3]) {
+    double sd = sqrt(d);
+    /* separation speed along the normal from the predicted full-step velocity */
+    double vn = s * (((w->vz[i] + w->pvz[i]) - w->hgdt) - vw);
+    int fresh = onset && w->onset;
+    double qd = fresh ? vb_dem_onset_mean(d, -vn, w->dt) : sqrt(sd);
     double Fn = w->K_gw * d * sd - w->G_gw * qd * vn;
     if (Fn < 0) Fn = 0;
     a[2] += s * Fn;
     if (w->tan_gw) {
-        /* contact point at -s R z: its velocity is v + omega x (-s R z) */
+        /* contact point at -s R z: its velocity is v + omega x (-s R z); the spring grows with
+         * the half-step slip (midpoint rule), the damping sees the predicted full-step slip */
         double vtx = w->vx[i] - s * GRAIN_R * w->wy[i];
         double vty = w->vy[i] + s * GRAIN_R * w->wx[i];
-        double dt = w->dt;
+        double ptx = (w->vx[i] + w->pvx[i]) - s * GRAIN_R * (w->wy[i] + w->pwy[i]);
+        double pty = (w->vy[i] + w->pvy[i]) + s * GRAIN_R * (w->wx[i] + w->pwx[i]);
+        double dt = fresh ? contact_age(d, -vn, w->dt) : w->dt;
         double ex = *hx + vtx * dt, ey = *hy + vty * dt;
         double kt = w->T_gw * sd, et = w->G_gw * qd;
-        double Fx = -kt * ex - et * vtx, Fy = -kt * ey - et * vty;
+        double Fx = -kt * ex - et * ptx, Fy = -kt * ey - et * pty;
         double F2 = Fx * Fx + Fy * Fy, lim = w->mu_gw * Fn;
         if (F2 > lim * lim) {
             double sc = lim / sqrt(F2);
             Fx *= sc;
             Fy *= sc;
-            ex = -(Fx + et * vtx) / kt;
-            ey = -(Fy + et * vty) / kt;
+            ex = -(Fx + et * ptx) / kt;
+            ey = -(Fy + et * pty) / kt;
         }
         *hx = ex;
         *hy = ey;
@@ -370,18 +392,20 @@ static void plate_grain(vb_dem *w, size_t i, double zb, double vw, dem_slot *ts)
     int bad = BAD_NONE;
     if (df > 0) {
         if (df > w->max_ov) bad = BAD_FLOOR;
-        if (!(ws & W_FLOOR)) ts->nimp_floor++;
+        int onset = !(ws & W_FLOOR);
+        ts->nimp_floor += onset;
         ws |= W_FLOOR;
-        plate_contact(w, i, 1.0, df, vw, &w->sfx[i], &w->sfy[i], a, al);
+        plate_contact(w, i, 1.0, df, vw, onset, &w->sfx[i], &w->sfy[i], a, al);
     } else if (ws & W_FLOOR) {
         ws &= (unsigned char)~W_FLOOR;
         w->sfx[i] = w->sfy[i] = 0;
     }
     if (dc > 0) {
         if (dc > w->max_ov) bad = BAD_CEIL;
-        if (!(ws & W_CEIL)) ts->nimp_ceil++;
+        int onset = !(ws & W_CEIL);
+        ts->nimp_ceil += onset;
         ws |= W_CEIL;
-        plate_contact(w, i, -1.0, dc, vw, &w->scx[i], &w->scy[i], a, al);
+        plate_contact(w, i, -1.0, dc, vw, onset, &w->scx[i], &w->scy[i], a, al);
     } else if (ws & W_CEIL) {
         ws &= (unsigned char)~W_CEIL;
         w->scx[i] = w->scy[i] = 0;
@@ -405,8 +429,8 @@ static void plate_grain(vb_dem *w, size_t i, double zb, double vw, dem_slot *ts)
     }
 }
 
-/* Pair k at the current positions and half-step velocities: contact force into the pair
- * buffers; returns 1 when in contact. */
+/* Pair k at the current positions, half-step velocities and predicted full-step velocities:
+ * contact force into the pair buffers; returns 1 when in contact. */
 static inline int pair_force(vb_dem *w, size_t k, dem_slot *ts) {
     dem_pairs *P = &w->pairs;
     int i = P->i[k], j = P->j[k];
@@ -429,24 +453,39 @@ static inline int pair_force(vb_dem *w, size_t k, dem_slot *ts) {
         ts->bad_kind = BAD_PAIR;
         ts->bad_val = d;
     }
-    if (!P->c[k]) {
+    int onset = !P->c[k];
+    if (onset) {
         P->c[k] = 1;
         ts->ncoll++;
     }
     double vrx = w->vx[i] - w->vx[j], vry = w->vy[i] - w->vy[j], vrz = w->vz[i] - w->vz[j];
-    double vn = vrx * nx + vry * ny + vrz * nz;
-    double sd = sqrt(d), qd = sqrt(sd);
+    /* predicted full-step relative velocity (gravity's share cancels between the grains) */
+    double prx = (w->vx[i] + w->pvx[i]) - (w->vx[j] + w->pvx[j]);
+    double pry = (w->vy[i] + w->pvy[i]) - (w->vy[j] + w->pvy[j]);
+    double prz = (w->vz[i] + w->pvz[i]) - (w->vz[j] + w->pvz[j]);
+    double vn = prx * nx + pry * ny + prz * nz;
+    double sd = sqrt(d);
+    int fresh = onset && w->onset;
+    double qd = fresh ? vb_dem_onset_mean(d, -vn, w->dt) : sqrt(sd);
     double Fn = w->K_gg * d * sd - w->G_gg * qd * vn;
     if (Fn < 0) Fn = 0;
     double fx = Fn * nx, fy = Fn * ny, fz = Fn * nz;
     double tx = 0, ty = 0, tz = 0;
     if (w->tan_gg) {
-        /* contact-point relative velocity: v_i - v_j - R (w_i + w_j) x n */
+        /* contact-point relative velocity: v_i - v_j - R (w_i + w_j) x n, at the half step (the
+         * spring increment, midpoint rule) and predicted at the full step (the damping) */
         double sx = w->wx[i] + w->wx[j], sy = w->wy[i] + w->wy[j], sz = w->wz[i] + w->wz[j];
         double cx = sy * nz - sz * ny, cy = sz * nx - sx * nz, cz = sx * ny - sy * nx;
         double ux = vrx - GRAIN_R * cx, uy = vry - GRAIN_R * cy, uz = vrz - GRAIN_R * cz;
         double un = ux * nx + uy * ny + uz * nz;
         double vtx = ux - un * nx, vty = uy - un * ny, vtz = uz - un * nz;
+        double qx = (w->wx[i] + w->pwx[i]) + (w->wx[j] + w->pwx[j]);
+        double qy = (w->wy[i] + w->pwy[i]) + (w->wy[j] + w->pwy[j]);
+        double qz = (w->wz[i] + w->pwz[i]) + (w->wz[j] + w->pwz[j]);
+        double qcx = qy * nz - qz * ny, qcy = qz * nx - qx * nz, qcz = qx * ny - qy * nx;
+        double px = prx - GRAIN_R * qcx, py = pry - GRAIN_R * qcy, pz = prz - GRAIN_R * qcz;
+        double pn = px * nx + py * ny + pz * nz;
+        double ptx = px - pn * nx, pty = py - pn * ny, ptz = pz - pn * nz;
         /* spring: rotate into the current tangent plane keeping its length, then accumulate */
         double ex = P->hx[k], ey = P->hy[k], ez = P->hz[k];
         double e2 = ex * ex + ey * ey + ez * ez;
@@ -463,21 +502,21 @@ static inline int pair_force(vb_dem *w, size_t k, dem_slot *ts) {
                 ez *= sc;
             }
         }
-        double dt = w->dt;
+        double dt = fresh ? contact_age(d, -vn, w->dt) : w->dt;
         ex += vtx * dt;
         ey += vty * dt;
         ez += vtz * dt;
         double kt = w->T_gg * sd, et = w->G_gg * qd;
-        double Fx = -kt * ex - et * vtx, Fy = -kt * ey - et * vty, Fz = -kt * ez - et * vtz;
+        double Fx = -kt * ex - et * ptx, Fy = -kt * ey - et * pty, Fz = -kt * ez - et * ptz;
         double F2 = Fx * Fx + Fy * Fy + Fz * Fz, lim = w->mu_gg * Fn;
         if (F2 > lim * lim) {
             double sc = F2 > 0 ? lim / sqrt(F2) : 0;
             Fx *= sc;
             Fy *= sc;
             Fz *= sc;
-            ex = -(Fx + et * vtx) / kt;
-            ey = -(Fy + et * vty) / kt;
-            ez = -(Fz + et * vtz) / kt;
+            ex = -(Fx + et * ptx) / kt;
+            ey = -(Fy + et * pty) / kt;
+            ez = -(Fz + et * ptz) / kt;
         }
         P->hx[k] = ex;
         P->hy[k] = ey;
@@ -591,6 +630,10 @@ static int slots_reserve(vb_dem *w) {
             ts->bl = malloc(w->n * sizeof *ts->bl);
             if (!ts->bl) return -1;
         }
+        if (!ts->pl) {
+            ts->pl = malloc(w->n * sizeof *ts->pl);
+            if (!ts->pl) return -1;
+        }
     }
     return 0;
 }
@@ -606,10 +649,17 @@ static void forces_in_place(vb_dem *w) {
     size_t n = w->n;
     memset(w->awx, 0, 3 * n * sizeof(double)); /* awx, awy, awz are consecutive fields */
     memset(w->twx, 0, 3 * n * sizeof(double));
+    /* the stored velocities are the full-step ones here: no prediction */
+    memset(w->pvx, 0, 6 * n * sizeof(double)); /* pvx ... pwz are consecutive fields */
+    double hgdt = w->hgdt;
+    w->hgdt = 0;
+    w->onset = 0; /* contacts of a prepared state are not fresh impacts */
     memset(w->busy, 0, n);
     ts->nbl = 0;
     for (size_t i = 0; i < n; i++) plate_grain(w, i, zb, vw, ts);
     for (size_t k = 0; k < w->pairs.n; k++) pair_force(w, k, ts);
+    w->hgdt = hgdt;
+    w->onset = 1;
     memset(w->busy, 0, n);
     ts->nbl = 0;
     /* contacts present in a prepared state are not counted as collisions */
@@ -681,25 +731,46 @@ static int grain_phase(vb_dem *w, dem_slot *ts, size_t g0, size_t g1, double zb,
             }
         }
     }
-    /* contact kicks (sparse), then clear the contact accelerations */
+    /* contact kicks (sparse), keeping half of each as the velocity prediction of the damping
+     * terms, then clear the contact accelerations; the kicked grains' list becomes the list of
+     * nonzero predictions */
     {
         double *restrict vx = w->vx, *restrict vy = w->vy, *restrict vz = w->vz;
         double *restrict wx = w->wx, *restrict wy = w->wy, *restrict wz = w->wz;
+        double *restrict pvx = w->pvx, *restrict pvy = w->pvy, *restrict pvz = w->pvz;
+        double *restrict pwx = w->pwx, *restrict pwy = w->pwy, *restrict pwz = w->pwz;
         int rot = w->rot;
+        for (size_t q = 0; q < ts->npl; q++) {
+            size_t i = (size_t)ts->pl[q];
+            pvx[i] = pvy[i] = pvz[i] = 0;
+            pwx[i] = pwy[i] = pwz[i] = 0;
+        }
         for (size_t q = 0; q < ts->nbl; q++) {
             size_t i = (size_t)ts->bl[q];
-            vx[i] += awx[i] * dt;
-            vy[i] += awy[i] * dt;
-            vz[i] += awz[i] * dt;
+            double kx = awx[i] * dt, ky = awy[i] * dt, kz = awz[i] * dt;
+            vx[i] += kx;
+            vy[i] += ky;
+            vz[i] += kz;
+            pvx[i] = 0.5 * kx;
+            pvy[i] = 0.5 * ky;
+            pvz[i] = 0.5 * kz;
             awx[i] = awy[i] = awz[i] = 0;
             if (rot) {
-                wx[i] += twx[i] * dt;
-                wy[i] += twy[i] * dt;
-                wz[i] += twz[i] * dt;
+                double qx = twx[i] * dt, qy = twy[i] * dt, qz = twz[i] * dt;
+                wx[i] += qx;
+                wy[i] += qy;
+                wz[i] += qz;
+                pwx[i] = 0.5 * qx;
+                pwy[i] = 0.5 * qy;
+                pwz[i] = 0.5 * qz;
                 twx[i] = twy[i] = twz[i] = 0;
             }
             w->busy[i] = 0;
         }
+        int *tmp = ts->pl;
+        ts->pl = ts->bl;
+        ts->npl = ts->nbl;
+        ts->bl = tmp;
         ts->nbl = 0;
     }
     /* gravity kick and drift (vectorisable); flags: moved beyond skin/2, escaped or NaN */
@@ -743,9 +814,12 @@ static void chunk_lists(vb_dem *w, int tid) {
         if (w->pairs.c[k]) ts->act[ts->nact++] = (int)k;
     size_t n = w->n, g0 = n * (size_t)tid / (size_t)nt, g1 = n * (size_t)(tid + 1) / (size_t)nt;
     ts->nbl = 0;
+    ts->npl = 0;
     for (size_t i = g0; i < g1; i++) {
         w->busy[i] = 0;
         if (w->wall[i]) mark_busy(w, i, ts);
+        if (w->pvx[i] != 0 || w->pvy[i] != 0 || w->pvz[i] != 0 || w->pwx[i] != 0 || w->pwy[i] != 0 || w->pwz[i] != 0)
+            ts->pl[ts->npl++] = (int)i;
     }
 }
 
@@ -959,6 +1033,8 @@ vb_dem *vb_dem_create(const vb_dem_params *p, vb_err *err) {
     w->g = p->g / (p->sigma * p->f * p->f);
     w->spp = spp;
     w->dt = 1.0 / (double)spp;
+    w->hgdt = 0.5 * w->g * w->dt;
+    w->onset = 1;
     w->K_gg = K_gg;
     w->K_gw = K_gw;
     w->T_gg = 8.0 * Gstar * sqrt(R_gg);
@@ -1072,6 +1148,7 @@ void vb_dem_destroy(vb_dem *w) {
         for (int t = 0; t < w->nthreads; t++) {
             free(w->slots[t].act);
             free(w->slots[t].bl);
+            free(w->slots[t].pl);
         }
     free(w->slots);
     pairs_free(&w->pairs);

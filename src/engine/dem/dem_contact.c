@@ -6,10 +6,10 @@
  * With d = d0 u, t = t0 tau, d0 = (m* v^2 / K)^(2/5), t0 = d0 / v (v the impact speed) the
  * impact becomes u'' = -u^(3/2) - c u^(1/4) u', u(0) = 0, u'(0) = 1: the restitution depends on
  * c alone, not on v (the reason for the d^(1/4) factor). No closed form exists, so c(e) is found
- * by bisection on this impact integrated with the engine's own leapfrog (velocity Verlet) at the
- * engine's dimensionless step, averaged over where the first contact step falls; the measured
- * restitution of an engine impact at speed v_tc then equals the requested one up to that
- * averaging. */
+ * by bisection on this impact integrated with the engine's own leapfrog (velocity Verlet, the
+ * damping fed the predicted full-step speed) at the engine's dimensionless step, averaged over
+ * where the first contact step falls; the measured restitution of an engine impact at speed
+ * v_tc then equals the requested one up to that averaging. */
 #include "dem_internal.h"
 
 #include <math.h>
@@ -27,19 +27,29 @@ double vb_dem_hertz_time(double m_eff, double R_eff, double E_eff, double v) {
 /* Dimensionless Hertz contact time tau_c = t_c / t0 (same formula, m* = K = v = 1). */
 double dem_hertz_tau(void) { return 2.0 * 0.4 * gsl_sf_beta(0.4, 0.5) * pow(1.25, 0.4); }
 
+double vb_dem_onset_mean(double d, double v_a, double dt) {
+    if (!(v_a > 0) || !(d < v_a * dt)) return sqrt(sqrt(d));
+    double x = d + 0.5 * dt * v_a; /* v_a T */
+    return x * sqrt(sqrt(x)) / (1.25 * v_a * dt);
+}
+
 enum { CAL_OFFSETS = 16, CAL_BISECT = 60 };
 static const double CAL_FINE_STEP = 2e-4; /* dtau for the continuous-time relation: leapfrog error ~ dtau^2 */
 
-/* Restitution of one leapfrog impact: u starts at -frac * dtau with speed 1; the step order
- * (kick, drift, force from the new overlap and the half-step speed) is the engine's. */
+/* Restitution of one leapfrog impact: u starts at -frac * dtau with speed 1; the step order is
+ * the engine's: kick, drift, force from the new overlap and the predicted full-step speed
+ * w + (a dtau) / 2 (half-step speed plus half the last kick), the onset mean of d^(1/4) on the first step. */
 static double impact_restitution(double c, double dtau, double frac) {
     double u = -frac * dtau, w = 1.0, a = 0.0;
     int touched = 0;
     for (long k = 0; k < 100000000L; k++) {
-        w += a * dtau;
+        double kick = a * dtau;
+        w += kick;
         u += w * dtau;
         if (u > 0) {
-            double F = u * sqrt(u) + c * sqrt(sqrt(u)) * w;
+            double wp = w + 0.5 * kick;
+            double q = touched ? sqrt(sqrt(u)) : vb_dem_onset_mean(u, wp, dtau);
+            double F = u * sqrt(u) + c * q * wp;
             a = F > 0 ? -F : 0.0;
             touched = 1;
         } else {

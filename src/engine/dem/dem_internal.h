@@ -10,12 +10,16 @@
  * checkpoint is a single memcpy. Velocities and spins are stored at half steps (leapfrog form
  * of velocity Verlet). Between steps aw* / tw* hold the plate accelerations and angular
  * accelerations of the current full step (zero for grains off the plates; gravity is not
- * included); pair terms live in the pair arrays. During a step they also collect the pair terms. */
+ * included); pair terms live in the pair arrays. During a step they also collect the pair terms.
+ * pv* / pw* hold half the contact kick of the last step, (a_c dt) / 2: the predicted full-step
+ * velocity the damping terms use is v(t) ~ v(t - dt/2) + pv (- g dt / 2 along z), zero for
+ * grains that had no contact force. */
 enum {
     G_X, G_Y, G_Z, G_VX, G_VY, G_VZ, G_WX, G_WY, G_WZ,
     G_AWX, G_AWY, G_AWZ, G_TWX, G_TWY, G_TWZ,
     G_X0, G_Y0,              /* x, y at the last neighbour-list build */
     G_SFX, G_SFY, G_SCX, G_SCY, /* tangential spring of the floor / ceiling contact */
+    G_PVX, G_PVY, G_PVZ, G_PWX, G_PWY, G_PWZ, /* half contact kick of the last step */
     G_NFIELDS
 };
 
@@ -45,6 +49,8 @@ typedef struct dem_slot {
     size_t nact, act_cap;
     int *bl;                  /* busy grains of this thread's range: nonzero contact acceleration */
     size_t nbl;
+    int *pl;                  /* grains of this thread's range with nonzero pv / pw (last kick's busy list) */
+    size_t npl;
     char pad[64];
 } dem_slot;
 
@@ -80,6 +86,10 @@ struct vb_dem {
     double *g_block;
     double *x, *y, *z, *vx, *vy, *vz, *wx, *wy, *wz;
     double *awx, *awy, *awz, *twx, *twy, *twz, *x0, *y0, *sfx, *sfy, *scx, *scy;
+    double *pvx, *pvy, *pvz, *pwx, *pwy, *pwz;
+    double hgdt;              /* g dt / 2: gravity's share of the velocity prediction (0 while the
+                                 stored velocities are full-step ones) */
+    int onset;                /* first contact steps use vb_dem_onset_mean (0 for prepared states) */
     unsigned char *wall, *touch;
     unsigned char *busy;      /* grain is on its thread's busy list */
 

@@ -94,20 +94,26 @@ static void test_headon_grain_grain(void) {
     vb_dem_params p = two_body_params(0.9, 0.66);
     double Es = estar_reduced(&p);
     const double speeds[] = {0.2385, 0.66, 1.913};
+    double worst_e = 0, worst_t = 0;
     for (int k = 0; k < 3; k++) {
-        double e, tc;
+        double e, tc, tc_h = hertz_tc(0.5, 0.25, Es, speeds[k]);
         head_on(0.9, speeds[k], 0, &e, &tc);
         CHECK_REL(e, 0.9, TOL_RESTITUTION);
-        CHECK_REL(tc, hertz_tc(0.5, 0.25, Es, speeds[k]), TOL_CONTACT_TIME);
+        CHECK_REL(tc, tc_h, TOL_CONTACT_TIME);
+        worst_e = fmax(worst_e, fabs(e / 0.9 - 1));
+        worst_t = fmax(worst_t, fabs(tc / tc_h - 1));
     }
     double e, tc;
     head_on(1.0, 0.66, 0, &e, &tc);
     CHECK_REL(e, 1.0, TOL_RESTITUTION);
     CHECK_REL(tc, hertz_tc(0.5, 0.25, Es, 0.66), TOL_CONTACT_TIME_E1);
-    /* strong damping: the half-step velocity in the damping term leaves an error that depends
-     * on where the first contact step falls (the calibration averages over it): 1 % */
+    /* strong damping: the same bound (the damping sees predicted full-step velocities and the
+     * onset mean of d^(1/4), so the restitution no longer depends on where the first contact
+     * step falls) */
     head_on(0.6, 0.66, 0, &e, &tc);
-    CHECK_REL(e, 0.6, 2 * TOL_RESTITUTION);
+    CHECK_REL(e, 0.6, TOL_RESTITUTION);
+    fprintf(stderr, "  worst |e/e0 - 1| = %.2g (e0 = 0.9), %.2g (e0 = 0.6); worst |t_c/t_Hertz - 1| = %.2g (e0 = 0.9)\n",
+            worst_e, fabs(e / 0.6 - 1), worst_t);
 }
 
 /* Grain-plate: the plate is a wall of the grain's material, m* = 1, R* = 1/2. */
@@ -115,16 +121,21 @@ static void test_headon_grain_plate(void) {
     vb_dem_params p = two_body_params(0.9, 0.66);
     double Es = estar_reduced(&p);
     const double speeds[] = {0.2385, 0.66, 1.913};
+    double worst_e = 0, worst_t = 0;
     for (int k = 0; k < 3; k++) {
-        double e, tc;
+        double e, tc, tc_h = hertz_tc(1.0, 0.5, Es, speeds[k]);
         head_on(0.9, speeds[k], 1, &e, &tc);
         CHECK_REL(e, 0.9, TOL_RESTITUTION);
-        CHECK_REL(tc, hertz_tc(1.0, 0.5, Es, speeds[k]), TOL_CONTACT_TIME);
+        CHECK_REL(tc, tc_h, TOL_CONTACT_TIME);
+        worst_e = fmax(worst_e, fabs(e / 0.9 - 1));
+        worst_t = fmax(worst_t, fabs(tc / tc_h - 1));
     }
     double e, tc;
     head_on(1.0, 0.66, 1, &e, &tc);
     CHECK_REL(e, 1.0, TOL_RESTITUTION);
     CHECK_REL(tc, hertz_tc(1.0, 0.5, Es, 0.66), TOL_CONTACT_TIME_E1);
+    fprintf(stderr, "  worst |e/e0 - 1| = %.2g, worst |t_c/t_Hertz - 1| = %.2g (e0 = 0.9); e = 1: t_c off by %.2g\n",
+            worst_e, worst_t, fabs(tc / hertz_tc(1.0, 0.5, Es, 0.66) - 1));
 }
 
 /* The continuous-time damping relation against its known limits: e(c = 0) = 1 and the value
@@ -295,12 +306,19 @@ static void test_oblique_impact(void) {
             slip / vt0, ref, 100 * share);
     CHECK(dvt < mu * (1 + en) * vn);
     CHECK(share < 0.2); /* mostly stuck: this is the Mindlin regime */
-    /* The tangential oscillation is 1.7x faster than the normal one, so t_c/30 resolves it with
-     * ~18 steps, and the damping sees half-step velocities (first order in dt): measured
-     * 0.687 against 0.658 at t_c/30 (bound 0.04), 0.661 at t_c/120 (bound 0.01). */
-    CHECK_NEAR(slip / vt0, ref, 0.04);
+    /* The tangential oscillation is 1.7x faster than the normal one (~18 steps of t_c/30 per
+     * period). The damping sees predicted full-step velocities and a fresh spring starts from
+     * the slip since the contact's onset, so the engine converges at second order: measured
+     * 0.6572 (t_c/30), 0.6575 (t_c/120), 0.6574 (t_c/960). The reference keeps sliding once
+     * it starts (the engine may re-stick in the last 5 % of the contact), which leaves 1.2e-3
+     * between the two as dt -> 0: bound 4e-3. With half-step velocities in the damping and a
+     * full-step first spring increment the engine gave 0.687 (t_c/30) and 0.661 (t_c/120). */
+    double s30 = slip / vt0;
+    CHECK_NEAR(s30, ref, 4e-3);
     oblique(vt0, 120, &dvt, &wr, &en, &slip);
-    CHECK_NEAR(slip / vt0, ref, 0.01);
+    CHECK_NEAR(slip / vt0, ref, 4e-3);
+    /* the step error itself: t_c/30 against t_c/120, measured 2.8e-4 (the first-order scheme: 0.026) */
+    CHECK_NEAR(s30, slip / vt0, 1e-3);
     CHECK(ref > 0.4 && ref < 0.9); /* sanity: a 1.7x faster tangential oscillation, damped */
 }
 
@@ -409,13 +427,15 @@ static double plate_grain_error(double dt_per_tc, double t_end) {
 
 static void test_vibrating_plate_vs_rk8pd(void) {
     double t_end = 3.0;
-    double e30 = plate_grain_error(30, t_end), e120 = plate_grain_error(120, t_end);
-    fprintf(stderr, "  max |z - z_rk8pd| over 3 periods: %.3g sigma (t_c/30), %.3g sigma (t_c/120)\n", e30, e120);
-    /* The damping term sees the half-step velocity (as in LAMMPS fix nve/sphere), so dissipative
-     * impacts converge at first order in dt: measured 1.6e-3 sigma at t_c/30 after ~6 impacts,
-     * bounded here by 3e-3 sigma (7.5 um); a 4x smaller step must cut it by at least 2.5x. */
+    double e30 = plate_grain_error(30, t_end), e240 = plate_grain_error(240, t_end);
+    fprintf(stderr, "  max |z - z_rk8pd| over 3 periods: %.3g sigma (t_c/30), %.3g sigma (t_c/240)\n", e30, e240);
+    /* Dissipative impacts converge at second order in dt (predicted full-step velocities in the
+     * damping, onset mean of d^(1/4)): measured 1.9e-3 sigma at t_c/30 after ~6 impacts, bounded
+     * here by 3e-3 sigma (7.5 um); an 8x smaller step cut it 45x (5.1e-4, 2.1e-4, 4.2e-5 at
+     * t_c/60, 120, 240). Bound 16x: first order gives 8x (the half-step damping law gave 3.4x
+     * from t_c/30 to t_c/120). */
     CHECK(e30 < 3e-3);
-    CHECK(e120 < e30 / 2.5);
+    CHECK(e240 < e30 / 16);
 }
 
 /* Same seed: same final state for 1, 2 and 3 threads, in a dense active cell. */

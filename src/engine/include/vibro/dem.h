@@ -149,9 +149,22 @@ uint64_t vb_dem_hash(const vb_dem *w);
 /// with K = (4/3) E* sqrt(R*). SI in, s out.
 double vb_dem_hertz_time(double m_eff, double R_eff, double E_eff, double v);
 
-/// Dimensionless Tsuji damping c giving head-on restitution e for the leapfrog integration with
-/// dimensionless step dtau = dt / t0 (t0 = d0 / v, d0 = (m* v^2 / K)^(2/5)); dtau = 0: the exact
-/// (continuous-time) relation. Returns c >= 0; *e_meas gets the restitution found.
+/// First step of a contact: the leapfrog kick at t stands for the impulse over [t - dt/2, t + dt/2],
+/// but the contact began at t0 = t - d / v_a (d the overlap now, v_a > 0 the approach speed),
+/// and the Tsuji damping factor d^(1/4) rises too steeply after t0 for a point value (the
+/// restitution would depend on where the first step falls, a spread ~ dt^(5/4)). With
+/// d(s) = v_a s this returns the mean of d^(1/4) over the contact part [t0, t + dt/2] of the
+/// interval, divided by dt: (v_a T)^(5/4) / (5/4 v_a dt), T = d / v_a + dt/2; the engine's
+/// damping terms use it in place of d^(1/4) on that step (the elastic term keeps d^(3/2), so
+/// elastic contacts stay time-reversible). d^(1/4) when v_a <= 0 or d / v_a >= dt (not a fresh
+/// impact). Any consistent units (the engine: sigma, sigma f, drive periods).
+double vb_dem_onset_mean(double d, double v_a, double dt);
+
+/// Dimensionless Tsuji damping c giving head-on restitution e for the engine's leapfrog
+/// integration (the damping fed the predicted full-step velocity v(t - dt/2) + a(t - dt) dt/2,
+/// the first contact step with vb_dem_onset_mean)
+/// with dimensionless step dtau = dt / t0 (t0 = d0 / v, d0 = (m* v^2 / K)^(2/5)); dtau = 0: the
+/// exact (continuous-time) relation. Returns c >= 0; *e_meas gets the restitution found.
 double vb_dem_damping_for_restitution(double e, double dtau, double *e_meas);
 
 /* ---------------------------------------------------------------- observables */

@@ -155,6 +155,9 @@ struct vb_renderer {
     unsigned char *rgba;
     double *scratch;
     size_t scratch_cap;
+    uint32_t *sort_keys; /* 4 * sort_cap: keys and indices, twice */
+    inst *sort_tmp;      /* sort_cap instances */
+    size_t sort_cap;
     vb_font *font;
 };
 
@@ -375,6 +378,8 @@ void vb_render_destroy(vb_renderer *r) {
     if (r->be) r->be->destroy(r->be);
     vb_font_close(r->font);
     free(r->inst);
+    free(r->sort_tmp);
+    free(r->sort_keys);
     free(r->rgba);
     free(r->scratch);
     free(r);
@@ -695,25 +700,55 @@ static size_t build_instances(vb_renderer *r, const vb_frame *f, const colour_ra
     return m;
 }
 
-static int by_height(const void *a, const void *b) {
-    float za = ((const inst *)a)->z, zb = ((const inst *)b)->z;
-    return (za > zb) - (za < zb);
+/* Draw orders: instances sorted by ascending key with an LSD radix sort (4 passes of 8 bits over
+ * the float keys mapped to order-preserving unsigned integers); a stable O(n) sort, several
+ * times cheaper than qsort here. */
+typedef enum sort_by { SORT_HEIGHT, SORT_FAR_Y, SORT_FAR_EYE } sort_by;
+
+static uint32_t float_key(float v) {
+    uint32_t u;
+    memcpy(&u, &v, sizeof u);
+    return (u & 0x80000000u) ? ~u : (u | 0x80000000u); /* IEEE order as unsigned order */
 }
 
-static int by_depth_y(const void *a, const void *b) {
-    float ya = ((const inst *)a)->y, yb = ((const inst *)b)->y;
-    return (ya < yb) - (ya > yb);
-}
-
-/* Oblique view: farthest from the eye first (eye position in sort_eye, set before sorting). */
-static _Thread_local double sort_eye[3];
-static int by_eye_distance(const void *a, const void *b) {
-    const inst *p = a, *q = b;
-    double dp = (p->x - sort_eye[0]) * (p->x - sort_eye[0]) + (p->y - sort_eye[1]) * (p->y - sort_eye[1]) +
-                (p->z - sort_eye[2]) * (p->z - sort_eye[2]);
-    double dq = (q->x - sort_eye[0]) * (q->x - sort_eye[0]) + (q->y - sort_eye[1]) * (q->y - sort_eye[1]) +
-                (q->z - sort_eye[2]) * (q->z - sort_eye[2]);
-    return (dp < dq) - (dp > dq);
+static int sort_instances(vb_renderer *r, size_t m, sort_by by, const double eye[3], vb_err *err) {
+    if (m < 2) return VB_OK;
+    if (m > r->sort_cap) {
+        uint32_t *k = realloc(r->sort_keys, 4 * m * sizeof *k);
+        inst *t = realloc(r->sort_tmp, m * sizeof *t);
+        if (k) r->sort_keys = k;
+        if (t) r->sort_tmp = t;
+        if (!k || !t) return vb_err_set(err, VB_ERR_RUNTIME, "render: out of memory sorting %zu grains", m);
+        r->sort_cap = m;
+    }
+    uint32_t *key = r->sort_keys, *idx = key + m, *key2 = key + 2 * m, *idx2 = key + 3 * m;
+    for (size_t i = 0; i < m; i++) {
+        const inst *q = &r->inst[i];
+        float v;
+        if (by == SORT_HEIGHT) v = q->z; /* lowest first */
+        else if (by == SORT_FAR_Y) v = -q->y; /* largest y (farthest along +y) first */
+        else {
+            double dx = q->x - eye[0], dy = q->y - eye[1], dz = q->z - eye[2];
+            v = (float)-(dx * dx + dy * dy + dz * dz); /* farthest from the eye first */
+        }
+        key[i] = float_key(v);
+        idx[i] = (uint32_t)i;
+    }
+    for (int shift = 0; shift < 32; shift += 8) {
+        size_t count[257] = {0};
+        for (size_t i = 0; i < m; i++) count[((key[i] >> shift) & 0xFF) + 1]++;
+        for (int b = 0; b < 256; b++) count[b + 1] += count[b];
+        for (size_t i = 0; i < m; i++) {
+            size_t d = count[(key[i] >> shift) & 0xFF]++;
+            key2[d] = key[i];
+            idx2[d] = idx[i];
+        }
+        uint32_t *t = key; key = key2; key2 = t;
+        t = idx; idx = idx2; idx2 = t;
+    }
+    for (size_t i = 0; i < m; i++) r->sort_tmp[i] = r->inst[idx[i]];
+    memcpy(r->inst, r->sort_tmp, m * sizeof *r->inst);
+    return VB_OK;
 }
 
 static void upload_instances(vb_renderer *r, size_t m) {
@@ -822,7 +857,7 @@ static int draw_top(vb_renderer *r, const vb_frame *f, const panel_geom *g, cons
     gl->Disable(GL_DEPTH_TEST);
     const int dem = f->kind == VB_FRAME_DEM;
     if (dem) {
-        qsort(r->inst, m, sizeof *r->inst, by_height);
+        if (sort_instances(r, m, SORT_HEIGHT, NULL, err)) return err->code;
         gl->Enable(GL_BLEND);
         gl->BlendFunc(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA);
     }
@@ -840,7 +875,7 @@ static int draw_side(vb_renderer *r, const vb_frame *f, const panel_geom *g, con
     size_t m = build_instances(r, f, cr, 1);
     /* Painter's order along the view direction +y (farthest first), exact for equal spheres
      * that do not interpenetrate (see draw_top), with the edge ramp blended. */
-    qsort(r->inst, m, sizeof *r->inst, by_depth_y);
+    if (sort_instances(r, m, SORT_FAR_Y, NULL, err)) return err->code;
     upload_instances(r, m);
     double yc = r->p.slab_y >= 0.0 ? r->p.slab_y : 0.5 * f->ly, hw = 0.5 * r->p.slab_width + 1.0;
     /* eye x = world x, eye y = world z, eye z = -world y (camera on the -y side). */
@@ -939,8 +974,7 @@ static int draw_oblique(vb_renderer *r, const vb_frame *f, const panel_geom *g, 
     mat4 mvp = mat_mul(proj, view);
     /* Back to front, so that the blended silhouette ramps show what lies behind; the depth test
      * (true sphere depth from the fragment shader) orders grains against the plates. */
-    memcpy(sort_eye, eye, sizeof sort_eye);
-    qsort(r->inst, m, sizeof *r->inst, by_eye_distance);
+    if (sort_instances(r, m, SORT_FAR_EYE, eye, err)) return err->code;
     upload_instances(r, m);
     gl->Enable(GL_DEPTH_TEST);
     gl->DepthFunc(GL_LESS);

@@ -2,5 +2,5 @@
 add_library(vb_io STATIC scene.c h5out.c)
 target_include_directories(vb_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include ${HDF5_INCLUDE_DIRS})
 target_compile_definitions(vb_io PUBLIC ${HDF5_DEFINITIONS})
-target_link_libraries(vb_io PUBLIC vb_core ${HDF5_C_LIBRARIES} PRIVATE PkgConfig::LIBCONFIG)
+target_link_libraries(vb_io PUBLIC vb_cg vb_dem vb_theory vb_core ${HDF5_C_LIBRARIES} PRIVATE PkgConfig::LIBCONFIG)
 vibro_target_defaults(vb_io)

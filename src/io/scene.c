@@ -7,6 +7,10 @@
  * sees every error at once. */
 #include "vibro/scene.h"
 
+#include "vibro/cg.h"
+#include "vibro/dem.h"
+#include "vibro/theory.h"
+
 #include <ctype.h>
 #include <errno.h>
 #include <libconfig.h>
@@ -43,96 +47,96 @@ typedef struct field {
 static const field fields[] = {
     /* run */
     {"run.duration", T_FLOAT, OFF(run.duration), 0, 0, 1e12, 1, 0, 0, SEC_ANY, "engine time (cg: tau-hat, dem: drive periods)", NULL,
-     "simulated time of the run (default: cg 2000, dem 200)"},
-    {"run.seed", T_INT, OFF(run.seed), 0, 0, 4294967295.0, 0, 0, 0, SEC_ANY, "-", NULL, "master random seed (default 1)"},
+     "simulated time of the run"},
+    {"run.seed", T_INT, OFF(run.seed), 0, 0, 4294967295.0, 0, 0, 0, SEC_ANY, "-", NULL, "master random seed"},
     {"run.sample_dt", T_FLOAT, OFF(run.sample_dt), 0, 0, 1e12, 1, 0, 0, SEC_ANY, "engine time", NULL,
-     "interval between samples of T(t) and other time series (default: cg 1, dem 0.25)"},
+     "interval between samples of T(t) and other time series"},
     {"run.transient", T_FLOAT, OFF(run.transient), 0, -1, 1e12, 0, 0, 0, SEC_ANY, "engine time", NULL,
-     "time excluded from steady-state averages; -1 = automatic (MSER-5) (default -1)"},
-    {"run.threads", T_INT, OFF(run.threads), 0, 0, 1024, 0, 0, 0, SEC_ANY, "-", NULL, "worker threads, 0 = all cores (default 0)"},
+     "time excluded from steady-state averages; -1 = automatic (MSER-5)"},
+    {"run.threads", T_INT, OFF(run.threads), 0, 0, 1024, 0, 0, 0, SEC_ANY, "-", NULL, "worker threads, 0 = all cores"},
     {"run.label", T_STRING, OFF(run.label), SZ(run.label), 0, 0, 0, 0, 0, SEC_ANY, "-", NULL,
-     "label of the run: output file stem, panel title (default: scene file stem)"},
+     "label of the run: output file stem, panel title (empty: the scene file stem)"},
     /* coarse-grained engine */
-    {"cg.N", T_INT, OFF(cg.N), 0, 2, 1e8, 0, 0, 0, SEC_CG, "disks", NULL, "number of disks (default 2000)"},
-    {"cg.phi", T_FLOAT, OFF(cg.phi), 0, 0, PHI_HEX, 1, 1, 0, SEC_CG, "-", NULL,
-     "2D packing fraction pi N sigma^2 / (4 L^2), below hexagonal close packing (default 0.3)"},
-    {"cg.alpha", T_FLOAT, OFF(cg.alpha), 0, 0, 1, 0, 0, 0, SEC_CG, "-", NULL, "coefficient of normal restitution (default 0.95)"},
-    {"cg.delta", T_FLOAT, OFF(cg.delta), 0, 0, 1e6, 0, 0, 0, SEC_CG, "sigma/tau-hat", NULL, "velocity kick Delta at active collisions (default 0.025)"},
-    {"cg.gamma", T_FLOAT, OFF(cg.gamma), 0, 0, 1e6, 0, 0, 0, SEC_CG, "1/tau-hat", NULL, "viscous drag rate between collisions (default 0.01)"},
+    {"cg.N", T_INT, OFF(cg.N), 0, 2, VB_CG_N_MAX, 0, 0, 0, SEC_CG, "disks", NULL, "number of disks"},
+    {"cg.phi", T_FLOAT, OFF(cg.phi), 0, 0, VB_CG_PHI_MAX, 1, 0, 0, SEC_CG, "-", NULL,
+     "2D packing fraction pi N sigma^2 / (4 L^2); the initial state is built up to 0.8"},
+    {"cg.alpha", T_FLOAT, OFF(cg.alpha), 0, 0, 1, 0, 0, 0, SEC_CG, "-", NULL, "coefficient of normal restitution"},
+    {"cg.delta", T_FLOAT, OFF(cg.delta), 0, 0, 1e6, 0, 0, 0, SEC_CG, "sigma/tau-hat", NULL, "velocity kick Delta at active collisions"},
+    {"cg.gamma", T_FLOAT, OFF(cg.gamma), 0, 0, 1e6, 0, 0, 0, SEC_CG, "1/tau-hat", NULL, "viscous drag rate between collisions"},
     {"cg.tau_s", T_FLOAT, OFF(cg.tau_s), 0, 0, BIG, 0, 0, 1, SEC_CG, "tau-hat", NULL,
-     "synchronization time; \"inf\" = no synchronization (default inf)"},
-    {"cg.T0", T_FLOAT, OFF(cg.T0), 0, 0, 1e12, 0, 0, 0, SEC_CG, "m sigma^2/tau-hat^2", NULL, "initial temperature (default 0.01)"},
-    {"cg.seed", T_INT, OFF(cg.seed), 0, -1, 4294967295.0, 0, 0, 0, SEC_CG, "-", NULL, "seed of the cg run; -1 = run.seed (default -1)"},
+     "synchronization time; \"inf\" = no synchronization"},
+    {"cg.T0", T_FLOAT, OFF(cg.T0), 0, 0, 1e12, 0, 0, 0, SEC_CG, "m sigma^2/tau-hat^2", NULL, "initial temperature"},
+    {"cg.seed", T_INT, OFF(cg.seed), 0, -1, 4294967295.0, 0, 0, 0, SEC_CG, "-", NULL, "seed of the cg run; -1 = run.seed"},
     {"cg.last_coll", T_FLOAT, OFF(cg.last_coll), 0, 0, BIG, 0, 0, 1, SEC_CG, "tau-hat", NULL,
-     "initial time since every disk's last collision; 0 = all just collided, inf = never (default 0)"},
+     "initial time since every disk's last collision; 0 = all just collided, inf = never"},
     {"cg.tc", T_FLOAT, OFF(cg.tc), 0, 0, 1e12, 0, 0, 0, SEC_CG, "tau-hat", NULL,
-     "TC model (Luding-McNamara): a collision within tc of a disk's previous one is elastic; 0 = off (default 0)"},
+     "TC model (Luding-McNamara): a collision within tc of a disk's previous one is elastic; 0 = off"},
     {"cg.neighbour", T_ENUM, OFF(cg.neighbour), SZ(cg.neighbour), 0, 0, 0, 0, 0, SEC_CG, "-", "auto|cells|nlist",
-     "neighbour structure: cell crossings, neighbour lists, or chosen from phi (default auto)"},
+     "neighbour structure: cell crossings, neighbour lists, or chosen from phi"},
     /* DEM engine */
-    {"dem.N", T_INT, OFF(dem.N), 0, 1, 1e7, 0, 0, 0, SEC_DEM, "grains", NULL, "number of spheres (default 1000)"},
-    {"dem.phi", T_FLOAT, OFF(dem.phi), 0, 0, 0.8, 1, 0, 0, SEC_DEM, "-", NULL, "2D packing fraction pi N sigma^2 / (4 L^2) (default 0.3)"},
-    {"dem.h", T_FLOAT, OFF(dem.h), 0, 1, 2, 1, 1, 0, SEC_DEM, "sigma", NULL, "plate gap; a monolayer needs 1 < h < 2 (default 1.88)"},
-    {"dem.A", T_FLOAT, OFF(dem.A), 0, 0, 10, 0, 0, 0, SEC_DEM, "sigma", NULL, "drive amplitude of both plates (default 0.105)"},
-    {"dem.f", T_FLOAT, OFF(dem.f), 0, 0, 1e5, 1, 0, 0, SEC_DEM, "Hz", NULL, "drive frequency (default 53)"},
-    {"dem.sigma", T_FLOAT, OFF(dem.sigma), 0, 0, 1, 1, 0, 0, SEC_DEM, "m", NULL, "grain diameter (default 2.5e-3)"},
-    {"dem.m", T_FLOAT, OFF(dem.m), 0, 0, 1e3, 1, 0, 0, SEC_DEM, "kg", NULL, "grain mass (default 6.54e-5)"},
-    {"dem.E", T_FLOAT, OFF(dem.E), 0, 1e3, 1e13, 0, 0, 0, SEC_DEM, "Pa", NULL, "Young's modulus of grains and plates (default 2e11)"},
-    {"dem.nu", T_FLOAT, OFF(dem.nu), 0, -1, 0.5, 1, 1, 0, SEC_DEM, "-", NULL, "Poisson ratio (default 0.3)"},
-    {"dem.e_gg", T_FLOAT, OFF(dem.e_gg), 0, 0, 1, 1, 0, 0, SEC_DEM, "-", NULL, "grain-grain restitution of a head-on impact (default 0.9)"},
-    {"dem.e_gw", T_FLOAT, OFF(dem.e_gw), 0, 0, 1, 1, 0, 0, SEC_DEM, "-", NULL, "grain-plate restitution of a head-on impact (default 0.9)"},
-    {"dem.mu_gg", T_FLOAT, OFF(dem.mu_gg), 0, 0, 10, 0, 0, 0, SEC_DEM, "-", NULL, "grain-grain Coulomb friction coefficient (default 0.3)"},
-    {"dem.mu_gw", T_FLOAT, OFF(dem.mu_gw), 0, 0, 10, 0, 0, 0, SEC_DEM, "-", NULL, "grain-plate Coulomb friction coefficient (default 0.3)"},
-    {"dem.g", T_FLOAT, OFF(dem.g), 0, 0, 1e4, 0, 0, 0, SEC_DEM, "m/s^2", NULL, "gravity (default 9.81)"},
-    {"dem.dt_per_tc", T_FLOAT, OFF(dem.dt_per_tc), 0, 5, 1e4, 0, 0, 0, SEC_DEM, "steps per contact time", NULL,
-     "time step = t_c / dt_per_tc, t_c = Hertz contact time at the peak plate speed (default 30)"},
-    {"dem.v0", T_FLOAT, OFF(dem.v0), 0, 0, 1e3, 0, 0, 0, SEC_DEM, "sigma f", NULL, "std of each initial velocity component (default 1)"},
-    {"dem.skin", T_FLOAT, OFF(dem.skin), 0, 0, 1, 1, 0, 0, SEC_DEM, "sigma", NULL, "Verlet skin of the neighbour list (default 0.1)"},
+    {"dem.N", T_INT, OFF(dem.N), 0, 1, 1e8, 0, 0, 0, SEC_DEM, "grains", NULL, "number of spheres"},
+    {"dem.phi", T_FLOAT, OFF(dem.phi), 0, 0, 0.8, 1, 0, 0, SEC_DEM, "-", NULL, "2D packing fraction pi N sigma^2 / (4 L^2)"},
+    {"dem.h", T_FLOAT, OFF(dem.h), 0, 1, 2, 1, 1, 0, SEC_DEM, "sigma", NULL, "plate gap; a monolayer needs 1 < h < 2"},
+    {"dem.A", T_FLOAT, OFF(dem.A), 0, 0, 1, 0, 0, 0, SEC_DEM, "sigma", NULL, "drive amplitude of both plates"},
+    {"dem.f", T_FLOAT, OFF(dem.f), 0, 0, 1e5, 1, 0, 0, SEC_DEM, "Hz", NULL, "drive frequency"},
+    {"dem.sigma", T_FLOAT, OFF(dem.sigma), 0, 0, 1, 1, 0, 0, SEC_DEM, "m", NULL, "grain diameter"},
+    {"dem.m", T_FLOAT, OFF(dem.m), 0, 0, 1e3, 1, 0, 0, SEC_DEM, "kg", NULL, "grain mass"},
+    {"dem.E", T_FLOAT, OFF(dem.E), 0, 1e3, 1e13, 0, 0, 0, SEC_DEM, "Pa", NULL, "Young's modulus of grains and plates"},
+    {"dem.nu", T_FLOAT, OFF(dem.nu), 0, -1, 0.5, 1, 1, 0, SEC_DEM, "-", NULL, "Poisson ratio"},
+    {"dem.e_gg", T_FLOAT, OFF(dem.e_gg), 0, 0, 1, 1, 0, 0, SEC_DEM, "-", NULL, "grain-grain restitution of a head-on impact"},
+    {"dem.e_gw", T_FLOAT, OFF(dem.e_gw), 0, 0, 1, 1, 0, 0, SEC_DEM, "-", NULL, "grain-plate restitution of a head-on impact"},
+    {"dem.mu_gg", T_FLOAT, OFF(dem.mu_gg), 0, 0, 10, 0, 0, 0, SEC_DEM, "-", NULL, "grain-grain Coulomb friction coefficient"},
+    {"dem.mu_gw", T_FLOAT, OFF(dem.mu_gw), 0, 0, 10, 0, 0, 0, SEC_DEM, "-", NULL, "grain-plate Coulomb friction coefficient"},
+    {"dem.g", T_FLOAT, OFF(dem.g), 0, 0, 1e4, 0, 0, 0, SEC_DEM, "m/s^2", NULL, "gravity"},
+    {"dem.dt_per_tc", T_FLOAT, OFF(dem.dt_per_tc), 0, 10, 1e5, 0, 0, 0, SEC_DEM, "steps per contact time", NULL,
+     "time step = t_c / dt_per_tc, t_c = Hertz contact time at the peak plate speed"},
+    {"dem.v0", T_FLOAT, OFF(dem.v0), 0, 0, 100, 0, 0, 0, SEC_DEM, "sigma f", NULL, "std of each initial velocity component"},
+    {"dem.skin", T_FLOAT, OFF(dem.skin), 0, 0, 1, 1, 0, 0, SEC_DEM, "sigma", NULL, "Verlet skin of the neighbour list"},
     {"dem.T_absorb", T_FLOAT, OFF(dem.T_absorb), 0, 0, 1e6, 1, 0, 0, SEC_DEM, "m (sigma f)^2", NULL,
-     "absorbing threshold: T below it until the end of the run (default 1e-6)"},
-    {"dem.seed", T_INT, OFF(dem.seed), 0, -1, 4294967295.0, 0, 0, 0, SEC_DEM, "-", NULL, "seed of the DEM run; -1 = run.seed (default -1)"},
+     "absorbing threshold: T below it until the end of the run"},
+    {"dem.seed", T_INT, OFF(dem.seed), 0, -1, 4294967295.0, 0, 0, 0, SEC_DEM, "-", NULL, "seed of the DEM run; -1 = run.seed"},
     {"dem.phase", T_BOOL, OFF(dem.phase), 0, 0, 0, 0, 0, 0, SEC_DEM, "-", NULL,
-     "compute vertical phases and the synchronization degree s (default true)"},
+     "compute vertical phases and the synchronization degree s"},
     /* kinetic theory */
-    {"theory.phi_min", T_FLOAT, OFF(theory.phi_min), 0, 0, PHI_HEX, 1, 1, 0, SEC_THEORY, "-", NULL, "first packing fraction (default 0.02)"},
-    {"theory.phi_max", T_FLOAT, OFF(theory.phi_max), 0, 0, PHI_HEX, 1, 1, 0, SEC_THEORY, "-", NULL, "last packing fraction (default 0.8)"},
-    {"theory.phi_step", T_FLOAT, OFF(theory.phi_step), 0, 0, 1, 1, 0, 0, SEC_THEORY, "-", NULL, "packing-fraction step (default 0.005)"},
-    {"theory.alpha", T_FLOAT, OFF(theory.alpha), 0, 0, 1, 0, 1, 0, SEC_THEORY, "-", NULL, "coefficient of restitution (default 0.95)"},
-    {"theory.delta", T_FLOAT, OFF(theory.delta), 0, 0, 1e6, 1, 0, 0, SEC_THEORY, "sigma/tau-hat", NULL, "velocity kick Delta (default 0.025)"},
-    {"theory.gamma", T_FLOAT, OFF(theory.gamma), 0, 0, 1e6, 0, 0, 0, SEC_THEORY, "1/tau-hat", NULL, "viscous drag rate (default 0.01)"},
-    {"theory.tau_s", T_FLOAT, OFF(theory.tau_s), 0, 0, BIG, 1, 0, 1, SEC_THEORY, "tau-hat", NULL, "synchronization time; \"inf\" allowed (default inf)"},
-    {"theory.m", T_FLOAT, OFF(theory.m), 0, 0, 1e12, 1, 0, 0, SEC_THEORY, "m", NULL, "grain mass (default 1)"},
-    {"theory.sigma", T_FLOAT, OFF(theory.sigma), 0, 0, 1e12, 1, 0, 0, SEC_THEORY, "sigma", NULL, "grain diameter (default 1)"},
+    {"theory.phi_min", T_FLOAT, OFF(theory.phi_min), 0, 0, PHI_HEX, 1, 1, 0, SEC_THEORY, "-", NULL, "first packing fraction"},
+    {"theory.phi_max", T_FLOAT, OFF(theory.phi_max), 0, 0, PHI_HEX, 1, 1, 0, SEC_THEORY, "-", NULL, "last packing fraction"},
+    {"theory.phi_step", T_FLOAT, OFF(theory.phi_step), 0, 0, 1, 1, 0, 0, SEC_THEORY, "-", NULL, "packing-fraction step"},
+    {"theory.alpha", T_FLOAT, OFF(theory.alpha), 0, 0, 1, 0, 1, 0, SEC_THEORY, "-", NULL, "coefficient of restitution"},
+    {"theory.delta", T_FLOAT, OFF(theory.delta), 0, 0, 1e6, 1, 0, 0, SEC_THEORY, "sigma/tau-hat", NULL, "velocity kick Delta"},
+    {"theory.gamma", T_FLOAT, OFF(theory.gamma), 0, 0, 1e6, 0, 0, 0, SEC_THEORY, "1/tau-hat", NULL, "viscous drag rate"},
+    {"theory.tau_s", T_FLOAT, OFF(theory.tau_s), 0, 0, BIG, 1, 0, 1, SEC_THEORY, "tau-hat", NULL, "synchronization time; \"inf\" allowed"},
+    {"theory.m", T_FLOAT, OFF(theory.m), 0, 0, 1e12, 1, 0, 0, SEC_THEORY, "m", NULL, "grain mass"},
+    {"theory.sigma", T_FLOAT, OFF(theory.sigma), 0, 0, 1e12, 1, 0, 0, SEC_THEORY, "sigma", NULL, "grain diameter"},
     /* outputs */
     {"output.hdf5", T_STRING, OFF(output.hdf5), SZ(output.hdf5), 0, 0, 0, 0, 0, SEC_ANY, "path", NULL,
-     "HDF5 results file, relative to -o DIR; \"\" = <label>.h5, \"none\" = no file (default \"\")"},
+     "HDF5 results file, relative to -o DIR; \"\" = <label>.h5, \"none\" = no file"},
     {"output.trajectory", T_BOOL, OFF(output.trajectory), 0, 0, 0, 0, 0, 0, SEC_ANY, "-", NULL,
-     "store an H5MD trajectory at frame times in the HDF5 file (default false)"},
+     "store an H5MD trajectory at frame times in the HDF5 file"},
     {"output.frame_dt", T_FLOAT, OFF(output.frame_dt), 0, 0, 1e12, 0, 0, 0, SEC_ANY, "engine time", NULL,
-     "interval between frames (trajectory, PNG, MP4); 0 = no frames (default 0)"},
+     "interval between frames (trajectory, PNG, MP4); 0 = no frames"},
     {"output.png", T_STRING, OFF(output.png), SZ(output.png), 0, 0, 0, 0, 0, SEC_ANY, "path prefix", NULL,
-     "PNG sequence prefix, e.g. \"frames/run\" gives frames/run_000000.png; \"\" = none (default \"\")"},
+     "PNG sequence prefix, e.g. \"frames/run\" gives frames/run_000000.png; \"\" = none"},
     {"output.mp4", T_STRING, OFF(output.mp4), SZ(output.mp4), 0, 0, 0, 0, 0, SEC_ANY, "path", NULL,
-     "H.264 MP4 movie file; \"\" = none (default \"\")"},
-    {"output.fps", T_FLOAT, OFF(output.fps), 0, 0, 240, 1, 0, 0, SEC_ANY, "frames/s", NULL, "movie frame rate (default 30)"},
-    {"output.crf", T_INT, OFF(output.crf), 0, 0, 51, 0, 0, 0, SEC_ANY, "-", NULL, "H.264 constant rate factor, lower = better (default 20)"},
+     "H.264 MP4 movie file; \"\" = none"},
+    {"output.fps", T_FLOAT, OFF(output.fps), 0, 0, 240, 1, 0, 0, SEC_ANY, "frames/s", NULL, "movie frame rate"},
+    {"output.crf", T_INT, OFF(output.crf), 0, 0, 51, 0, 0, 0, SEC_ANY, "-", NULL, "H.264 constant rate factor, lower = better"},
     {"output.preset", T_ENUM, OFF(output.preset), SZ(output.preset), 0, 0, 0, 0, 0, SEC_ANY, "-",
-     "ultrafast|superfast|veryfast|faster|fast|medium|slow|slower|veryslow", "x264 preset (default veryfast)"},
+     "ultrafast|superfast|veryfast|faster|fast|medium|slow|slower|veryslow", "x264 preset"},
     /* rendering */
     {"render.view", T_ENUM, OFF(render.view), SZ(render.view), 0, 0, 0, 0, 0, SEC_ANY, "-", "top|side|oblique",
-     "camera: top (x-y), side (x-z slab with plates), oblique perspective (default top)"},
+     "camera: top (x-y), side (x-z slab with plates), oblique perspective"},
     {"render.colour", T_ENUM, OFF(render.colour), SZ(render.colour), 0, 0, 0, 0, 0, SEC_ANY, "-", "energy|phase|sync|plain",
-     "grain colouring: horizontal kinetic energy, vertical phase (dem), synchronization state (cg), plain (default energy)"},
+     "grain colouring: horizontal kinetic energy, vertical phase (dem), synchronization state (cg), plain"},
     {"render.scale", T_ENUM, OFF(render.scale), SZ(render.scale), 0, 0, 0, 0, 0, SEC_ANY, "-", "log|linear",
-     "energy colour scale (default log)"},
+     "energy colour scale"},
     {"render.cmin", T_FLOAT, OFF(render.cmin), 0, 0, BIG, 0, 0, 0, SEC_ANY, "energy unit", NULL,
-     "lower end of the energy colour range; cmin >= cmax = automatic (default 0)"},
+     "lower end of the energy colour range; cmin >= cmax = automatic"},
     {"render.cmax", T_FLOAT, OFF(render.cmax), 0, 0, BIG, 0, 0, 0, SEC_ANY, "energy unit", NULL,
-     "upper end of the energy colour range (default 0 = automatic)"},
-    {"render.width", T_INT, OFF(render.width), 0, 16, 8192, 0, 0, 0, SEC_ANY, "pixels", NULL, "image width, even (default 1280)"},
-    {"render.height", T_INT, OFF(render.height), 0, 16, 8192, 0, 0, 0, SEC_ANY, "pixels", NULL, "image height, even (default 720)"},
+     "upper end of the energy colour range"},
+    {"render.width", T_INT, OFF(render.width), 0, 16, 8192, 0, 0, 0, SEC_ANY, "pixels", NULL, "image width, even"},
+    {"render.height", T_INT, OFF(render.height), 0, 16, 8192, 0, 0, 0, SEC_ANY, "pixels", NULL, "image height, even"},
     {"render.overlay", T_BOOL, OFF(render.overlay), 0, 0, 0, 0, 0, 0, SEC_ANY, "-", NULL,
-     "draw time, phi, T, label, scale bar and colour bar (default true)"},
+     "draw time, phi, T, label, scale bar and colour bar"},
 };
 static const int nfields = (int)(sizeof fields / sizeof fields[0]);
 
@@ -158,48 +162,52 @@ void vb_scene_defaults(vb_scene *sc, vb_engine_kind engine) {
     sc->run.transient = -1;
     sc->run.threads = 0;
 
-    sc->cg.N = 2000;
-    sc->cg.phi = 0.3;
-    sc->cg.alpha = 0.95;
-    sc->cg.delta = 0.025;
-    sc->cg.gamma = 0.01;
-    sc->cg.tau_s = INFINITY;
-    sc->cg.T0 = 0.01;
-    sc->cg.seed = -1;
-    sc->cg.last_coll = 0;
-    sc->cg.tc = 0;
+    /* the physical defaults are the engines' own (one source of truth) */
+    vb_cg_params cp = vb_cg_params_default();
+    sc->cg.N = cp.N;
+    sc->cg.phi = cp.phi;
+    sc->cg.alpha = cp.alpha;
+    sc->cg.delta = cp.delta;
+    sc->cg.gamma = cp.gamma;
+    sc->cg.tau_s = cp.tau_s;
+    sc->cg.T0 = cp.T0;
+    sc->cg.seed = -1; /* run.seed */
+    sc->cg.last_coll = cp.last_coll;
+    sc->cg.tc = cp.tc;
     strcpy(sc->cg.neighbour, "auto");
 
-    sc->dem.N = 1000;
-    sc->dem.phi = 0.3;
-    sc->dem.h = 1.88;
-    sc->dem.A = 0.105;
-    sc->dem.f = 53.0;
-    sc->dem.sigma = 2.5e-3;
-    sc->dem.m = 6.54e-5;
-    sc->dem.E = 2e11;
-    sc->dem.nu = 0.3;
-    sc->dem.e_gg = 0.9;
-    sc->dem.e_gw = 0.9;
-    sc->dem.mu_gg = 0.3;
-    sc->dem.mu_gw = 0.3;
-    sc->dem.g = 9.81;
-    sc->dem.dt_per_tc = 30;
-    sc->dem.v0 = 1.0;
-    sc->dem.skin = 0.1;
-    sc->dem.T_absorb = 1e-6;
-    sc->dem.seed = -1;
-    sc->dem.phase = 1;
+    vb_dem_params dp = vb_dem_params_default();
+    sc->dem.N = dp.N;
+    sc->dem.phi = dp.phi;
+    sc->dem.h = dp.h;
+    sc->dem.A = dp.A;
+    sc->dem.f = dp.f;
+    sc->dem.sigma = dp.sigma;
+    sc->dem.m = dp.m;
+    sc->dem.E = dp.E;
+    sc->dem.nu = dp.nu;
+    sc->dem.e_gg = dp.e_gg;
+    sc->dem.e_gw = dp.e_gw;
+    sc->dem.mu_gg = dp.mu_gg;
+    sc->dem.mu_gw = dp.mu_gw;
+    sc->dem.g = dp.g;
+    sc->dem.dt_per_tc = dp.dt_per_tc;
+    sc->dem.v0 = 1.0;  /* a hot start: the absorbing state is then reached, not started in */
+    sc->dem.skin = dp.skin;
+    sc->dem.T_absorb = dp.T_absorb;
+    sc->dem.seed = -1; /* run.seed */
+    sc->dem.phase = 1; /* scenes measure synchronization unless told not to */
 
-    sc->theory.phi_min = 0.02;
-    sc->theory.phi_max = 0.8;
-    sc->theory.phi_step = 0.005;
-    sc->theory.alpha = 0.95;
-    sc->theory.delta = 0.025;
-    sc->theory.gamma = 0.01;
-    sc->theory.tau_s = INFINITY;
-    sc->theory.m = 1;
-    sc->theory.sigma = 1;
+    vb_theory_params tp = vb_theory_params_default();
+    sc->theory.phi_min = tp.phi_min;
+    sc->theory.phi_max = tp.phi_max;
+    sc->theory.phi_step = tp.phi_step;
+    sc->theory.alpha = tp.alpha;
+    sc->theory.delta = tp.delta;
+    sc->theory.gamma = tp.gamma;
+    sc->theory.tau_s = tp.tau_s;
+    sc->theory.m = tp.m;
+    sc->theory.sigma = tp.sigma;
 
     sc->output.fps = 30;
     sc->output.crf = 20;
@@ -767,12 +775,14 @@ int vb_scene_validate(const vb_scene *sc, vb_scene_errors *e) {
                                  "inelastic collapse");
     }
     if (sc->engine == VB_ENGINE_DEM) {
-        double L = sqrt(M_PI * (double)sc->dem.N / (4.0 * sc->dem.phi));
-        if (L < 3.0)
-            add_err(e, "dem.N = %ld with dem.phi = %g: box side L = sqrt(pi N / (4 phi)) = %.3g sigma; must be at least 3 sigma "
-                    "(more grains or lower phi)", sc->dem.N, sc->dem.phi, L);
-        if (2 * sc->dem.A >= 10.0)
-            add_err(e, "dem.A = %g: must be below 5 sigma", sc->dem.A);
+        /* the cell grid of the neighbour search needs three cells of 1 + skin per side */
+        double L = sqrt(M_PI * (double)sc->dem.N / (4.0 * sc->dem.phi)), Lmin = 3.0 * (1.0 + sc->dem.skin);
+        if (L < Lmin)
+            add_err(e, "dem.N = %ld with dem.phi = %g: box side L = sqrt(pi N / (4 phi)) = %.3g sigma; must be at least "
+                    "3 (1 + dem.skin) = %.3g sigma (more grains or lower phi)", sc->dem.N, sc->dem.phi, L, Lmin);
+        if (sc->dem.A == 0)
+            add_err(e, "dem.A = 0: the time step is set from the Hertz contact time at the peak plate speed 2 pi A f, "
+                    "which is 0; use dem.A > 0 (sigma)");
     }
     if (sc->engine == VB_ENGINE_THEORY) {
         const vb_scene_theory *t = &sc->theory;
@@ -1013,6 +1023,10 @@ void vb_scene_help(FILE *out) {
           "states an SI unit.\n\n",
           out);
     const char *cur = "";
+    vb_scene def[3];
+    vb_scene_defaults(&def[0], VB_ENGINE_CG);
+    vb_scene_defaults(&def[1], VB_ENGINE_DEM);
+    vb_scene_defaults(&def[2], VB_ENGINE_THEORY);
     for (int i = 0; i < nfields; i++) {
         const field *f = &fields[i];
         const char *dot = strchr(f->key, '.');
@@ -1023,6 +1037,24 @@ void vb_scene_help(FILE *out) {
         char r[200];
         describe_range(f, r, sizeof r);
         if (f->type == T_STRING) snprintf(r, sizeof r, "a string");
-        fprintf(out, "  %-20s %s\n  %-20s   %s; unit: %s\n", f->key, f->doc, "", r, f->unit);
+        /* the default, from the defaults scene of the key's engine (cg and dem when they differ) */
+        char d[160];
+        FILE *m = fmemopen(d, sizeof d, "w");
+        if (m) {
+            int k = f->sec == SEC_DEM ? 1 : f->sec == SEC_THEORY ? 2 : 0;
+            write_value(m, &def[k], f);
+            if (f->sec == SEC_ANY && f->type != T_STRING && f->type != T_ENUM &&
+                load_number(&def[0], f) != load_number(&def[1], f)) {
+                fputs(" (cg), ", m);
+                write_value(m, &def[1], f);
+                fputs(" (dem)", m);
+            }
+            fputc('\0', m);
+            fclose(m);
+            d[sizeof d - 1] = '\0';
+        } else {
+            d[0] = '\0';
+        }
+        fprintf(out, "  %-20s %s\n  %-20s   %s; unit: %s; default %s\n", f->key, f->doc, "", r, f->unit, d);
     }
 }

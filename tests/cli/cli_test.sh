@@ -70,7 +70,7 @@ output = { hdf5 = "res.h5"; };
 CFG
     expect_status 2 "$vibro" run bad.cfg -o outdir
     expect_err "bad.cfg:3: dem.h = 2.4: must be a number in (1, 2) (unit: sigma)"
-    expect_err "dem.A = -0.1: must be a number in [0, 10] (unit: sigma)"
+    expect_err "dem.A = -0.1: must be a number in [0, 1] (unit: sigma)"
     expect_err "dem.restitution: unknown key"
     expect_err "3 errors in scene bad.cfg; nothing was run or written"
     [ -e outdir ] && { echo "FAIL: output directory created"; fail=1; }

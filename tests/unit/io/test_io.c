@@ -51,8 +51,8 @@ static void scene_errors_all_reported(void) {
                  "output = { mp4 = \"movie.avi\"; };\n",
                  &e);
     CHECK(n == 7); /* the six above, plus output.frame_dt = 0 with a movie asked for */
-    CHECK_STR_CONTAINS(find_msg(&e, "cg.N"), "t.cfg:2: cg.N = 2.5: must be an integer in [2, 100000000] (unit: disks)");
-    CHECK_STR_CONTAINS(find_msg(&e, "cg.phi"), "must be a number in (0, 0.9068996821)");
+    CHECK_STR_CONTAINS(find_msg(&e, "cg.N"), "t.cfg:2: cg.N = 2.5: must be an integer in [2, 1000000] (unit: disks)");
+    CHECK_STR_CONTAINS(find_msg(&e, "cg.phi"), "must be a number in (0, 0.8]");
     CHECK_STR_CONTAINS(find_msg(&e, "aplha"), "t.cfg:3: cg.aplha: unknown key; did you mean 'cg.alpha'?");
     CHECK_STR_CONTAINS(find_msg(&e, "cg.gamma"), "wrong type");
     CHECK_STR_CONTAINS(find_msg(&e, "dem.h"), "key of engine 'dem', but this scene's engine is 'cg'");
@@ -66,7 +66,7 @@ static void scene_dem_ranges(void) {
     CHECK_STR_CONTAINS(find_msg(&e, "dem.h"), "dem.h = 2: must be a number in (1, 2) (unit: sigma)");
     CHECK_STR_CONTAINS(find_msg(&e, "dem.e_gg"), "(0, 1]");
     CHECK(load(&sc, "engine = \"dem\"; dem = { N = 3; phi = 0.5; };", &e) == 1);
-    CHECK_STR_CONTAINS(find_msg(&e, "box side"), "at least 3 sigma");
+    CHECK_STR_CONTAINS(find_msg(&e, "box side"), "must be at least 3 (1 + dem.skin) = 3.3 sigma");
     CHECK(load(&sc, "engine = \"wobble\";", &e) >= 1);
     CHECK_STR_CONTAINS(find_msg(&e, "engine"), "must be one of \"cg\", \"dem\", \"theory\"");
     CHECK(load(&sc, "engine = \"cg\"; cg = { N = 10 ", &e) == 1);

@@ -145,6 +145,38 @@ CFG
     h5dump -a /results/status long.h5 | grep -q '"interrupted"' || { echo "FAIL: /results/status is not interrupted"; h5dump -A long.h5 | head -40; fail=1; }
     h5dump -d /timeseries/T long.h5 > /dev/null || { echo "FAIL: /timeseries/T unreadable"; fail=1; }
     ;;
+  two_engine_movie)
+    # one side-by-side movie of a cg panel and a dem panel, both cooling (energy colouring on a
+    # fixed range): the movie has duration / frame_dt + 1 frames and both halves darken
+    cat > dem_panel.cfg <<'CFG'
+engine = "dem";
+run = { duration = 20.0; sample_dt = 0.25; seed = 3; };
+dem = { N = 150; phi = 0.05; E = 2e8; v0 = 0.7; phase = false; };
+CFG
+    cat > movie.cfg <<'CFG'
+engine = "cg";
+run = { duration = 20.0; sample_dt = 0.5; label = "both"; seed = 5; };
+cg = { N = 300; phi = 0.03; gamma = 0.2; T0 = 0.05; };
+output = { mp4 = "both.mp4"; frame_dt = 1.0; fps = 10.0; crf = 18; };
+render = { colour = "energy"; scale = "log"; cmin = 1e-5; cmax = 0.5; width = 640; height = 320; overlay = false; };
+panels = ( { name = "cg_part"; label = "cg"; },
+           { name = "dem_part"; label = "dem"; scene = "dem_panel.cfg"; } );
+CFG
+    expect_status 0 "$vibro" run movie.cfg --quiet
+    for f in both.mp4 both.h5 cg_part.h5 dem_part.h5; do [ -f $f ] || { echo "FAIL: $f missing"; fail=1; }; done
+    nf=$(ffprobe -v error -count_frames -select_streams v:0 -show_entries stream=nb_read_frames -of csv=p=0 both.mp4)
+    [ "$nf" = "21" ] || { echo "FAIL: both.mp4 has '$nf' frames, expected 21"; fail=1; }
+    size=$(ffprobe -v error -select_streams v:0 -show_entries stream=width,height -of csv=p=0 both.mp4)
+    [ "$size" = "640,320" ] || { echo "FAIL: both.mp4 is $size, expected 640,320"; fail=1; }
+    # mean luma of each half of every frame, as one byte per frame (ffmpeg scales each half to 1x1)
+    for half in 0 1; do
+      ffmpeg -v error -i both.mp4 -vf "crop=iw/2:ih:$half*iw/2:0,scale=1:1:flags=area" -f rawvideo -pix_fmt gray - > luma$half.bin
+      first=$(od -An -tu1 -N1 luma$half.bin | tr -d ' ')
+      last=$(od -An -tu1 -j20 -N1 luma$half.bin | tr -d ' ')
+      [ "$last" -lt "$first" ] || { echo "FAIL: panel $half does not darken: first luma $first, last $last"; fail=1; }
+    done
+    rm -f luma0.bin luma1.bin
+    ;;
   *) echo "unknown case $case_name"; exit 2 ;;
 esac
 exit $fail

@@ -2,8 +2,9 @@
  * 1920x1080 and 1280x720 in the top and side views, PNG write time, MP4 encode rate, and the
  * render + encode pipeline. Prints CSV on stdout:
  *   case,width,height,grains,frames,wall_ms_per_frame,fps,cpu_ms_per_frame
- * Usage: bench_render [frames (default 40)] [--quick]. The machine is shared: compare rows of one
- * run, not runs. */
+ * Usage: bench_render [frames (default 40)]. Each row is the fastest of REPEAT timed batches of
+ * `frames` frames (the machine is shared, and other jobs only ever slow a batch down); compare
+ * rows of one run, not runs. */
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -18,7 +19,17 @@
 #include "vibro/render.h"
 #include "vibro/video.h"
 
-enum { GRAINS = 20000 };
+enum { GRAINS = 20000, REPEAT = 3 };
+
+/* Fastest batch so far (wall time) with its CPU time. */
+typedef struct best { double wall, cpu; } best;
+
+static void keep(best *b, double wall, double cpu) {
+    if (b->wall == 0.0 || wall < b->wall) {
+        b->wall = wall;
+        b->cpu = cpu;
+    }
+}
 
 static double cpu_time(void) {
     struct timespec ts;
@@ -62,12 +73,16 @@ static void bench_view(const char *name, vb_frame *f, int w, int h, vb_view view
     vb_image *img = vb_image_create(w, h);
     for (int i = 0; i < 3; i++) /* warm-up: shader compilation and first allocations */
         if (vb_render_frame(r, f, img, &e)) die(&e);
-    double t0 = vb_wall_time(), c0 = cpu_time();
-    for (int i = 0; i < frames; i++) {
-        drift(f, 0.01);
-        if (vb_render_frame(r, f, img, &e)) die(&e);
+    best b = {0, 0};
+    for (int rep = 0; rep < REPEAT; rep++) {
+        double t0 = vb_wall_time(), c0 = cpu_time();
+        for (int i = 0; i < frames; i++) {
+            drift(f, 0.01);
+            if (vb_render_frame(r, f, img, &e)) die(&e);
+        }
+        keep(&b, vb_wall_time() - t0, cpu_time() - c0);
     }
-    row(name, w, h, (int)f->n, frames, vb_wall_time() - t0, cpu_time() - c0);
+    row(name, w, h, (int)f->n, frames, b.wall, b.cpu);
     vb_image_destroy(img);
     vb_render_destroy(r);
 }
@@ -90,6 +105,13 @@ int main(int argc, char **argv) {
     vb_frame *cg = synth_frame(VB_FRAME_CG, GRAINS, 0.45, 0.8, 5);
     vb_frame *dem = synth_frame(VB_FRAME_DEM, GRAINS, 0.45, 0.8, 6);
     if (!cg || !dem) return 1;
+    {
+        /* No GL before the fork in bench_untuned: a forked child cannot use llvmpipe's threads. */
+        double load[3] = {0, 0, 0};
+        getloadavg(load, 3);
+        printf("# %ld cpus; load average at start %.2f %.2f %.2f\n", sysconf(_SC_NPROCESSORS_ONLN), load[0], load[1],
+               load[2]);
+    }
     printf("case,width,height,grains,frames,wall_ms_per_frame,fps,cpu_ms_per_frame\n");
     fflush(stdout); /* before fork: the child must not print the buffered header again */
     bench_untuned(dem, frames);
@@ -116,12 +138,16 @@ int main(int argc, char **argv) {
     char path[256];
     {
         int n = frames / 2 > 4 ? frames / 2 : 4;
-        double t0 = vb_wall_time(), c0 = cpu_time();
-        for (int i = 0; i < n; i++) {
-            snprintf(path, sizeof path, "%s/f_%06d.png", dir, i);
-            if (vb_png_write(path, seq[i % NSEQ], NULL, 0, 1, &e)) die(&e);
+        best b = {0, 0};
+        for (int rep = 0; rep < REPEAT; rep++) {
+            double t0 = vb_wall_time(), c0 = cpu_time();
+            for (int i = 0; i < n; i++) {
+                snprintf(path, sizeof path, "%s/f_%06d.png", dir, i);
+                if (vb_png_write(path, seq[i % NSEQ], NULL, 0, 1, &e)) die(&e);
+            }
+            keep(&b, vb_wall_time() - t0, cpu_time() - c0);
         }
-        row("png_write_level1", W, H, GRAINS, n, vb_wall_time() - t0, cpu_time() - c0);
+        row("png_write_level1", W, H, GRAINS, n, b.wall, b.cpu);
         for (int i = 0; i < n; i++) {
             snprintf(path, sizeof path, "%s/f_%06d.png", dir, i);
             unlink(path);
@@ -129,6 +155,9 @@ int main(int argc, char **argv) {
     }
     static const char *presets[3] = {"veryfast", "superfast", "ultrafast"};
     for (int k = 0; k < 3; k++) {
+      best b = {0, 0};
+      int n = frames * 2;
+      for (int rep = 0; rep < REPEAT; rep++) {
         vb_mp4_params mp = vb_mp4_params_default();
         snprintf(path, sizeof path, "%s/enc.mp4", dir);
         mp.path = path;
@@ -137,36 +166,48 @@ int main(int argc, char **argv) {
         mp.preset = presets[k];
         vb_mp4 *m = vb_mp4_open(&mp, &e);
         if (!m) die(&e);
-        int n = frames * 2;
         double t0 = vb_wall_time(), c0 = cpu_time();
         for (int i = 0; i < n; i++)
             if (vb_mp4_write(m, seq[i % NSEQ], &e)) die(&e);
         if (vb_mp4_close(m, 0, &e)) die(&e);
-        char name[64];
-        snprintf(name, sizeof name, "mp4_encode_%s_crf20", presets[k]);
-        row(name, W, H, GRAINS, n, vb_wall_time() - t0, cpu_time() - c0);
+        keep(&b, vb_wall_time() - t0, cpu_time() - c0);
         unlink(path);
+      }
+      char name[64];
+      snprintf(name, sizeof name, "mp4_encode_%s_crf20", presets[k]);
+      row(name, W, H, GRAINS, n, b.wall, b.cpu);
     }
-    {
-        vb_writer_params wp = vb_writer_params_default();
-        snprintf(path, sizeof path, "%s/pipe.mp4", dir);
-        wp.mp4_path = path;
-        vb_writer *w = vb_writer_open(&wp, W, H, &e);
-        if (!w) die(&e);
-        vb_image *img = vb_image_create(W, H);
+    for (int k = 0; k < 2; k++) {
+        /* Render in this thread, encode in the writer's thread (as the frame sink does). */
+        best b = {0, 0};
         int n = frames * 2;
-        double t0 = vb_wall_time(), c0 = cpu_time();
-        for (int i = 0; i < n; i++) {
-            drift(cg, 0.05);
-            if (vb_render_frame(r, cg, img, &e)) die(&e);
-            if (vb_writer_push(w, img, &e)) die(&e);
+        vb_image *img = vb_image_create(W, H);
+        for (int rep = 0; rep < REPEAT; rep++) {
+            vb_writer_params wp = vb_writer_params_default();
+            snprintf(path, sizeof path, "%s/pipe.mp4", dir);
+            wp.mp4_path = path;
+            wp.mp4.preset = presets[2 * k];
+            vb_writer *w = vb_writer_open(&wp, W, H, &e);
+            if (!w) die(&e);
+            double t0 = vb_wall_time(), c0 = cpu_time();
+            for (int i = 0; i < n; i++) {
+                drift(cg, 0.05);
+                if (vb_render_frame(r, cg, img, &e)) die(&e);
+                if (vb_writer_push(w, img, &e)) die(&e);
+            }
+            if (vb_writer_close(w, 0, &e)) die(&e);
+            keep(&b, vb_wall_time() - t0, cpu_time() - c0);
+            unlink(path);
         }
-        if (vb_writer_close(w, 0, &e)) die(&e);
-        row("pipeline_top_cg_render_mp4", W, H, GRAINS, n, vb_wall_time() - t0, cpu_time() - c0);
-        unlink(path);
+        char name[64];
+        snprintf(name, sizeof name, "pipeline_top_cg_render_mp4_%s", presets[2 * k]);
+        row(name, W, H, GRAINS, n, b.wall, b.cpu);
         vb_image_destroy(img);
     }
     rmdir(dir);
+    double load[3] = {0, 0, 0};
+    getloadavg(load, 3);
+    printf("# %s; load average at end %.2f %.2f %.2f\n", vb_render_gl_info(r), load[0], load[1], load[2]);
     for (int i = 0; i < NSEQ; i++) vb_image_destroy(seq[i]);
     vb_render_destroy(r);
     vb_frame_destroy(cg);

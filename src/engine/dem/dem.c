@@ -38,6 +38,13 @@
 #include <stdlib.h>
 #include <string.h>
 #include <gsl/gsl_rng.h>
+#include <sched.h>
+#include <stdatomic.h>
+#ifdef __linux__
+#include <linux/futex.h>
+#include <sys/syscall.h>
+#include <unistd.h>
+#endif
 #ifdef _OPENMP
 #include <omp.h>
 #endif
@@ -823,8 +830,74 @@ static void chunk_lists(vb_dem *w, int tid) {
     }
 }
 
-/* Run nsteps steps in one parallel region. Returns VB_OK or VB_ERR_RUNTIME (err filled). */
-static int run_chunk(vb_dem *w, long nsteps, vb_err *err) {
+/* ---------------------------------------------------------------- barrier */
+
+/* Barrier of the step loop. OpenMP's own barrier spins (libgomp: up to GOMP_SPINCOUNT, 3e5
+ * polls by default unless OMP_WAIT_POLICY=passive) before it sleeps; on a machine with more
+ * runnable threads than cores the spinning thread holds a core its partner needs, and a step
+ * of a few tens of microseconds then costs a scheduler time slice (measured: 2 threads at
+ * N = 1000 ran 20-40x slower than 1). This one polls for an adaptive number of rounds, doubled
+ * after a wait the polling caught and halved after one it missed (within [BARRIER_SPIN_MIN,
+ * BARRIER_SPIN_MAX] pause instructions: up to ~100 us when both threads have a core, a few
+ * polls when they do not), then sleeps on a futex (Linux; elsewhere it yields). Generation
+ * counting: the last thread to arrive resets the count and bumps the generation; sequentially
+ * consistent atomics order the sleeper count against the generation (no lost wake-up), and
+ * the generation's release / acquire publishes every write made before the barrier. The spin
+ * budget is a heuristic only: it changes timing, never results. */
+enum { BARRIER_SPIN_MIN = 8, BARRIER_SPIN_START = 256, BARRIER_SPIN_MAX = 1 << 14 };
+
+static void barrier_init(dem_barrier *b, int n) {
+    atomic_init(&b->count, 0);
+    atomic_init(&b->gen, 0u);
+    atomic_init(&b->sleepers, 0);
+    atomic_init(&b->spin, (int)BARRIER_SPIN_START);
+    b->n = n;
+}
+
+static inline void cpu_relax(void) {
+#if defined(__x86_64__) || defined(__i386__)
+    __builtin_ia32_pause();
+#endif
+}
+
+static void barrier_wait(dem_barrier *b) {
+    if (b->n <= 1) return;
+    unsigned g = atomic_load(&b->gen);
+    if (atomic_fetch_add(&b->count, 1) == b->n - 1) {
+        atomic_store(&b->count, 0);
+        atomic_fetch_add(&b->gen, 1u);
+        if (atomic_load(&b->sleepers) > 0) {
+#ifdef __linux__
+            syscall(SYS_futex, (unsigned *)&b->gen, FUTEX_WAKE_PRIVATE, INT_MAX, NULL, NULL, 0);
+#endif
+        }
+        return;
+    }
+    int budget = atomic_load_explicit(&b->spin, memory_order_relaxed);
+    for (int k = 0; k < budget; k++) {
+        if (atomic_load_explicit(&b->gen, memory_order_acquire) != g) {
+            if (budget < BARRIER_SPIN_MAX)
+                atomic_store_explicit(&b->spin, 2 * budget < BARRIER_SPIN_MAX ? 2 * budget : BARRIER_SPIN_MAX,
+                                      memory_order_relaxed);
+            return;
+        }
+        cpu_relax();
+    }
+    atomic_store_explicit(&b->spin, budget / 2 > BARRIER_SPIN_MIN ? budget / 2 : BARRIER_SPIN_MIN, memory_order_relaxed);
+    atomic_fetch_add(&b->sleepers, 1);
+    while (atomic_load(&b->gen) == g) {
+#ifdef __linux__
+        syscall(SYS_futex, (unsigned *)&b->gen, FUTEX_WAIT_PRIVATE, g, NULL, NULL, 0);
+#else
+        sched_yield();
+#endif
+    }
+    atomic_fetch_sub(&b->sleepers, 1);
+}
+
+/* Run nsteps steps in one parallel region of w->nthreads threads. Returns VB_OK or
+ * VB_ERR_RUNTIME (err filled). */
+static int run_chunk_team(vb_dem *w, long nsteps, vb_err *err) {
     int nt = w->nthreads;
     size_t n = w->n;
     double zlim = 0.5 * w->h + 0.5; /* centre beyond a plate's surface plus a radius: escaped */
@@ -835,61 +908,80 @@ static int run_chunk(vb_dem *w, long nsteps, vb_err *err) {
     if (slots_reserve(w) != 0) return vb_err_set(err, VB_ERR_RUNTIME, "DEM: out of memory");
     for (int t = 0; t < nt; t++) w->slots[t].bad = LONG_MAX;
 
+    dem_barrier bar;
+    barrier_init(&bar, nt);
+    int team_ok = 1;
+
+    /* One parallel region per chunk and two barriers per step (positions complete before the
+     * pair forces; pair forces complete before the kicks). Every flag read after a barrier is
+     * written by its owner only after the next barrier, so all threads take the same branch. */
 #pragma omp parallel num_threads(nt)
     {
 #ifdef _OPENMP
         int tid = omp_get_thread_num();
+        if (omp_get_num_threads() != nt) {
+#pragma omp atomic write
+            team_ok = 0;
+        }
 #else
         int tid = 0;
 #endif
-        dem_slot *ts = &w->slots[tid];
-        size_t g0 = n * (size_t)tid / (size_t)nt, g1 = n * (size_t)(tid + 1) / (size_t)nt;
-        chunk_lists(w, tid);
+        /* a short team (thread limit) would wait forever on the barrier: checked by all */
 #pragma omp barrier
-        for (long s = 0; s < nsteps; s++) {
-            long stepn = w->step + s + 1;
-            double zb, vw;
-            plate_at(w, stepn, &zb, &vw);
-            ts->flag = grain_phase(w, ts, g0, g1, zb, vw, zlim);
-#pragma omp barrier
-            int any = 0;
-            for (int t = 0; t < nt; t++) any |= w->slots[t].flag;
-            if (any & DEM_FLAG_ERR) {
-#pragma omp single
-                {
-                    long bad = find_escaped(w, zb, zlim);
-                    if (bad >= 0) {
-                        fail = 1;
-                        fail_kind = BAD_NAN;
-                        fail_idx = bad;
-                        fail_step = stepn;
-                        fail_val = w->z[bad];
+        int go;
+#pragma omp atomic read
+        go = team_ok;
+        if (go) {
+            dem_slot *ts = &w->slots[tid];
+            size_t g0 = n * (size_t)tid / (size_t)nt, g1 = n * (size_t)(tid + 1) / (size_t)nt;
+            chunk_lists(w, tid);
+            barrier_wait(&bar);
+            for (long s = 0; s < nsteps; s++) {
+                long stepn = w->step + s + 1;
+                double zb, vw;
+                plate_at(w, stepn, &zb, &vw);
+                ts->flag = grain_phase(w, ts, g0, g1, zb, vw, zlim);
+                barrier_wait(&bar);
+                int any = 0;
+                for (int t = 0; t < nt; t++) any |= w->slots[t].flag;
+                if (any & DEM_FLAG_ERR) {
+                    if (tid == 0) {
+                        long bad = find_escaped(w, zb, zlim);
+                        if (bad >= 0) {
+                            fail = 1;
+                            fail_kind = BAD_NAN;
+                            fail_idx = bad;
+                            fail_step = stepn;
+                            fail_val = w->z[bad];
+                        }
                     }
+                    break; /* plate overlaps are resolved after the region */
                 }
-                break; /* plate overlaps are resolved after the region */
-            }
-            if (any & DEM_FLAG_MOVED) {
-#pragma omp single
-                {
-                    if (rebuild(w) != 0 || slots_reserve(w) != 0) {
+                if (any & DEM_FLAG_MOVED) {
+                    if (tid == 0 && (rebuild(w) != 0 || slots_reserve(w) != 0)) {
                         fail = 1;
                         rebuild_fail = 1;
                     }
+                    barrier_wait(&bar);
+                    if (rebuild_fail) break;
                 }
-                if (fail) break;
+                size_t np = w->pairs.n;
+                size_t k0 = np * (size_t)tid / (size_t)nt, k1 = np * (size_t)(tid + 1) / (size_t)nt;
+                ts->nact = 0;
+                for (size_t k = k0; k < k1; k++)
+                    if (pair_force(w, k, ts)) ts->act[ts->nact++] = (int)k;
+                ts->pflag = ts->bad != LONG_MAX;
+                barrier_wait(&bar);
+                int perr = 0;
+                for (int t = 0; t < nt; t++) perr |= w->slots[t].pflag;
+                if (perr) break;
+                if (tid == 0) done = s + 1;
             }
-            size_t np = w->pairs.n;
-            size_t k0 = np * (size_t)tid / (size_t)nt, k1 = np * (size_t)(tid + 1) / (size_t)nt;
-            ts->nact = 0;
-            for (size_t k = k0; k < k1; k++)
-                if (pair_force(w, k, ts)) ts->act[ts->nact++] = (int)k;
-#pragma omp barrier
-            int perr = 0;
-            for (int t = 0; t < nt; t++) perr |= w->slots[t].bad != LONG_MAX;
-            if (perr) break;
-            if (tid == 0) done = s + 1;
         }
     }
+    if (!team_ok)
+        return vb_err_set(err, VB_ERR_RUNTIME, "DEM: OpenMP gave fewer than the %d threads asked for (OMP_THREAD_LIMIT?); "
+                          "set dem threads (run.threads) lower", nt);
     if (!fail) {
         /* a plate or pair error: plates first, then the lowest index */
         long best = LONG_MAX;
@@ -951,6 +1043,21 @@ static int run_chunk(vb_dem *w, long nsteps, vb_err *err) {
                       "DEM step %ld (t = %.6f periods): grain %ld escaped the plates or is not finite (z = %g sigma); "
                       "state restored to the last good checkpoint at t = %.6f periods",
                       fail_step, t, fail_idx, fail_val, vb_dem_time(w));
+}
+
+/* Run nsteps steps (one parallel region). */
+static int run_chunk(vb_dem *w, long nsteps, vb_err *err) {
+#ifdef _OPENMP
+    /* called from inside a parallel region beyond the nesting limit: a team of one (the
+     * results do not depend on the thread count) */
+    int nt_saved = w->nthreads;
+    if (nt_saved > 1 && omp_get_active_level() >= omp_get_max_active_levels()) w->nthreads = 1;
+    int st = run_chunk_team(w, nsteps, err);
+    w->nthreads = nt_saved;
+    return st;
+#else
+    return run_chunk_team(w, nsteps, err);
+#endif
 }
 
 int vb_dem_step(vb_dem *w, long nsteps, vb_err *err) {
@@ -1050,10 +1157,17 @@ vb_dem *vb_dem_create(const vb_dem_params *p, vb_err *err) {
     if (p->threads > 0) {
         w->nthreads = p->threads;
     } else {
-        /* automatic: all cores, but at least AUTO_GRAINS_PER_THREAD grains each, since a step
-         * of a small cell is shorter than the two barriers a thread costs per step */
+        /* automatic: the cores other processes leave idle (1-minute load average), but at least
+         * AUTO_GRAINS_PER_THREAD grains each, since a step of a small cell is shorter than the
+         * two barriers a thread costs per step; threads beyond the idle cores wait for time
+         * slices at every barrier (results do not depend on the count, only the speed does) */
         long by_size = (p->N + AUTO_GRAINS_PER_THREAD - 1) / AUTO_GRAINS_PER_THREAD;
         int maxt = omp_get_max_threads();
+        double load;
+        if (getloadavg(&load, 1) == 1 && load >= 0) {
+            double idle = floor((double)omp_get_num_procs() - load + 0.5);
+            if (idle < (double)maxt) maxt = idle < 1 ? 1 : (int)idle;
+        }
         w->nthreads = by_size < maxt ? (int)by_size : maxt;
     }
 #else

@@ -4,6 +4,7 @@
 
 #include "vibro/dem.h"
 
+#include <stdatomic.h>
 #include <gsl/gsl_rng.h>
 
 /* Per-grain double fields, one array each (structure of arrays), all in one block so that a
@@ -41,7 +42,8 @@ typedef struct dem_pairs {
 /* One thread's counters and error reports, padded against false sharing. */
 typedef struct dem_slot {
     long ncoll, nimp_floor, nimp_ceil;
-    int flag;                 /* DEM_FLAG_* */
+    int flag;                 /* DEM_FLAG_* of the grain phase */
+    int pflag;                /* an error found in the pair phase */
     long bad;                 /* lowest grain / pair index with an error */
     int bad_kind;
     double bad_val;
@@ -55,6 +57,15 @@ typedef struct dem_slot {
 } dem_slot;
 
 enum { DEM_FLAG_MOVED = 1, DEM_FLAG_ERR = 2 };
+
+/* Barrier of the threads of a step (dem.c). */
+typedef struct dem_barrier {
+    _Atomic int count;
+    _Atomic unsigned gen;
+    _Atomic int sleepers;
+    _Atomic int spin;         /* current polling budget (heuristic) */
+    int n;
+} dem_barrier;
 enum { BAD_NONE, BAD_FLOOR, BAD_CEIL, BAD_NAN, BAD_PAIR };
 
 typedef struct dem_checkpoint {

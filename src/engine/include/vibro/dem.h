@@ -47,7 +47,8 @@ typedef struct vb_dem_params {
     double max_overlap; ///< largest overlap tolerated before the run fails, sigma; default 0.02
     double T_absorb;    ///< absorbing threshold on T, m (sigma f)^2; default 1e-6
     long seed;          ///< random seed of the initial state; default 1
-    int threads;        ///< OpenMP threads of the step; 0 = automatic (all cores, >= 2000 grains each); default 0
+    int threads;        ///< OpenMP threads of the step; 0 = automatic (the cores the 1-minute load
+                        ///< average leaves idle, >= 2000 grains each, at least 1); default 0
     int phase;          ///< compute vertical phases (frame phase[], sync measures); default 0
 } vb_dem_params;
 

@@ -50,12 +50,13 @@ case "$mode" in
     (cd build && ctest --output-on-failure -j "$jobs" --timeout 1500)
     build build-asan -DVIBRO_SANITIZE=ON -DVIBRO_BENCH=OFF
     (cd build-asan && ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1 \
+       LSAN_OPTIONS=suppressions=$here/tests/lsan.supp:print_suppressions=0 \
        ctest --output-on-failure -j "$jobs" -L unit --timeout 1500)
     # a short libFuzzer run of the scene parser (the full campaign: tests/fuzz/README.md)
     CC=clang cmake -S . -B build-fuzz -DVIBRO_FUZZ=ON -DVIBRO_RENDER=OFF -DVIBRO_TESTS=OFF -DVIBRO_BENCH=OFF -DVIBRO_WERROR=ON
     cmake --build build-fuzz -j "$jobs" --target fuzz_scene
     rm -rf build-fuzz/corpus && cp -r tests/fuzz/corpus build-fuzz/corpus
-    LSAN_OPTIONS=suppressions=$here/tests/fuzz/lsan.supp \
+    LSAN_OPTIONS=suppressions=$here/tests/lsan.supp \
       ./build-fuzz/tests/fuzz/fuzz_scene -max_total_time=60 -timeout=5 build-fuzz/corpus ;;
   bench)
     build build

@@ -80,7 +80,9 @@ int vb_check_outputs(const vb_scene *sc, const vb_run_opts *o, vb_err *err) {
         char first[700];
         snprintf(first, sizeof first, "%s_000000.png", sc->output.png);
         vb_join_path(p, sizeof p, o->out_dir, first);
-        if (check_one(p, o, err)) return err->code;
+        /* the sequence's directory is created when missing: only an existing first frame counts */
+        if (!o->force && stat(p, &st) == 0)
+            return vb_err_set(err, VB_ERR_INPUT, "%s: output exists; use --force to overwrite it", p);
     }
     return VB_OK;
 }

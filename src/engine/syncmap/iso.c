@@ -2,6 +2,10 @@
  *
  * Contact law: the DEM engine's grain-plate normal force, Hertz with Tsuji damping,
  *   F = K d^(3/2) - G d^(1/4) v_n,  F >= 0   (Tsuji, Tanaka & Ishida 1992; m = 1),
+ * where, as in the engine, v_n is the predicted full-step velocity v* = vh + a_c dt / 2 - g dt / 2
+ * (vh the half-step velocity after this step's kicks, a_c the contact acceleration of that kick)
+ * and on the first step of a contact d^(1/4) is replaced by its mean over the kick interval from
+ * the interpolated onset (vb_dem_onset_mean),
  * with K, the calibrated damping c (G = c sqrt(K)) and the time step read from a one-grain DEM
  * cell built from the same parameters, so the constants are the engine's by construction. The
  * plates are flat and there is no horizontal motion, so the Mindlin tangential force and the
@@ -9,7 +13,7 @@
  *
  * Time grid: the engine's, t = step / spp, plate phase reduced with integers (exact over long
  * runs). During a contact the grain takes the engine's leapfrog steps, operation for operation
- * (contact kick, gravity kick, drift, force at the new position from the half-step velocity),
+ * (contact kick, gravity kick, drift, force at the new position from the predicted velocity),
  * so a contact here is the engine's contact. Between contacts the engine's leapfrog under
  * gravity alone is exact at the grid points, z(t0 + k dt) = z0 + v0 k dt - g (k dt)^2 / 2 with
  * v0 = vh - g dt / 2, so the flight is evaluated in closed form and only the first grid step
@@ -33,7 +37,7 @@ static const double GAP_MARGIN = 1e-12;         /* sigma: >> round-off of z ~ 1e
 
 struct vb_iso {
     vb_iso_info info;
-    double g, gdt, dt, K, G, A, h, M, max_ov;
+    double g, gdt, hgdt, dt, K, G, A, h, M, max_ov;
     long spp;
     double *zb, *vw; /* plate height and velocity at step k of a period, k in [0, spp) */
 };
@@ -60,6 +64,7 @@ vb_iso *vb_iso_create(const vb_dem_params *p, vb_err *err) {
     m->dt = 1.0 / (double)m->spp;
     m->g = p->g / (p->sigma * p->f * p->f); /* the engine's reduced gravity */
     m->gdt = m->g * m->dt;
+    m->hgdt = 0.5 * m->g * m->dt; /* the engine's gravity share of the velocity prediction */
     m->K = di.K_gw;
     m->G = di.damp_gw * sqrt(1.0 * di.K_gw); /* c sqrt(m* K), m* = 1 for a wall */
     m->A = p->A;
@@ -109,10 +114,11 @@ long vb_iso_step_at(const vb_iso *m, double t) { return (long)ceil(t * (double)m
 
 double vb_iso_velocity(const vb_iso *m, const vb_iso_state *s) { return s->vh + 0.5 * m->dt * (s->a - m->g); }
 
-/* Plate forces at the current position with velocity v (the engine's plate_grain and
- * plate_contact, normal part): sets s->a and s->wall, counts new contacts. Returns the largest
- * overlap. */
-static inline double plate_force(const vb_iso *m, vb_iso_state *s, double v, int count) {
+/* Plate forces at the current position with normal velocity v (the engine's plate_grain and
+ * plate_contact, normal part): sets s->a and s->wall, counts new contacts when `count`. With
+ * `onset` a plate not touched at the previous step is a fresh impact: its damping factor is the
+ * engine's onset mean. Returns the largest overlap. */
+static inline double plate_force(const vb_iso *m, vb_iso_state *s, double v, int count, int onset) {
     long k = s->step % m->spp;
     double zb = m->zb[k], vw = m->vw[k];
     double df = GRAIN_R - (s->z - zb);
@@ -120,8 +126,9 @@ static inline double plate_force(const vb_iso *m, vb_iso_state *s, double v, int
     double a = 0.0, dmax = 0.0;
     int ws = 0;
     if (df > 0) {
-        double sd = sqrt(df), qd = sqrt(sd);
-        double Fn = m->K * df * sd - m->G * qd * (v - vw);
+        double sd = sqrt(df), vn = v - vw;
+        double qd = onset && !(s->wall & 1) ? vb_dem_onset_mean(df, -vn, m->dt) : sqrt(sd);
+        double Fn = m->K * df * sd - m->G * qd * vn;
         if (Fn < 0) Fn = 0;
         a += Fn;
         ws |= 1;
@@ -129,8 +136,9 @@ static inline double plate_force(const vb_iso *m, vb_iso_state *s, double v, int
         dmax = df;
     }
     if (dc > 0) {
-        double sd = sqrt(dc), qd = sqrt(sd);
-        double Fn = m->K * dc * sd - m->G * qd * (-(v - vw));
+        double sd = sqrt(dc), vn = -(v - vw);
+        double qd = onset && !(s->wall & 2) ? vb_dem_onset_mean(dc, -vn, m->dt) : sqrt(sd);
+        double Fn = m->K * dc * sd - m->G * qd * vn;
         if (Fn < 0) Fn = 0;
         a += -Fn;
         ws |= 2;
@@ -149,7 +157,8 @@ int vb_iso_init(const vb_iso *m, vb_iso_state *s, long step, double z, double vz
                           z, vz, step);
     s->step = step;
     s->z = z;
-    double d = plate_force(m, s, vz, 0);
+    /* a prepared state: full-step velocity, no fresh impact (the engine's forces_in_place) */
+    double d = plate_force(m, s, vz, 0, 0);
     if (d > m->max_ov)
         return vb_err_set(err, VB_ERR_INPUT, "syncmap: initial height z = %g sigma overlaps a plate by %g sigma: must be <= max_overlap = %g sigma",
                           z, d, m->max_ov);
@@ -218,27 +227,31 @@ static int fly(const vb_iso *m, vb_iso_state *s, long target) {
  * state lives in locals (the plate tables could alias *s) and the plate phase is counted, not
  * divided. Returns the largest overlap met (> max_ov: stopped there). */
 static double contact(const vb_iso *m, vb_iso_state *s, long target) {
-    const double dt = m->dt, gdt = m->gdt, K = m->K, G = m->G, h = m->h, max_ov = m->max_ov;
+    const double dt = m->dt, gdt = m->gdt, hgdt = m->hgdt, K = m->K, G = m->G, h = m->h, max_ov = m->max_ov;
     const double *restrict ztab = m->zb, *restrict vtab = m->vw;
     const long spp = m->spp;
     double z = s->z, vh = s->vh, a = s->a, dmax = 0;
     long step = s->step, ph = step % spp, nf = 0, nc = 0, cs = 0;
     int wall = s->wall;
     while (step < target && wall) {
-        /* one engine step: contact kick, gravity kick, drift, plate force at the new position */
-        vh += a * dt;
+        /* one engine step: contact kick, gravity kick, drift, plate force at the new position
+         * from the predicted full-step velocity (the engine's operation order and rounding) */
+        double kick = a * dt;
+        vh += kick;
         vh -= gdt;
         z += vh * dt;
         step++;
         ph = ph + 1 == spp ? 0 : ph + 1;
         double zb = ztab[ph], vw = vtab[ph];
+        double vp = (vh + 0.5 * kick) - hgdt;
         double df = GRAIN_R - (z - zb);
         double dc = GRAIN_R - (zb + h - z);
         int ws = 0;
         a = 0.0;
         if (df > 0) {
-            double sd = sqrt(df), qd = sqrt(sd);
-            double Fn = K * df * sd - G * qd * (vh - vw);
+            double sd = sqrt(df), vn = vp - vw;
+            double qd = (wall & 1) ? sqrt(sd) : vb_dem_onset_mean(df, -vn, dt);
+            double Fn = K * df * sd - G * qd * vn;
             if (Fn < 0) Fn = 0;
             a += Fn;
             ws |= 1;
@@ -246,8 +259,9 @@ static double contact(const vb_iso *m, vb_iso_state *s, long target) {
             if (df > dmax) dmax = df;
         }
         if (dc > 0) {
-            double sd = sqrt(dc), qd = sqrt(sd);
-            double Fn = K * dc * sd - G * qd * (-(vh - vw));
+            double sd = sqrt(dc), vn = -(vp - vw);
+            double qd = (wall & 2) ? sqrt(sd) : vb_dem_onset_mean(dc, -vn, dt);
+            double Fn = K * dc * sd - G * qd * vn;
             if (Fn < 0) Fn = 0;
             a += -Fn;
             ws |= 2;
@@ -274,8 +288,9 @@ int vb_iso_advance(const vb_iso *m, vb_iso_state *s, long target, vb_err *err) {
     while (s->step < target) {
         if (!s->wall) {
             if (!fly(m, s, target)) return VB_OK;
-            /* contact begins at s->step: its force from the position and the half-step velocity */
-            double d = plate_force(m, s, s->vh, 1);
+            /* contact begins at s->step: no contact kick at this step, so the predicted velocity
+             * is vh - g dt / 2; a fresh impact */
+            double d = plate_force(m, s, s->vh - m->hgdt, 1, 1);
             s->contact_steps++;
             if (d > m->max_ov) goto overlap;
             continue;

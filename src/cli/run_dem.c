@@ -38,6 +38,7 @@ static vb_dem_params params_of(const vb_scene *sc) {
     p.dt_per_tc = d->dt_per_tc;
     p.v0 = d->v0;
     p.skin = d->skin;
+    p.max_overlap = d->max_overlap;
     p.T_absorb = d->T_absorb;
     p.seed = vb_scene_seed(sc);
     p.threads = sc->run.threads;

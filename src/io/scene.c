@@ -92,6 +92,8 @@ static const field fields[] = {
      "time step = t_c / dt_per_tc, t_c = Hertz contact time at the peak plate speed"},
     {"dem.v0", T_FLOAT, OFF(dem.v0), 0, 0, 100, 0, 0, 0, SEC_DEM, "sigma f", NULL, "std of each initial velocity component"},
     {"dem.skin", T_FLOAT, OFF(dem.skin), 0, 0, 1, 1, 0, 0, SEC_DEM, "sigma", NULL, "Verlet skin of the neighbour list"},
+    {"dem.max_overlap", T_FLOAT, OFF(dem.max_overlap), 0, 0, 0.2, 1, 0, 0, SEC_DEM, "sigma", NULL,
+     "largest overlap tolerated before the run fails (raise it with a softer dem.E)"},
     {"dem.T_absorb", T_FLOAT, OFF(dem.T_absorb), 0, 0, 1e6, 1, 0, 0, SEC_DEM, "m (sigma f)^2", NULL,
      "absorbing threshold: T below it until the end of the run"},
     {"dem.seed", T_INT, OFF(dem.seed), 0, -1, 4294967295.0, 0, 0, 0, SEC_DEM, "-", NULL, "seed of the DEM run; -1 = run.seed"},
@@ -194,6 +196,7 @@ void vb_scene_defaults(vb_scene *sc, vb_engine_kind engine) {
     sc->dem.dt_per_tc = dp.dt_per_tc;
     sc->dem.v0 = 1.0;  /* a hot start: the absorbing state is then reached, not started in */
     sc->dem.skin = dp.skin;
+    sc->dem.max_overlap = dp.max_overlap;
     sc->dem.T_absorb = dp.T_absorb;
     sc->dem.seed = -1; /* run.seed */
     sc->dem.phase = 1; /* scenes measure synchronization unless told not to */

@@ -55,6 +55,7 @@ typedef struct vb_scene_dem {
     double dt_per_tc;   ///< time step = t_c / dt_per_tc (t_c at peak plate speed)
     double v0;          ///< initial velocity scale (Gaussian std per component), sigma f
     double skin;        ///< Verlet skin, sigma
+    double max_overlap; ///< largest overlap tolerated before the run fails, sigma
     double T_absorb;    ///< absorbing threshold on T, m (sigma f)^2
     long seed;          ///< seed (-1: use run.seed)
     int phase;          ///< compute vertical phases (needed for s and phase colouring)

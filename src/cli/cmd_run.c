@@ -62,8 +62,10 @@ int vb_check_outputs(const vb_scene *sc, const vb_run_opts *o, vb_err *err) {
     if (stat(o->out_dir, &st) == 0 && !S_ISDIR(st.st_mode))
         return vb_err_set(err, VB_ERR_INPUT, "-o %s: exists and is not a directory", o->out_dir);
     if (vb_scene_h5_path(sc, o->out_dir, p, sizeof p) && check_one(p, o, err)) return err->code;
-    if (sc->output.mp4[0]) {
-        vb_join_path(p, sizeof p, o->out_dir, sc->output.mp4);
+    const char *files[2] = {sc->output.mp4, sc->output.still};
+    for (int k = 0; k < 2; k++) {
+        if (!files[k][0]) continue;
+        vb_join_path(p, sizeof p, o->out_dir, files[k]);
         if (check_one(p, o, err)) return err->code;
     }
     for (int k = 0; k < sc->npanels; k++) {

@@ -68,7 +68,7 @@ static int drive_lanes(const vb_scene *movie, lane *ln, int n, vb_run_ctx *ctx) 
         if (rc == VB_OK && want_frames && !(ln[i].f = vb_frame_create(0)))
             rc = vb_err_set(&ctx->err, VB_ERR_RUNTIME, "out of memory for frames");
     }
-    if (rc == VB_OK && (movie->output.png[0] || movie->output.mp4[0])) {
+    if (rc == VB_OK && (movie->output.png[0] || movie->output.mp4[0] || movie->output.still[0])) {
 #ifdef VIBRO_HAVE_SINK
         sink = vb_sink_open(movie, ctx->out_dir, ctx->force, &ctx->err);
         if (!sink && ctx->err.code != VB_OK) rc = ctx->err.code;

@@ -53,6 +53,9 @@ struct vb_sink {
     int ready;          /* render thread: 1 = renderer created, -1 = creation failed */
     long frames;
     vb_err err;         /* first failure of the render thread (or the writer, seen by it) */
+    char still[1024];   /* PNG still path ("" = none) */
+    double still_t;     /* its time; < 0 = the last frame */
+    char *scene_text;   /* stored in the still */
     pthread_mutex_t mu;
     pthread_cond_t can_push, can_pop, ready_cv;
     pthread_t thread;
@@ -102,6 +105,8 @@ static void *render_main(void *arg) {
         return NULL;
     }
     vb_log(VB_LOG_DEBUG, "render: %s", vb_render_gl_info(r));
+    vb_image *still = s->still[0] && s->still_t < 0 ? vb_image_create(s->rp.width, s->rp.height) : NULL;
+    int have_still = 0, still_done = 0;
     s->ready = 1;
     pthread_cond_signal(&s->ready_cv);
     for (;;) {
@@ -114,7 +119,18 @@ static void *render_main(void *arg) {
         vb_err_clear(&e);
         if (!failed) {
             rc = vb_render_panels(r, (const vb_frame *const *)set, s->npanels, img, &e);
-            if (rc == VB_OK) rc = vb_writer_push(s->writer, img, &e);
+            if (rc == VB_OK && s->writer) rc = vb_writer_push(s->writer, img, &e);
+            /* the still: the first frame at or after still_t, or (still_t < 0) the last one */
+            if (rc == VB_OK && s->still[0] && !still_done) {
+                if (s->still_t < 0) {
+                    memcpy(still->rgb, img->rgb, (size_t)3 * (size_t)img->width * (size_t)img->height);
+                    have_still = 1;
+                } else if (set[0]->t >= s->still_t * (1 - 1e-12)) {
+                    vb_png_text txt = {"vibro-scene", s->scene_text ? s->scene_text : ""};
+                    rc = vb_png_write(s->still, img, &txt, 1, 6, &e);
+                    still_done = 1;
+                }
+            }
         }
         pthread_mutex_lock(&s->mu);
         if (rc != VB_OK && !s->failed) {
@@ -125,13 +141,23 @@ static void *render_main(void *arg) {
         s->count--;
         pthread_cond_signal(&s->can_push);
     }
+    if (have_still && !still_done) {
+        vb_png_text txt = {"vibro-scene", s->scene_text ? s->scene_text : ""};
+        vb_err_clear(&e);
+        if (vb_png_write(s->still, still, &txt, 1, 6, &e) != VB_OK && !s->failed) {
+            s->failed = 1;
+            s->err = e;
+        }
+    }
     pthread_mutex_unlock(&s->mu);
+    vb_image_destroy(still);
     vb_image_destroy(img);
     vb_render_destroy(r);
     return NULL;
 }
 
 static void free_sink(vb_sink *s) {
+    free(s->scene_text);
     for (int q = 0; q < FRAME_QUEUE; q++)
         for (int k = 0; k < VB_MAX_PANELS; k++) vb_frame_destroy(s->slot[q][k]);
     pthread_mutex_destroy(&s->mu);
@@ -168,8 +194,14 @@ static void z_window(const vb_scene *sc, vb_render_params *rp) {
 vb_sink *vb_sink_open(const vb_scene *sc, const char *out_dir, int force, vb_err *err) {
     vb_err_clear(err);
     const vb_scene_output *o = &sc->output;
-    if (!o->mp4[0] && !o->png[0]) return NULL;
-    char mp4[1024] = "", png[1024] = "", first[1100];
+    if (!o->mp4[0] && !o->png[0] && !o->still[0]) return NULL;
+    char mp4[1024] = "", png[1024] = "", first[1100], still[1024] = "";
+    if (o->still[0]) vb_join_path(still, sizeof still, out_dir, o->still);
+    if (!force && still[0] && access(still, F_OK) == 0) {
+        vb_err_set(err, VB_ERR_INPUT, "output.still = \"%s\": %s exists; use --force to overwrite", o->still, still);
+        return NULL;
+    }
+    if (still[0] && make_parent(still, err)) return NULL;
     if (o->mp4[0]) vb_join_path(mp4, sizeof mp4, out_dir, o->mp4);
     if (o->png[0]) vb_join_path(png, sizeof png, out_dir, o->png);
     snprintf(first, sizeof first, "%s_000000.png", png);
@@ -210,23 +242,26 @@ vb_sink *vb_sink_open(const vb_scene *sc, const char *out_dir, int force, vb_err
     }
     s->rp = rp;
 
-    vb_writer_params wp = vb_writer_params_default();
-    char *scene_text = vb_scene_to_string(sc);
-    wp.png_prefix = png;
-    wp.png_text = scene_text;
-    wp.mp4_path = mp4;
-    wp.mp4.fps = o->fps;
-    wp.mp4.crf = o->crf;
-    wp.mp4.preset = o->preset;
-    s->writer = vb_writer_open(&wp, rp.width, rp.height, err);
-    free(scene_text);
-    if (!s->writer) {
-        free_sink(s);
-        return NULL;
+    snprintf(s->still, sizeof s->still, "%s", still);
+    s->still_t = o->still_t;
+    s->scene_text = vb_scene_to_string(sc);
+    if (mp4[0] || png[0]) {
+        vb_writer_params wp = vb_writer_params_default();
+        wp.png_prefix = png;
+        wp.png_text = s->scene_text;
+        wp.mp4_path = mp4;
+        wp.mp4.fps = o->fps;
+        wp.mp4.crf = o->crf;
+        wp.mp4.preset = o->preset;
+        s->writer = vb_writer_open(&wp, rp.width, rp.height, err);
+        if (!s->writer) {
+            free_sink(s);
+            return NULL;
+        }
     }
     if (pthread_create(&s->thread, NULL, render_main, s) != 0) {
         vb_err_set(err, VB_ERR_RUNTIME, "sink: cannot start the render thread: %s", strerror(errno));
-        vb_writer_close(s->writer, 1, NULL);
+        if (s->writer) vb_writer_close(s->writer, 1, NULL);
         free_sink(s);
         return NULL;
     }
@@ -237,7 +272,7 @@ vb_sink *vb_sink_open(const vb_scene *sc, const char *out_dir, int force, vb_err
     if (!ok) {
         pthread_join(s->thread, NULL);
         if (err) *err = s->err;
-        vb_writer_close(s->writer, 1, NULL);
+        if (s->writer) vb_writer_close(s->writer, 1, NULL);
         free_sink(s);
         return NULL;
     }
@@ -291,7 +326,7 @@ int vb_sink_close(vb_sink *s, vb_err *err) {
      * the writer drop its partial file itself. */
     vb_err e2;
     vb_err_clear(&e2);
-    int rc2 = vb_writer_close(s->writer, 0, &e2);
+    int rc2 = s->writer ? vb_writer_close(s->writer, 0, &e2) : VB_OK;
     if (rc == VB_OK && rc2 != VB_OK) {
         rc = rc2;
         if (err) *err = e2;

@@ -120,6 +120,10 @@ static const field fields[] = {
      "PNG sequence prefix, e.g. \"frames/run\" gives frames/run_000000.png; \"\" = none"},
     {"output.mp4", T_STRING, OFF(output.mp4), SZ(output.mp4), 0, 0, 0, 0, 0, SEC_ANY, "path", NULL,
      "H.264 MP4 movie file; \"\" = none"},
+    {"output.still", T_STRING, OFF(output.still), SZ(output.still), 0, 0, 0, 0, 0, SEC_ANY, "path", NULL,
+     "PNG still of one movie frame (the frame at output.still_t); \"\" = none"},
+    {"output.still_t", T_FLOAT, OFF(output.still_t), 0, -1, 1e12, 0, 0, 0, SEC_ANY, "engine time", NULL,
+     "time of the still: the first frame at or after it; -1 = the last frame"},
     {"output.fps", T_FLOAT, OFF(output.fps), 0, 0, 240, 1, 0, 0, SEC_ANY, "frames/s", NULL, "movie frame rate"},
     {"output.crf", T_INT, OFF(output.crf), 0, 0, 51, 0, 0, 0, SEC_ANY, "-", NULL, "H.264 constant rate factor, lower = better"},
     {"output.preset", T_ENUM, OFF(output.preset), SZ(output.preset), 0, 0, 0, 0, 0, SEC_ANY, "-",
@@ -212,6 +216,7 @@ void vb_scene_defaults(vb_scene *sc, vb_engine_kind engine) {
     sc->theory.m = tp.m;
     sc->theory.sigma = tp.sigma;
 
+    sc->output.still_t = -1;
     sc->output.fps = 30;
     sc->output.crf = 20;
     strcpy(sc->output.preset, "veryfast");
@@ -796,7 +801,7 @@ int vb_scene_validate(const vb_scene *sc, vb_scene_errors *e) {
                     t->phi_step);
     }
     const vb_scene_output *o = &sc->output;
-    int frames_wanted = o->trajectory || o->png[0] || o->mp4[0];
+    int frames_wanted = o->trajectory || o->png[0] || o->mp4[0] || o->still[0];
     if (frames_wanted && sc->engine == VB_ENGINE_THEORY)
         add_err(e, "output.trajectory/png/mp4: the theory engine has no grains; remove these outputs");
     else if (frames_wanted && o->frame_dt <= 0)
@@ -807,6 +812,8 @@ int vb_scene_validate(const vb_scene *sc, vb_scene_errors *e) {
                 r->duration / o->frame_dt, r->duration);
     if (o->trajectory && !strcmp(o->hdf5, "none"))
         add_err(e, "output.trajectory = true: needs an HDF5 file, but output.hdf5 = \"none\"");
+    if (o->still[0] && !ends_with(o->still, ".png"))
+        add_err(e, "output.still = \"%s\": must end in .png", o->still);
     if (o->mp4[0] && !ends_with(o->mp4, ".mp4"))
         add_err(e, "output.mp4 = \"%s\": must end in .mp4", o->mp4);
     if (o->hdf5[0] && strcmp(o->hdf5, "none") && !ends_with(o->hdf5, ".h5") && !ends_with(o->hdf5, ".hdf5"))
@@ -816,7 +823,7 @@ int vb_scene_validate(const vb_scene *sc, vb_scene_errors *e) {
         add_err(e, "render.width = %d: must be even (H.264 with 4:2:0 chroma needs even sizes) (unit: pixels)", rd->width);
     if (rd->height % 2)
         add_err(e, "render.height = %d: must be even (H.264 with 4:2:0 chroma needs even sizes) (unit: pixels)", rd->height);
-    if (o->png[0] || o->mp4[0]) {
+    if (o->png[0] || o->mp4[0] || o->still[0]) {
         if (!strcmp(rd->colour, "phase") && sc->engine != VB_ENGINE_DEM)
             add_err(e, "render.colour = \"phase\": vertical phases exist only for engine dem (this scene: %s)",
                     vb_engine_name(sc->engine));
@@ -831,8 +838,8 @@ int vb_scene_validate(const vb_scene *sc, vb_scene_errors *e) {
             add_err(e, "render.cmin = %g: must be > 0 with render.scale = \"log\" (energy unit)", rd->cmin);
     }
     if (sc->npanels) {
-        if (!o->mp4[0] && !o->png[0])
-            add_err(e, "panels: side-by-side panels need output.mp4 or output.png");
+        if (!o->mp4[0] && !o->png[0] && !o->still[0])
+            add_err(e, "panels: side-by-side panels need output.mp4, output.png or output.still");
         /* every panel must be a valid run on its own; its messages carry the panel's number */
         vb_scene *tmp = malloc(sizeof *tmp);
         vb_scene_errors *pe = malloc(sizeof *pe);
@@ -889,6 +896,7 @@ int vb_scene_panel_resolve(const vb_scene *sc, int k, vb_scene *out, vb_scene_er
         snprintf(out->output.hdf5, sizeof out->output.hdf5, "%.100s_p%d.h5", sc->run.label, k + 1);
     out->output.mp4[0] = '\0';
     out->output.png[0] = '\0';
+    out->output.still[0] = '\0';
     vb_scene_errors *ve = malloc(sizeof *ve);
     if (ve) {
         ve->n = 0;

@@ -157,13 +157,15 @@ CFG
 engine = "cg";
 run = { duration = 20.0; sample_dt = 0.5; label = "both"; seed = 5; };
 cg = { N = 300; phi = 0.03; gamma = 0.2; T0 = 0.05; };
-output = { mp4 = "both.mp4"; frame_dt = 1.0; fps = 10.0; crf = 18; };
+output = { mp4 = "both.mp4"; still = "both.png"; still_t = 10.0; frame_dt = 1.0; fps = 10.0; crf = 18; };
 render = { colour = "energy"; scale = "log"; cmin = 1e-5; cmax = 0.5; width = 640; height = 320; overlay = false; };
 panels = ( { name = "cg_part"; label = "cg"; },
            { name = "dem_part"; label = "dem"; scene = "dem_panel.cfg"; } );
 CFG
     expect_status 0 "$vibro" run movie.cfg --quiet
-    for f in both.mp4 both.h5 cg_part.h5 dem_part.h5; do [ -f $f ] || { echo "FAIL: $f missing"; fail=1; }; done
+    for f in both.mp4 both.png both.h5 cg_part.h5 dem_part.h5; do [ -f $f ] || { echo "FAIL: $f missing"; fail=1; }; done
+    still=$(ffprobe -v error -show_entries stream=width,height,codec_name -of csv=p=0 both.png)
+    [ "$still" = "png,640,320" ] || { echo "FAIL: still both.png is '$still', expected png,640,320"; fail=1; }
     nf=$(ffprobe -v error -count_frames -select_streams v:0 -show_entries stream=nb_read_frames -of csv=p=0 both.mp4)
     [ "$nf" = "21" ] || { echo "FAIL: both.mp4 has '$nf' frames, expected 21"; fail=1; }
     size=$(ffprobe -v error -select_streams v:0 -show_entries stream=width,height -of csv=p=0 both.mp4)

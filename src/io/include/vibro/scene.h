@@ -73,6 +73,8 @@ typedef struct vb_scene_output {
     double frame_dt;    ///< time between frames (trajectory / images), engine units; 0 = no frames
     char png[512];      ///< PNG sequence prefix ("" = none), e.g. "frames/run" -> frames/run_000000.png
     char mp4[512];      ///< MP4 movie path ("" = none)
+    char still[512];    ///< PNG still of one frame ("" = none)
+    double still_t;     ///< time of the still: the first frame at or after it; < 0 = the last frame
     double fps;         ///< movie frame rate, frames/s
     int crf;            ///< H.264 constant rate factor
     char preset[32];    ///< x264 preset

@@ -14,6 +14,19 @@
 /* Rebase after this many events per disk even without drag (keeps u small relative to its resolution). */
 #define RB_EVENTS_PER_DISK 64
 
+/* cond ? a : b on the bit patterns: a select the compiler cannot turn into a branch (with
+ * trapping maths it does not if-convert floating-point selects itself). For unpredictable
+ * conditions whose both values are computed anyway. */
+static inline double sel(int cond, double a, double b) {
+    uint64_t ua, ub, m = (uint64_t)0 - (uint64_t)(cond != 0);
+    memcpy(&ua, &a, sizeof ua);
+    memcpy(&ub, &b, sizeof ub);
+    uint64_t r = (ua & m) | (ub & ~m);
+    double d;
+    memcpy(&d, &r, sizeof d);
+    return d;
+}
+
 /* ------------------------------------------------------------------------------------------ */
 /* Frame time                                                                                 */
 
@@ -64,6 +77,7 @@ static inline void cal_insert(vb_cg *w, int32_t i) {
         if (k < w->cur) k = w->cur;
         int32_t sl = (int32_t)(k & w->mask);
         cal_link(w, (int32_t)w->n + sl, i);
+        w->qbits[sl >> 6] |= (uint64_t)1 << (sl & 63);
         e->qslot = sl;
         w->n_cal++;
     } else {
@@ -80,9 +94,15 @@ static inline void cal_remove(vb_cg *w, int32_t i) {
     int32_t pv = q[i].prev, nx = q[i].next;
     q[pv].next = nx;
     q[nx].prev = pv;
-    int ovf = e->qslot == -2;
-    w->n_ovf -= ovf;
-    w->n_cal -= 1 - ovf;
+    int32_t sl = e->qslot;
+    if (sl >= 0) {
+        /* clear the slot's bit when it became empty (a select, not a branch) */
+        int32_t h = (int32_t)w->n + sl;
+        w->qbits[sl >> 6] &= ~((uint64_t)(q[h].next == h) << (sl & 63));
+        w->n_cal--;
+    } else {
+        w->n_ovf--;
+    }
     e->qslot = -1;
 }
 
@@ -104,6 +124,7 @@ static void cal_migrate(vb_cg *w) {
 static void cal_clear(vb_cg *w) {
     int32_t m = (int32_t)w->n + (int32_t)w->nslot;
     for (int32_t s = (int32_t)w->n; s <= m; s++) w->q[s].next = w->q[s].prev = s;
+    memset(w->qbits, 0, (w->nslot / 64) * sizeof *w->qbits);
     w->n_cal = w->n_ovf = 0;
 }
 
@@ -151,13 +172,24 @@ static inline int32_t cal_peek(vb_cg *w) {
             cal_migrate(w);
             continue;
         }
-        const int32_t h = (int32_t)w->n + (int32_t)(w->cur & w->mask);
-        int32_t i = q[h].next;
-        if (i == h) {
-            w->cur++;
-            if (w->cur >= w->next_migrate) cal_migrate(w);
+        /* the next non-empty slot from the bitmap (no branch per empty bucket); the overflow
+         * list must be merged in before the window passes next_migrate */
+        uint32_t sl = (uint32_t)(w->cur & w->mask), wi = sl >> 6;
+        uint64_t word = w->qbits[wi] & (~(uint64_t)0 << (sl & 63));
+        while (word == 0) {
+            wi = (wi + 1) & (w->nslot / 64 - 1);
+            word = w->qbits[wi];
+        }
+        uint32_t found = wi * 64 + (uint32_t)__builtin_ctzll(word);
+        int64_t ahead = (int64_t)((found - sl) & w->mask);
+        if (w->cur + ahead >= w->next_migrate) {
+            w->cur = w->next_migrate;
+            cal_migrate(w);
             continue;
         }
+        w->cur += ahead;
+        const int32_t h = (int32_t)w->n + (int32_t)found;
+        int32_t i = q[h].next;
         int32_t best = i;
         double bt = q[i].t;
         for (i = q[i].next; i != h; i = q[i].next) {
@@ -240,7 +272,7 @@ static inline double cell_lead(const vb_cg *w, const cg_disk *di, int32_t *dir) 
     double sx = di->vx != 0 ? (xb - di->x) / di->vx : INFINITY;
     double sy = di->vy != 0 ? (yb - di->y) / di->vy : INFINITY;
     int ux = sx <= sy;
-    double s = ux ? sx : sy;
+    double s = sel(ux, sx, sy);
     *dir = ux ? 1 - px : 3 - py;
     return s > 0 ? s : 0;
 }
@@ -255,25 +287,23 @@ static inline double shell_lead(const vb_cg *w, int32_t i) {
     double c = px * px + py * py - w->shell * w->shell;
     if (c >= 0) return 0;
     double sq = sqrt(b * b - a * c);
-    /* the positive root in its cancellation-free form; selects instead of a branch */
-    int neg = b <= 0;
-    double num = neg ? -b + sq : -c, den = neg ? a : b + sq;
-    return num / den;
+    /* the roots are -q/a and -c/q with q = b + sign(b) sq (both cancellation-free); c < 0 makes
+     * one positive: the larger. No branch on the unpredictable sign of b. */
+    double q = b + copysign(sq, b);
+    double r1 = -q / a, r2 = -c / q;
+    return r1 > r2 ? r1 : r2;
 }
 
 static inline void schedule(vb_cg *w, int32_t i, double s_move, int32_t move_type, int32_t dir) {
     cg_event *e = &w->e[i];
     double wm = w->w_now + s_move;
-    if (e->cw <= wm) {
-        e->w = e->cw;
-        e->type = EV_COLL;
-        e->partner = e->cpartner;
-        e->pcount = e->cpcount;
-    } else if (wm < w->w_inf) {
-        e->w = wm;
-        e->type = move_type;
-        e->partner = dir;
-    } else {
+    /* collision or move: unpredictable, so selects */
+    int coll = e->cw <= wm;
+    e->w = sel(coll, e->cw, wm);
+    e->type = coll ? EV_COLL : move_type;
+    e->partner = coll ? e->cpartner : dir;
+    e->pcount = e->cpcount;
+    if (!(e->w < w->w_inf)) {
         e->w = INFINITY;
         e->type = EV_NONE;
     }
@@ -314,6 +344,15 @@ static inline int gather(vb_cg *w, const int32_t *cs, int k, uint8_t *gq) {
         for (int q = 0; q < k; q++) {
             memcpy(gj + m, ce + (size_t)cs[q] * 4u, 4 * sizeof *gj);
             if (gq) memset(gq + m, q, 4);
+            m += w->cn[cs[q]];
+        }
+        return m;
+    }
+    if (cap == 8) {
+#pragma GCC unroll 9
+        for (int q = 0; q < k; q++) {
+            memcpy(gj + m, ce + (size_t)cs[q] * 8u, 8 * sizeof *gj);
+            if (gq) memset(gq + m, q, 8);
             m += w->cn[cs[q]];
         }
         return m;
@@ -491,10 +530,14 @@ static void cross_cell(vb_cg *w, int32_t i, int32_t dir) {
     di->cx += stx;
     di->cy += sty;
     /* through the box side: the position jumps by L with the cell */
-    if (di->cx == nc) { di->cx = 0; di->x -= w->L; }
-    if (di->cx < 0) { di->cx = nc - 1; di->x += w->L; }
-    if (di->cy == nc) { di->cy = 0; di->y -= w->L; }
-    if (di->cy < 0) { di->cy = nc - 1; di->y += w->L; }
+    if ((uint32_t)di->cx >= (uint32_t)nc) {
+        if (di->cx == nc) { di->cx = 0; di->x -= w->L; }
+        else { di->cx = nc - 1; di->x += w->L; }
+    }
+    if ((uint32_t)di->cy >= (uint32_t)nc) {
+        if (di->cy == nc) { di->cy = 0; di->y -= w->L; }
+        else { di->cy = nc - 1; di->y += w->L; }
+    }
     cell_add(w, i);
     if (nc == 1) {
         cal_remove(w, i);

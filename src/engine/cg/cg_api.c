@@ -13,7 +13,7 @@
  * can never hide a partner two cells away). */
 #define CELL_MIN_SIDE (1.0 + 1e-9)
 /* Cells mode: cell side as a fraction of the mean free path when that exceeds sigma. */
-#define CELL_MFP_FRACTION 0.45
+#define CELL_MFP_FRACTION 0.6
 /* Cells of a side below this hold at most 4 disks (sqrt(2) sigma, with room for round-off). */
 #define CELL_CAP4_SIDE 1.414
 /* Tolerated overlap of user-supplied positions (vb_cg_set_state), sigma. */
@@ -142,8 +142,9 @@ vb_cg *vb_cg_create(const vb_cg_params *p, vb_err *err) {
     w->gq = track(w, (size_t)(10 * w->ccap), 0);
     w->q = track(w, ((size_t)n + ns + 1) * sizeof(cg_qnode), 0);
     w->q_ovf = (int32_t)(n + (long)ns);
+    w->qbits = track(w, (ns / 64) * sizeof(uint64_t), 0);
     w->perm = track(w, (size_t)n * sizeof(int32_t), 0);
-    int ok = w->d && w->e && w->t_last && w->cn && w->ce && w->crank && w->cb && w->gj && w->gq && w->q && w->perm;
+    int ok = w->d && w->e && w->t_last && w->cn && w->ce && w->crank && w->cb && w->gj && w->gq && w->q && w->qbits && w->perm;
     if (w->mode == VB_CG_NEIGHBOUR_NLIST) {
         /* disks whose centres lie within sigma + 3 shell of a disk: at most the hexagonal packing
          * count of that disc plus a margin; lists grow if ever needed */
@@ -166,6 +167,7 @@ vb_cg *vb_cg_create(const vb_cg_params *p, vb_err *err) {
     memset(w->cn, 0, ncell * sizeof(int32_t));
     memset(w->ce, 0, ncell * (size_t)w->ccap * sizeof(int32_t));
     for (long s = n; s <= (long)w->q_ovf; s++) w->q[s].next = w->q[s].prev = (int32_t)s;
+    memset(w->qbits, 0, (ns / 64) * sizeof(uint64_t));
     for (int32_t c = 0; c < w->nc; c++) w->cb[c] = c * w->lc;
     w->cb[w->nc] = w->L;
     cg_cell_order(w);
@@ -190,6 +192,7 @@ void vb_cg_destroy(vb_cg *w) {
     free(w->gj);
     free(w->gq);
     free(w->q);
+    free(w->qbits);
     free(w->perm);
     free(w->nl);
     free(w->nl_n);

@@ -95,6 +95,7 @@ struct vb_cg {
     /* calendar */
     cg_qnode *q;            /* n disk nodes, nslot bucket sentinels, one overflow sentinel */
     int32_t q_ovf;          /* index of the overflow sentinel, n + nslot */
+    uint64_t *qbits;        /* nslot bits: slot non-empty */
     uint32_t nslot, mask;
     int64_t cur, next_migrate;
     double bw, inv_bw;      /* bucket width in frame time */

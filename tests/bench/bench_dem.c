@@ -7,8 +7,10 @@
  *
  *   bench_dem [--csv FILE] [--lammps-input FILE] [--lmp PATH] [--reps R] [--quick]
  *
- * Prints a CSV (engine,N,threads,steps,wall_s,grain_steps_per_s,ratio_vs_lammps,ratio_vs_1thread)
- * on stdout and into FILE. */
+ * Prints a CSV (engine,N,threads,steps,wall_s,grain_steps_per_s,ratio_vs_lammps,ratio_vs_1thread,
+ * load_avg) on stdout and into FILE; load_avg is the machine's 1-minute load average after the
+ * runs of that size (other jobs on a shared machine depress the absolute rates and, most, the
+ * 2-thread figures: a barrier waits whenever one thread lacks a core). */
 #include "vibro/dem.h"
 
 #include <math.h>
@@ -160,7 +162,7 @@ int main(int argc, char **argv) {
     char out[8192];
     size_t len = 0;
     len += (size_t)snprintf(out + len, sizeof out - len,
-                            "engine,N,threads,steps,wall_s,grain_steps_per_s,ratio_vs_lammps,ratio_vs_1thread\n");
+                            "engine,N,threads,steps,wall_s,grain_steps_per_s,ratio_vs_lammps,ratio_vs_1thread,load_avg\n");
     for (int s = 0; s < 2; s++) {
         long N = sizes[s];
         double t1[20], t2[20], tl[20];
@@ -173,11 +175,14 @@ int main(int argc, char **argv) {
         double m1 = median(t1, reps), m2 = median(t2, reps), ml = have_lmp ? median(tl, reps) : -1;
         double r1 = (double)N * (double)steps_v[s] / m1, r2 = (double)N * (double)steps_v[s] / m2;
         double rl = ml > 0 ? (double)N * (double)steps_l[s] / ml : NAN;
-        len += (size_t)snprintf(out + len, sizeof out - len, "lammps,%ld,1,%ld,%.4g,%.4g,1,\n", N, steps_l[s], ml, rl);
-        len += (size_t)snprintf(out + len, sizeof out - len, "vibro,%ld,1,%ld,%.4g,%.4g,%.3f,1\n", N, steps_v[s], m1, r1,
-                                r1 / rl);
-        len += (size_t)snprintf(out + len, sizeof out - len, "vibro,%ld,2,%ld,%.4g,%.4g,%.3f,%.3f\n", N, steps_v[s], m2,
-                                r2, r2 / rl, r2 / r1);
+        double load = NAN;
+        if (getloadavg(&load, 1) != 1) load = NAN;
+        len += (size_t)snprintf(out + len, sizeof out - len, "lammps,%ld,1,%ld,%.4g,%.4g,1,,%.2f\n", N, steps_l[s], ml, rl,
+                                load);
+        len += (size_t)snprintf(out + len, sizeof out - len, "vibro,%ld,1,%ld,%.4g,%.4g,%.3f,1,%.2f\n", N, steps_v[s], m1,
+                                r1, r1 / rl, load);
+        len += (size_t)snprintf(out + len, sizeof out - len, "vibro,%ld,2,%ld,%.4g,%.4g,%.3f,%.3f,%.2f\n", N, steps_v[s],
+                                m2, r2, r2 / rl, r2 / r1, load);
         fprintf(stderr, "bench_dem: N = %ld: dt = %.4g s (%ld steps per period), vibro %.3g (1 thread), %.3g (2 threads), "
                         "LAMMPS %.3g grain-steps/s\n",
                 N, info.dt_s, info.steps_per_period, r1, r2, rl);

@@ -319,6 +319,16 @@ static void test_oblique_impact(void) {
     CHECK_NEAR(slip / vt0, ref, 4e-3);
     /* the step error itself: t_c/30 against t_c/120, measured 2.8e-4 (the first-order scheme: 0.026) */
     CHECK_NEAR(s30, slip / vt0, 1e-3);
+    /* and where the contact's steps fall: steps from t_c/30 to t_c/60 all within the same 4e-3
+     * of the reference (measured worst 2.3e-3, at t_c/42; a fresh spring grown over a whole step
+     * gave errors jumping between 4e-3 and 4e-2 over this range) */
+    double worst = 0;
+    for (int k = 0; k <= 5; k++) {
+        oblique(vt0, 30 + 6 * k, &dvt, &wr, &en, &slip);
+        worst = fmax(worst, fabs(slip / vt0 - ref));
+    }
+    fprintf(stderr, "  stick regime over t_c/30 .. t_c/60: worst |u_out/u_in - rk8pd| = %.2g\n", worst);
+    CHECK(worst < 4e-3);
     CHECK(ref > 0.4 && ref < 0.9); /* sanity: a 1.7x faster tangential oscillation, damped */
 }
 
@@ -467,6 +477,15 @@ static void test_thread_determinism(void) {
     CHECK(h1 == h2);
     CHECK(h1 == h3);
     CHECK(h1 != run_hash(1, 300, 0.62, 4001)); /* the hash does see the state */
+    /* cells stepped from inside a caller's parallel region (a sweep running runs side by side):
+     * beyond the nesting limit each cell runs a team of one, with the same results */
+    uint64_t hn[2] = {0, 0};
+#ifdef _OPENMP
+#pragma omp parallel for num_threads(2)
+#endif
+    for (int r = 0; r < 2; r++) hn[r] = run_hash(2, 300, 0.62, 4000);
+    CHECK(hn[0] == h1);
+    CHECK(hn[1] == h1);
 }
 
 /* Initial states: no overlaps, heights off the plates, Gaussian velocities of scale v0. */

@@ -29,7 +29,10 @@
  * per pair into per-pair buffers; every thread then adds, to the grains of its range, the terms
  * of all contacts in pair order (plate terms first): each grain's sum is the same for any thread
  * count, so results do not depend on it. Grains without contacts take the short path (gravity
- * kick and drift only), which is most of them in a dilute monolayer. */
+ * kick and drift only), which is most of them in a dilute monolayer. The threads are the
+ * caller's plus a pool of workers owned by the cell, synchronized by a barrier that polls
+ * briefly and then sleeps (see barrier_wait; OpenMP's spinning barriers and idle workers
+ * collapse on a machine with more runnable threads than cores). */
 #include "dem_internal.h"
 
 #include <float.h>
@@ -38,6 +41,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <gsl/gsl_rng.h>
+#include <pthread.h>
 #include <sched.h>
 #include <stdatomic.h>
 #ifdef __linux__
@@ -895,93 +899,180 @@ static void barrier_wait(dem_barrier *b) {
     atomic_fetch_sub(&b->sleepers, 1);
 }
 
-/* Run nsteps steps in one parallel region of w->nthreads threads. Returns VB_OK or
- * VB_ERR_RUNTIME (err filled). */
-static int run_chunk_team(vb_dem *w, long nsteps, vb_err *err) {
-    int nt = w->nthreads;
-    size_t n = w->n;
-    double zlim = 0.5 * w->h + 0.5; /* centre beyond a plate's surface plus a radius: escaped */
-    long done = 0;
-    int fail = 0, fail_kind = BAD_NONE, rebuild_fail = 0;
-    long fail_step = 0, fail_idx = 0;
-    double fail_val = 0;
-    if (slots_reserve(w) != 0) return vb_err_set(err, VB_ERR_RUNTIME, "DEM: out of memory");
-    for (int t = 0; t < nt; t++) w->slots[t].bad = LONG_MAX;
+/* The team's barrier; none for a team of one. */
+static inline void team_barrier(dem_barrier *b) {
+    if (b) barrier_wait(b);
+}
 
-    dem_barrier bar;
-    barrier_init(&bar, nt);
-    int team_ok = 1;
-
-    /* One parallel region per chunk and two barriers per step (positions complete before the
-     * pair forces; pair forces complete before the kicks). Every flag read after a barrier is
-     * written by its owner only after the next barrier, so all threads take the same branch. */
-#pragma omp parallel num_threads(nt)
-    {
-#ifdef _OPENMP
-        int tid = omp_get_thread_num();
-        if (omp_get_num_threads() != nt) {
-#pragma omp atomic write
-            team_ok = 0;
+/* The step loop of one chunk, run by thread tid of the team (all w->nthreads threads run it
+ * together; the job's inputs and outputs are in w->job). Two barriers per step (positions
+ * complete before the pair forces; pair forces complete before the kicks) and one at the end
+ * (the job is done when every thread is past it). Every flag read after a barrier is written by
+ * its owner only after the next barrier, so all threads take the same branch. */
+static void team_body(vb_dem *w, int tid) {
+    dem_job *J = &w->job;
+    dem_barrier *bar = w->nthreads > 1 ? &w->pool.bar : NULL;
+    const int nt = w->nthreads;
+    const size_t n = w->n;
+    const double zlim = J->zlim;
+    dem_slot *ts = &w->slots[tid];
+    size_t g0 = n * (size_t)tid / (size_t)nt, g1 = n * (size_t)(tid + 1) / (size_t)nt;
+    chunk_lists(w, tid);
+    team_barrier(bar);
+    for (long s = 0; s < J->nsteps; s++) {
+        long stepn = w->step + s + 1;
+        double zb, vw;
+        plate_at(w, stepn, &zb, &vw);
+        ts->flag = grain_phase(w, ts, g0, g1, zb, vw, zlim);
+        team_barrier(bar);
+        int any = 0;
+        for (int t = 0; t < nt; t++) any |= w->slots[t].flag;
+        if (any & DEM_FLAG_ERR) {
+            if (tid == 0) {
+                long bad = find_escaped(w, zb, zlim);
+                if (bad >= 0) {
+                    J->fail = 1;
+                    J->fail_kind = BAD_NAN;
+                    J->fail_idx = bad;
+                    J->fail_step = stepn;
+                    J->fail_val = w->z[bad];
+                }
+            }
+            break; /* plate overlaps are resolved after the chunk */
         }
+        if (any & DEM_FLAG_MOVED) {
+            if (tid == 0 && (rebuild(w) != 0 || slots_reserve(w) != 0)) {
+                J->fail = 1;
+                J->rebuild_fail = 1;
+            }
+            team_barrier(bar);
+            if (J->rebuild_fail) break;
+        }
+        size_t np = w->pairs.n;
+        size_t k0 = np * (size_t)tid / (size_t)nt, k1 = np * (size_t)(tid + 1) / (size_t)nt;
+        ts->nact = 0;
+        for (size_t k = k0; k < k1; k++)
+            if (pair_force(w, k, ts)) ts->act[ts->nact++] = (int)k;
+        ts->pflag = ts->bad != LONG_MAX;
+        team_barrier(bar);
+        int perr = 0;
+        for (int t = 0; t < nt; t++) perr |= w->slots[t].pflag;
+        if (perr) break;
+        if (tid == 0) J->done = s + 1;
+    }
+    team_barrier(bar);
+}
+
+/* ---------------------------------------------------------------- thread pool */
+
+/* Worker threads 1 .. nthreads-1 live as long as the cell and sleep on a futex between chunks.
+ * (An OpenMP parallel region per chunk made libgomp's idle workers spin for up to
+ * GOMP_SPINCOUNT between regions, milliseconds of a core per region; with the observables
+ * stopping the run 32 times a period that doubled the CPU time of a 2-thread run.) */
+static void futex_wait_u(_Atomic unsigned *a, unsigned v) {
+#ifdef __linux__
+    syscall(SYS_futex, (unsigned *)a, FUTEX_WAIT_PRIVATE, v, NULL, NULL, 0);
 #else
-        int tid = 0;
+    (void)a;
+    (void)v;
+    sched_yield();
 #endif
-        /* a short team (thread limit) would wait forever on the barrier: checked by all */
-#pragma omp barrier
-        int go;
-#pragma omp atomic read
-        go = team_ok;
-        if (go) {
-            dem_slot *ts = &w->slots[tid];
-            size_t g0 = n * (size_t)tid / (size_t)nt, g1 = n * (size_t)(tid + 1) / (size_t)nt;
-            chunk_lists(w, tid);
-            barrier_wait(&bar);
-            for (long s = 0; s < nsteps; s++) {
-                long stepn = w->step + s + 1;
-                double zb, vw;
-                plate_at(w, stepn, &zb, &vw);
-                ts->flag = grain_phase(w, ts, g0, g1, zb, vw, zlim);
-                barrier_wait(&bar);
-                int any = 0;
-                for (int t = 0; t < nt; t++) any |= w->slots[t].flag;
-                if (any & DEM_FLAG_ERR) {
-                    if (tid == 0) {
-                        long bad = find_escaped(w, zb, zlim);
-                        if (bad >= 0) {
-                            fail = 1;
-                            fail_kind = BAD_NAN;
-                            fail_idx = bad;
-                            fail_step = stepn;
-                            fail_val = w->z[bad];
-                        }
-                    }
-                    break; /* plate overlaps are resolved after the region */
-                }
-                if (any & DEM_FLAG_MOVED) {
-                    if (tid == 0 && (rebuild(w) != 0 || slots_reserve(w) != 0)) {
-                        fail = 1;
-                        rebuild_fail = 1;
-                    }
-                    barrier_wait(&bar);
-                    if (rebuild_fail) break;
-                }
-                size_t np = w->pairs.n;
-                size_t k0 = np * (size_t)tid / (size_t)nt, k1 = np * (size_t)(tid + 1) / (size_t)nt;
-                ts->nact = 0;
-                for (size_t k = k0; k < k1; k++)
-                    if (pair_force(w, k, ts)) ts->act[ts->nact++] = (int)k;
-                ts->pflag = ts->bad != LONG_MAX;
-                barrier_wait(&bar);
-                int perr = 0;
-                for (int t = 0; t < nt; t++) perr |= w->slots[t].pflag;
-                if (perr) break;
-                if (tid == 0) done = s + 1;
+}
+
+static void futex_wake_u(_Atomic unsigned *a) {
+#ifdef __linux__
+    syscall(SYS_futex, (unsigned *)a, FUTEX_WAKE_PRIVATE, INT_MAX, NULL, NULL, 0);
+#else
+    (void)a;
+#endif
+}
+
+typedef struct dem_worker_arg {
+    vb_dem *w;
+    int tid;
+} dem_worker_arg;
+
+static void *worker_main(void *arg) {
+    dem_worker_arg *a = arg;
+    vb_dem *w = a->w;
+    int tid = a->tid;
+    dem_pool *pl = &w->pool;
+    unsigned seen = 0;
+    for (;;) {
+        unsigned j;
+        int budget = atomic_load_explicit(&pl->bar.spin, memory_order_relaxed), k = 0;
+        while ((j = atomic_load(&pl->job)) == seen) {
+            if (k < budget) {
+                k++;
+                cpu_relax();
+            } else {
+                futex_wait_u(&pl->job, seen);
             }
         }
+        seen = j;
+        if (atomic_load(&pl->quit)) return NULL;
+        team_body(w, tid);
     }
-    if (!team_ok)
-        return vb_err_set(err, VB_ERR_RUNTIME, "DEM: OpenMP gave fewer than the %d threads asked for (OMP_THREAD_LIMIT?); "
-                          "set dem threads (run.threads) lower", nt);
+}
+
+/* Start the workers (nthreads - 1). On failure the cell runs with the threads started so far
+ * plus the calling thread. */
+static void pool_start(vb_dem *w) {
+    dem_pool *pl = &w->pool;
+    atomic_init(&pl->job, 0u);
+    atomic_init(&pl->quit, 0);
+    int want = w->nthreads - 1;
+    pl->th = calloc((size_t)(want > 0 ? want : 1), sizeof *pl->th);
+    pl->args = calloc((size_t)(want > 0 ? want : 1), sizeof(dem_worker_arg));
+    pl->nworkers = 0;
+    if (!pl->th || !pl->args) want = 0;
+    for (int t = 0; t < want; t++) {
+        dem_worker_arg *a = &((dem_worker_arg *)pl->args)[t];
+        a->w = w;
+        a->tid = t + 1;
+        if (pthread_create(&pl->th[t], NULL, worker_main, a) != 0) break;
+        pl->nworkers++;
+    }
+    if (pl->nworkers < want)
+        vb_log(VB_LOG_WARN, "DEM: started %d of %d worker threads; running with %d threads", pl->nworkers, want,
+               pl->nworkers + 1);
+    w->nthreads = pl->nworkers + 1;
+    barrier_init(&pl->bar, w->nthreads);
+}
+
+static void pool_stop(vb_dem *w) {
+    dem_pool *pl = &w->pool;
+    if (pl->nworkers > 0) {
+        atomic_store(&pl->quit, 1);
+        atomic_fetch_add(&pl->job, 1u);
+        futex_wake_u(&pl->job);
+        for (int t = 0; t < pl->nworkers; t++) pthread_join(pl->th[t], NULL);
+    }
+    free(pl->th);
+    free(pl->args);
+    memset(pl, 0, sizeof *pl);
+}
+
+/* Run nsteps steps with the team of w->nthreads threads (the pool's workers and the calling
+ * thread). Returns VB_OK or VB_ERR_RUNTIME (err filled). */
+static int run_chunk_team(vb_dem *w, long nsteps, vb_err *err) {
+    int nt = w->nthreads;
+    if (slots_reserve(w) != 0) return vb_err_set(err, VB_ERR_RUNTIME, "DEM: out of memory");
+    for (int t = 0; t < nt; t++) w->slots[t].bad = LONG_MAX;
+    dem_job *J = &w->job;
+    memset(J, 0, sizeof *J);
+    J->nsteps = nsteps;
+    J->zlim = 0.5 * w->h + 0.5; /* centre beyond a plate's surface plus a radius: escaped */
+    J->fail_kind = BAD_NONE;
+    if (nt > 1) {
+        /* publish the job (seq_cst increment after the plain writes above) and wake the workers */
+        atomic_fetch_add(&w->pool.job, 1u);
+        futex_wake_u(&w->pool.job);
+    }
+    team_body(w, 0);
+    int fail = J->fail, fail_kind = J->fail_kind, rebuild_fail = J->rebuild_fail;
+    long fail_step = J->fail_step, fail_idx = J->fail_idx, done = J->done;
+    double fail_val = J->fail_val;
     if (!fail) {
         /* a plate or pair error: plates first, then the lowest index */
         long best = LONG_MAX;
@@ -1045,19 +1136,17 @@ static int run_chunk_team(vb_dem *w, long nsteps, vb_err *err) {
                       fail_step, t, fail_idx, fail_val, vb_dem_time(w));
 }
 
-/* Run nsteps steps (one parallel region). */
+/* Run nsteps steps. */
 static int run_chunk(vb_dem *w, long nsteps, vb_err *err) {
-#ifdef _OPENMP
-    /* called from inside a parallel region beyond the nesting limit: a team of one (the
-     * results do not depend on the thread count) */
+    /* called from inside a caller's parallel region (runs side by side): the cores are taken,
+     * so a team of one (the results do not depend on the thread count) */
     int nt_saved = w->nthreads;
-    if (nt_saved > 1 && omp_get_active_level() >= omp_get_max_active_levels()) w->nthreads = 1;
+#ifdef _OPENMP
+    if (nt_saved > 1 && omp_in_parallel()) w->nthreads = 1;
+#endif
     int st = run_chunk_team(w, nsteps, err);
     w->nthreads = nt_saved;
     return st;
-#else
-    return run_chunk_team(w, nsteps, err);
-#endif
 }
 
 int vb_dem_step(vb_dem *w, long nsteps, vb_err *err) {
@@ -1216,6 +1305,7 @@ vb_dem *vb_dem_create(const vb_dem_params *p, vb_err *err) {
         return NULL;
     }
     bind_fields(w);
+    if (w->nthreads > 1) pool_start(w);
 
     gsl_rng *rng = gsl_rng_alloc(gsl_rng_mt19937);
     if (!rng) {
@@ -1252,6 +1342,7 @@ vb_dem *vb_dem_create(const vb_dem_params *p, vb_err *err) {
 
 void vb_dem_destroy(vb_dem *w) {
     if (!w) return;
+    pool_stop(w);
     free(w->g_block);
     free(w->wall);
     free(w->touch);

@@ -4,6 +4,7 @@
 
 #include "vibro/dem.h"
 
+#include <pthread.h>
 #include <stdatomic.h>
 #include <gsl/gsl_rng.h>
 
@@ -68,6 +69,26 @@ typedef struct dem_barrier {
 } dem_barrier;
 enum { BAD_NONE, BAD_FLOOR, BAD_CEIL, BAD_NAN, BAD_PAIR };
 
+/* Inputs and outputs of one chunk of steps run by the team (dem.c team_body). */
+typedef struct dem_job {
+    long nsteps;
+    double zlim;
+    long done;                /* steps completed without error */
+    int fail, fail_kind, rebuild_fail;
+    long fail_step, fail_idx;
+    double fail_val;
+} dem_job;
+
+/* Worker threads of a cell (thread ids 1 .. nworkers; the caller is thread 0). */
+typedef struct dem_pool {
+    pthread_t *th;
+    void *args;
+    int nworkers;
+    _Atomic unsigned job;     /* bumped to start a chunk */
+    _Atomic int quit;
+    dem_barrier bar;
+} dem_pool;
+
 typedef struct dem_checkpoint {
     double *g;
     unsigned char *wall, *touch;
@@ -112,6 +133,8 @@ struct vb_dem {
     long step;
     long ncoll, nimp_floor, nimp_ceil, rebuilds;
     dem_slot *slots;
+    dem_job job;
+    dem_pool pool;
     dem_checkpoint ck;
 };
 

@@ -478,7 +478,7 @@ static void test_thread_determinism(void) {
     CHECK(h1 == h3);
     CHECK(h1 != run_hash(1, 300, 0.62, 4001)); /* the hash does see the state */
     /* cells stepped from inside a caller's parallel region (a sweep running runs side by side):
-     * beyond the nesting limit each cell runs a team of one, with the same results */
+     * each cell then runs a team of one, with the same results */
     uint64_t hn[2] = {0, 0};
 #ifdef _OPENMP
 #pragma omp parallel for num_threads(2)

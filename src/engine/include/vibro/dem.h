@@ -1,7 +1,8 @@
 /// vibro DEM engine: soft frictional spheres between two vibrating plates (DESIGN.md section 3).
 /// Owns the particle state, the contact model (Hertz + Tsuji damping, Mindlin + Coulomb), the
 /// velocity-Verlet integrator, the neighbour structure and the DEM observables. Depends on the
-/// engine core (vibro/common.h, frame.h, stats.h), GSL and OpenMP; knows nothing of files,
+/// engine core (vibro/common.h, frame.h, stats.h), GSL, POSIX threads and OpenMP (thread
+/// counts only); knows nothing of files,
 /// rendering or the command line.
 ///
 /// Units: inputs give the material in SI and the geometry in grain diameters; the state is kept
@@ -47,8 +48,10 @@ typedef struct vb_dem_params {
     double max_overlap; ///< largest overlap tolerated before the run fails, sigma; default 0.02
     double T_absorb;    ///< absorbing threshold on T, m (sigma f)^2; default 1e-6
     long seed;          ///< random seed of the initial state; default 1
-    int threads;        ///< OpenMP threads of the step; 0 = automatic (the cores the 1-minute load
-                        ///< average leaves idle, >= 2000 grains each, at least 1); default 0
+    int threads;        ///< threads of the step (the caller's and a pool owned by the cell; one when
+                        ///< stepped inside a caller's OpenMP parallel region); 0 = automatic (the
+                        ///< cores the 1-minute load average leaves idle, up to OMP_NUM_THREADS,
+                        ///< >= 2000 grains each, at least 1); default 0
     int phase;          ///< compute vertical phases (frame phase[], sync measures); default 0
 } vb_dem_params;
 

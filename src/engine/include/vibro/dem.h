@@ -2,8 +2,7 @@
 /// Owns the particle state, the contact model (Hertz + Tsuji damping, Mindlin + Coulomb), the
 /// velocity-Verlet integrator, the neighbour structure and the DEM observables. Depends on the
 /// engine core (vibro/common.h, frame.h, stats.h), GSL, POSIX threads and OpenMP (thread
-/// counts only); knows nothing of files,
-/// rendering or the command line.
+/// counts only); knows nothing of files, rendering or the command line.
 ///
 /// Units: inputs give the material in SI and the geometry in grain diameters; the state is kept
 /// in the paper's units: lengths in sigma, times in drive periods 1/f, masses in m, so velocities

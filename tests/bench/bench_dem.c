@@ -8,15 +8,19 @@
  *   bench_dem [--csv FILE] [--lammps-input FILE] [--lmp PATH] [--reps R] [--quick]
  *
  * Prints a CSV (engine,N,threads,steps,wall_s,grain_steps_per_s,ratio_vs_lammps,ratio_vs_1thread,
- * load_avg) on stdout and into FILE; load_avg is the machine's 1-minute load average after the
- * runs of that size (other jobs on a shared machine depress the absolute rates and, most, the
- * 2-thread figures: a barrier waits whenever one thread lacks a core). */
+ * cpu_s,grain_steps_per_cpu_s,cpu_ratio_vs_lammps,load_avg) on stdout and into FILE. Rates are
+ * per wall second; the cpu columns count the CPU time the run received (vibro: the process, all
+ * threads; LAMMPS: its "% CPU use" of the loop), which a shared machine's other jobs change far
+ * less than the wall time. load_avg is the 1-minute load average after the runs of that size:
+ * with other runnable jobs the absolute rates fall, and the 2-thread ones most (a barrier waits
+ * whenever one thread lacks a core). */
 #include "vibro/dem.h"
 
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/resource.h>
 #include <unistd.h>
 
 static const char *default_input(void) {
@@ -39,8 +43,16 @@ static vb_dem_params bench_params(long N, int threads) {
     return p;
 }
 
-/* Steps to run and time, for the vibro engine. */
-static double time_vibro(long N, int threads, long warm, long steps, vb_dem_info *info) {
+/* CPU time of the process (all threads), s. */
+static double cpu_time(void) {
+    struct rusage r;
+    if (getrusage(RUSAGE_SELF, &r) != 0) return NAN;
+    return (double)r.ru_utime.tv_sec + 1e-6 * (double)r.ru_utime.tv_usec + (double)r.ru_stime.tv_sec +
+           1e-6 * (double)r.ru_stime.tv_usec;
+}
+
+/* Steps to run and time, for the vibro engine: wall time returned, CPU time into *cpu. */
+static double time_vibro(long N, int threads, long warm, long steps, vb_dem_info *info, double *cpu) {
     vb_dem_params p = bench_params(N, threads);
     vb_err err;
     vb_dem *w = vb_dem_create(&p, &err);
@@ -53,12 +65,13 @@ static double time_vibro(long N, int threads, long warm, long steps, vb_dem_info
         fprintf(stderr, "bench_dem: %s\n", err.msg);
         exit(1);
     }
-    double t0 = vb_wall_time();
+    double t0 = vb_wall_time(), c0 = cpu_time();
     if (vb_dem_step(w, steps, &err) != VB_OK) {
         fprintf(stderr, "bench_dem: %s\n", err.msg);
         exit(1);
     }
     double el = vb_wall_time() - t0;
+    *cpu = cpu_time() - c0;
     vb_dem_destroy(w);
     return el;
 }
@@ -95,8 +108,9 @@ static int write_data(const char *path, long N, double *dt_s) {
     return 0;
 }
 
-/* Run LAMMPS on one core; returns its "Loop time" in s, or -1. */
-static double time_lammps(const char *lmp, const char *input, long N, long steps) {
+/* Run LAMMPS on one core; returns its "Loop time" in s, or -1; *cpu gets the loop's CPU time
+ * (its "% CPU use" line times the loop time). */
+static double time_lammps(const char *lmp, const char *input, long N, long steps, double *cpu) {
     char data[256], log[256], cmd[4096];
     snprintf(data, sizeof data, "/tmp/vibro_bench_dem_%d_%ld.data", (int)getpid(), N);
     snprintf(log, sizeof log, "/tmp/vibro_bench_dem_%d_%ld.log", (int)getpid(), N);
@@ -110,16 +124,18 @@ static double time_lammps(const char *lmp, const char *input, long N, long steps
              lmp, log, input, data, p.E, p.nu, p.e_gg, p.mu_gg, p.h * p.sigma, p.A * p.sigma, 1.0 / p.f, p.g, dt_s,
              p.skin * p.sigma, steps);
     int rc = system(cmd);
-    double loop = -1;
+    double loop = -1, pct = NAN;
     FILE *in = fopen(log, "r");
     if (rc == 0 && in) {
         char line[1024];
         while (fgets(line, sizeof line, in)) {
             double t;
             if (sscanf(line, "Loop time of %lf", &t) == 1) loop = t;
+            if (sscanf(line, "%lf%% CPU use", &t) == 1) pct = t;
         }
     }
     if (in) fclose(in);
+    *cpu = loop * pct / 100.0;
     if (loop < 0) fprintf(stderr, "bench_dem: LAMMPS run failed (exit %d), see %s\n", rc, log);
     else {
         remove(log);
@@ -162,27 +178,30 @@ int main(int argc, char **argv) {
     char out[8192];
     size_t len = 0;
     len += (size_t)snprintf(out + len, sizeof out - len,
-                            "engine,N,threads,steps,wall_s,grain_steps_per_s,ratio_vs_lammps,ratio_vs_1thread,load_avg\n");
+                            "engine,N,threads,steps,wall_s,grain_steps_per_s,ratio_vs_lammps,ratio_vs_1thread,cpu_s,"
+                            "grain_steps_per_cpu_s,cpu_ratio_vs_lammps,load_avg\n");
     for (int s = 0; s < 2; s++) {
         long N = sizes[s];
-        double t1[20], t2[20], tl[20];
+        double t1[20], t2[20], tl[20], c1[20], c2[20], cl[20];
         vb_dem_info info;
         for (int r = 0; r < reps; r++) {
-            t1[r] = time_vibro(N, 1, 2000, steps_v[s], &info);
-            tl[r] = have_lmp ? time_lammps(lmp, input, N, steps_l[s]) : -1;
-            t2[r] = time_vibro(N, 2, 2000, steps_v[s], NULL);
+            t1[r] = time_vibro(N, 1, 2000, steps_v[s], &info, &c1[r]);
+            tl[r] = have_lmp ? time_lammps(lmp, input, N, steps_l[s], &cl[r]) : -1;
+            t2[r] = time_vibro(N, 2, 2000, steps_v[s], NULL, &c2[r]);
         }
         double m1 = median(t1, reps), m2 = median(t2, reps), ml = have_lmp ? median(tl, reps) : -1;
-        double r1 = (double)N * (double)steps_v[s] / m1, r2 = (double)N * (double)steps_v[s] / m2;
-        double rl = ml > 0 ? (double)N * (double)steps_l[s] / ml : NAN;
+        double q1 = median(c1, reps), q2 = median(c2, reps), ql = have_lmp ? median(cl, reps) : NAN;
+        double gv = (double)N * (double)steps_v[s], gl = (double)N * (double)steps_l[s];
+        double r1 = gv / m1, r2 = gv / m2;
+        double rl = ml > 0 ? gl / ml : NAN;
         double load = NAN;
         if (getloadavg(&load, 1) != 1) load = NAN;
-        len += (size_t)snprintf(out + len, sizeof out - len, "lammps,%ld,1,%ld,%.4g,%.4g,1,,%.2f\n", N, steps_l[s], ml, rl,
-                                load);
-        len += (size_t)snprintf(out + len, sizeof out - len, "vibro,%ld,1,%ld,%.4g,%.4g,%.3f,1,%.2f\n", N, steps_v[s], m1,
-                                r1, r1 / rl, load);
-        len += (size_t)snprintf(out + len, sizeof out - len, "vibro,%ld,2,%ld,%.4g,%.4g,%.3f,%.3f,%.2f\n", N, steps_v[s],
-                                m2, r2, r2 / rl, r2 / r1, load);
+        len += (size_t)snprintf(out + len, sizeof out - len, "lammps,%ld,1,%ld,%.4g,%.4g,1,,%.4g,%.4g,1,%.2f\n", N,
+                                steps_l[s], ml, rl, ql, gl / ql, load);
+        len += (size_t)snprintf(out + len, sizeof out - len, "vibro,%ld,1,%ld,%.4g,%.4g,%.3f,1,%.4g,%.4g,%.3f,%.2f\n", N,
+                                steps_v[s], m1, r1, r1 / rl, q1, gv / q1, (gv / q1) / (gl / ql), load);
+        len += (size_t)snprintf(out + len, sizeof out - len, "vibro,%ld,2,%ld,%.4g,%.4g,%.3f,%.3f,%.4g,%.4g,%.3f,%.2f\n",
+                                N, steps_v[s], m2, r2, r2 / rl, r2 / r1, q2, gv / q2, (gv / q2) / (gl / ql), load);
         fprintf(stderr, "bench_dem: N = %ld: dt = %.4g s (%ld steps per period), vibro %.3g (1 thread), %.3g (2 threads), "
                         "LAMMPS %.3g grain-steps/s\n",
                 N, info.dt_s, info.steps_per_period, r1, r2, rl);

@@ -6,6 +6,9 @@
 #include <string.h>
 
 #include "cg_internal.h"
+#ifdef __SSE2__
+#include <emmintrin.h>
+#endif
 
 /* Events per calendar bucket aimed at (the current bucket is scanned linearly for its minimum). */
 #define CAL_EVENTS_PER_BUCKET 1.0
@@ -50,82 +53,115 @@ void cg_set_gamma(vb_cg *w, double gamma) {
 /* ------------------------------------------------------------------------------------------ */
 /* Event calendar: nslot buckets of width bw in frame time, a window [cur, cur + nslot) of bucket
  * indices maps one-to-one onto the slots; later events wait in an overflow list that is merged
- * in every nslot/2 bucket advances, before any of them can become due. Buckets are circular
- * doubly linked lists through compact nodes (event time and links, 16 bytes) with a sentinel
- * node per bucket: node i < n is disk i, node n + s the sentinel of slot s, node n + nslot that
- * of the overflow list; insertion and removal then need no branch on empty lists. */
+ * in every nslot/2 bucket advances, before any of them can become due. Buckets are singly
+ * linked lists of pooled nodes (time, disk, link: 16 bytes) and removal is lazy: a disk's live
+ * node is e->qnode, any other node of it is stale and is freed when its bucket is scanned.
+ * Inserting thus writes only the bucket head and a recycled node (last freed, still in cache),
+ * and removing writes only the disk's own event record: no access to other disks' nodes, which
+ * would be cache misses at large N. A bitmap of non-empty slots skips empty buckets. */
 
-static inline void cal_link(vb_cg *w, int32_t head, int32_t i) {
-    cg_qnode *q = w->q;
-    int32_t nx = q[head].next;
-    q[i].prev = head;
-    q[i].next = nx;
-    q[nx].prev = i;
-    q[head].next = i;
+static void cal_pool_grow(vb_cg *w) {
+    int32_t cap = w->q_cap * 2;
+    cg_qnode *q = realloc(w->q, (size_t)cap * sizeof *q);
+    VB_ASSERT(q != NULL);
+    for (int32_t k = w->q_cap; k < cap; k++) q[k].next = k + 1 < cap ? k + 1 : w->q_free;
+    w->q_free = w->q_cap;
+    w->bytes += (size_t)(cap - w->q_cap) * sizeof *q;
+    w->q = q;
+    w->q_cap = cap;
 }
+
+static inline int32_t node_alloc(vb_cg *w) {
+    if (w->q_free < 0) cal_pool_grow(w);
+    int32_t k = w->q_free;
+    w->q_free = w->q[k].next;
+    return k;
+}
+
+static inline void node_free(vb_cg *w, int32_t k) {
+    w->q[k].next = w->q_free;
+    w->q_free = k;
+}
+
+static inline int node_live(const vb_cg *w, int32_t k) { return w->e[w->q[k].disk].qnode == k; }
 
 static inline void cal_insert(vb_cg *w, int32_t i) {
     cg_event *e = &w->e[i];
     if (!(e->w < INFINITY)) {
         e->qslot = -1;
+        e->qnode = -1;
         return;
     }
-    w->q[i].t = e->w;
+    int32_t k = node_alloc(w);
+    cg_qnode *nd = &w->q[k];
+    nd->t = e->w;
+    nd->disk = i;
     double b = e->w * w->inv_bw;
     if (b < (double)(w->cur + (int64_t)w->nslot)) {
-        int64_t k = (int64_t)b;
-        if (k < w->cur) k = w->cur;
-        int32_t sl = (int32_t)(k & w->mask);
-        cal_link(w, (int32_t)w->n + sl, i);
+        int64_t kb = (int64_t)b;
+        if (kb < w->cur) kb = w->cur;
+        int32_t sl = (int32_t)(kb & w->mask);
+        nd->next = w->qhead[sl];
+        w->qhead[sl] = k;
         w->qbits[sl >> 6] |= (uint64_t)1 << (sl & 63);
         e->qslot = sl;
         w->n_cal++;
     } else {
-        cal_link(w, w->q_ovf, i);
+        nd->next = w->q_ovfh;
+        w->q_ovfh = k;
         e->qslot = -2;
         w->n_ovf++;
     }
+    e->qnode = k;
 }
 
 static inline void cal_remove(vb_cg *w, int32_t i) {
     cg_event *e = &w->e[i];
     if (e->qslot == -1) return;
-    cg_qnode *q = w->q;
-    int32_t pv = q[i].prev, nx = q[i].next;
-    q[pv].next = nx;
-    q[nx].prev = pv;
-    int32_t sl = e->qslot;
-    if (sl >= 0) {
-        /* clear the slot's bit when it became empty (a select, not a branch) */
-        int32_t h = (int32_t)w->n + sl;
-        w->qbits[sl >> 6] &= ~((uint64_t)(q[h].next == h) << (sl & 63));
+    if (e->qslot >= 0)
         w->n_cal--;
-    } else {
+    else
         w->n_ovf--;
-    }
     e->qslot = -1;
+    e->qnode = -1;
 }
 
 static void cal_migrate(vb_cg *w) {
-    const int32_t h = w->q_ovf;
-    int32_t i = w->q[h].next;
     double lim = (double)(w->cur + (int64_t)w->nslot);
-    while (i != h) {
-        int32_t nx = w->q[i].next;
-        if (w->e[i].w * w->inv_bw < lim) {
-            cal_remove(w, i);
-            cal_insert(w, i);
+    int32_t k = w->q_ovfh, prev = -1;
+    while (k >= 0) {
+        int32_t nx = w->q[k].next;
+        int live = node_live(w, k);
+        if (!live || w->q[k].t * w->inv_bw < lim) {
+            if (prev >= 0)
+                w->q[prev].next = nx;
+            else
+                w->q_ovfh = nx;
+            node_free(w, k);
+            if (live) {
+                int32_t i = w->q[k].disk;
+                cal_remove(w, i);
+                cal_insert(w, i);
+            }
+        } else {
+            prev = k;
         }
-        i = nx;
+        k = nx;
     }
     w->next_migrate = w->cur + (int64_t)(w->nslot / 2);
 }
 
 static void cal_clear(vb_cg *w) {
-    int32_t m = (int32_t)w->n + (int32_t)w->nslot;
-    for (int32_t s = (int32_t)w->n; s <= m; s++) w->q[s].next = w->q[s].prev = s;
+    for (uint32_t s = 0; s < w->nslot; s++) w->qhead[s] = -1;
     memset(w->qbits, 0, (w->nslot / 64) * sizeof *w->qbits);
+    for (int32_t k = 0; k < w->q_cap; k++) w->q[k].next = k + 1 < w->q_cap ? k + 1 : -1;
+    w->q_free = 0;
+    w->q_ovfh = -1;
     w->n_cal = w->n_ovf = 0;
+    for (long i = 0; i < w->n; i++) {
+        w->e[i].qslot = -1;
+        w->e[i].qnode = -1;
+    }
 }
 
 /* (Re)build the calendar with bucket width bw around the current frame time. */
@@ -137,10 +173,7 @@ static void cal_rebuild(vb_cg *w, double bw) {
     double c = floor(w->w_now * w->inv_bw);
     w->cur = c > 0 ? (int64_t)c : 0;
     w->next_migrate = w->cur + (int64_t)(w->nslot / 2);
-    for (long i = 0; i < w->n; i++) {
-        w->e[i].qslot = -1;
-        cal_insert(w, (int32_t)i);
-    }
+    for (long i = 0; i < w->n; i++) cal_insert(w, (int32_t)i);
     w->tune_pops = 0;
     w->tune_w = w->w_now;
 }
@@ -158,18 +191,20 @@ static double cal_width_estimate(const vb_cg *w) {
     return CAL_EVENTS_PER_BUCKET * (sum / (double)k) / (double)k;
 }
 
-/* Disk with the earliest event, or -1 if none is scheduled. */
+/* Disk with the earliest event, or -1 if none is scheduled. Stale nodes met on the way are
+ * unlinked and freed. */
 static inline int32_t cal_peek(vb_cg *w) {
-    const cg_qnode *q = w->q;
+    cg_qnode *q = w->q;
     for (;;) {
         if (w->n_cal == 0) {
             if (w->n_ovf == 0) return -1;
             double mn = INFINITY;
-            for (int32_t i = q[w->q_ovf].next; i != w->q_ovf; i = q[i].next)
-                if (q[i].t < mn) mn = q[i].t;
+            for (int32_t k = w->q_ovfh; k >= 0; k = q[k].next)
+                if (node_live(w, k) && q[k].t < mn) mn = q[k].t;
             double c = floor(mn * w->inv_bw);
             if (c > (double)w->cur) w->cur = (int64_t)c;
             cal_migrate(w);
+            q = w->q;
             continue;
         }
         /* the next non-empty slot from the bitmap (no branch per empty bucket); the overflow
@@ -185,19 +220,34 @@ static inline int32_t cal_peek(vb_cg *w) {
         if (w->cur + ahead >= w->next_migrate) {
             w->cur = w->next_migrate;
             cal_migrate(w);
+            q = w->q;
             continue;
         }
         w->cur += ahead;
-        const int32_t h = (int32_t)w->n + (int32_t)found;
-        int32_t i = q[h].next;
-        int32_t best = i;
-        double bt = q[i].t;
-        for (i = q[i].next; i != h; i = q[i].next) {
-            double t = q[i].t;
-            best = t < bt ? i : best;
-            bt = t < bt ? t : bt;
+        int32_t best = -1, prev = -1;
+        double bt = INFINITY;
+        for (int32_t k = w->qhead[found]; k >= 0;) {
+            int32_t nx = q[k].next;
+            if (!node_live(w, k)) {
+                if (prev >= 0)
+                    q[prev].next = nx;
+                else
+                    w->qhead[found] = nx;
+                node_free(w, k);
+            } else {
+                if (q[k].t < bt || best < 0) {
+                    bt = q[k].t;
+                    best = k;
+                }
+                prev = k;
+            }
+            k = nx;
         }
-        return best;
+        if (best < 0) {
+            w->qbits[found >> 6] &= ~((uint64_t)1 << (found & 63));
+            continue;
+        }
+        return q[best].disk;
     }
 }
 
@@ -225,23 +275,25 @@ static inline double wrap_d(double dx, double L, double hL) {
  * pairs (b >= 0), pairs whose root cannot beat *best (s >= c / (-2 b)) and the excluded disk
  * skip are rejected by one test (one branch: these outcomes are unpredictable), before any
  * division or square root. */
+static inline void pair_finish(double b, double c, double dvx, double dvy, int32_t j, double *best, int32_t *bp) {
+    double s = 0;
+    if (c > 0) {
+        double a = dvx * dvx + dvy * dvy;
+        double disc = b * b - a * c;
+        if (!(disc > 0)) return;
+        s = c / (-b + sqrt(disc));
+    }
+    if (s < *best) {
+        *best = s;
+        *bp = j;
+    }
+}
+
 static inline void pair_core(double dx, double dy, double dvx, double dvy, int32_t j, int32_t skip, double *best,
                              int32_t *bp) {
     double b = dx * dvx + dy * dvy;
     double c = dx * dx + dy * dy - 1.0;
-    if ((b < 0) & (c < (-2.0 * b) * *best) & (j != skip)) {
-        double s = 0;
-        if (c > 0) {
-            double a = dvx * dvx + dvy * dvy;
-            double disc = b * b - a * c;
-            if (!(disc > 0)) return;
-            s = c / (-b + sqrt(disc));
-        }
-        if (s < *best) {
-            *best = s;
-            *bp = j;
-        }
-    }
+    if ((b < 0) & (c < (-2.0 * b) * *best) & (j != skip)) pair_finish(b, c, dvx, dvy, j, best, bp);
 }
 
 /* Disk j against disk i (updated to wn: xi, yi, vxi, vyi) with the image shift (ox, oy) of i. */
@@ -252,6 +304,37 @@ static inline void pair_try(const cg_disk *dj, int32_t j, int32_t skip, double w
     double dy = yi - (dj->y + dj->vy * dtj) + oy;
     pair_core(dx, dy, vxi - dj->vx, vyi - dj->vy, j, skip, best, bp);
 }
+
+#ifdef __SSE2__
+/* Two partners j0, j1 at once in SSE2 lanes: the same operations in the same order as pair_try
+ * (so the same values bit for bit), one branch on the pair of rejection tests; the lanes that
+ * pass are finished in order against the running best, exactly as two pair_try calls. */
+static inline void pair_try2(const cg_disk *d0, const cg_disk *d1, int32_t j0, int32_t j1, int32_t skip, __m128d wn,
+                             __m128d xi, __m128d yi, __m128d vxi, __m128d vyi, __m128d ox, __m128d oy, double *best,
+                             int32_t *bp) {
+    __m128d p0 = _mm_load_pd(&d0->x), p1 = _mm_load_pd(&d1->x);
+    __m128d v0 = _mm_load_pd(&d0->vx), v1 = _mm_load_pd(&d1->vx);
+    __m128d X = _mm_unpacklo_pd(p0, p1), Y = _mm_unpackhi_pd(p0, p1);
+    __m128d VX = _mm_unpacklo_pd(v0, v1), VY = _mm_unpackhi_pd(v0, v1);
+    __m128d DT = _mm_sub_pd(wn, _mm_set_pd(d1->w, d0->w));
+    __m128d DX = _mm_add_pd(_mm_sub_pd(xi, _mm_add_pd(X, _mm_mul_pd(VX, DT))), ox);
+    __m128d DY = _mm_add_pd(_mm_sub_pd(yi, _mm_add_pd(Y, _mm_mul_pd(VY, DT))), oy);
+    __m128d DVX = _mm_sub_pd(vxi, VX), DVY = _mm_sub_pd(vyi, VY);
+    __m128d B = _mm_add_pd(_mm_mul_pd(DX, DVX), _mm_mul_pd(DY, DVY));
+    __m128d C = _mm_sub_pd(_mm_add_pd(_mm_mul_pd(DX, DX), _mm_mul_pd(DY, DY)), _mm_set1_pd(1.0));
+    __m128d T = _mm_mul_pd(_mm_mul_pd(_mm_set1_pd(-2.0), B), _mm_set1_pd(*best));
+    int mask = _mm_movemask_pd(_mm_and_pd(_mm_cmplt_pd(B, _mm_setzero_pd()), _mm_cmplt_pd(C, T)));
+    if (mask) {
+        double b[2], c[2], dvx[2], dvy[2];
+        _mm_storeu_pd(b, B);
+        _mm_storeu_pd(c, C);
+        _mm_storeu_pd(dvx, DVX);
+        _mm_storeu_pd(dvy, DVY);
+        if ((mask & 1) && j0 != skip) pair_finish(b[0], c[0], dvx[0], dvy[0], j0, best, bp);
+        if ((mask & 2) && j1 != skip && c[1] < (-2.0 * b[1]) * *best) pair_finish(b[1], c[1], dvx[1], dvy[1], j1, best, bp);
+    }
+}
+#endif
 
 /* Same with the nearest periodic image found per pair (single-cell boxes). */
 static inline void pair_try_wrap(const vb_cg *w, int32_t j, int32_t skip, double wn, double xi, double yi,
@@ -402,7 +485,16 @@ static inline void scan_gathered(const vb_cg *w, const cg_disk *di, int m, const
         }
         return;
     }
-    for (int t = 0; t < m; t++) {
+    int t = 0;
+#ifdef __SSE2__
+    const __m128d wn2 = _mm_set1_pd(wn), xi2 = _mm_set1_pd(xi), yi2 = _mm_set1_pd(yi);
+    const __m128d vxi2 = _mm_set1_pd(vxi), vyi2 = _mm_set1_pd(vyi), z = _mm_setzero_pd();
+    for (; t + 1 < m; t += 2) {
+        int32_t j0 = gj[t], j1 = gj[t + 1];
+        pair_try2(&d[j0], &d[j1], j0, j1, skip, wn2, xi2, yi2, vxi2, vyi2, z, z, best, bp);
+    }
+#endif
+    for (; t < m; t++) {
         int32_t j = gj[t];
         pair_try(&d[j], j, skip, wn, xi, yi, vxi, vyi, 0.0, 0.0, best, bp);
     }
@@ -433,14 +525,30 @@ static inline void scan_block(vb_cg *w, const cg_disk *di, int32_t skip, double 
 static void predict_full(vb_cg *w, int32_t i, int32_t skip) {
     cg_disk *di = &w->d[i];
     disk_update(di, w->w_now);
-    double best = INFINITY;
+    /* with drag nothing happens at or after the horizon u = 1/gamma: pairs that cannot collide
+     * before it fail the cheap rejection test (most of them when the gas runs down) */
+    double best = w->w_inf - w->w_now;
     int32_t bp = -1;
     if (w->mode == VB_CG_NEIGHBOUR_NLIST) {
         const double xi = di->x, yi = di->y, vxi = di->vx, vyi = di->vy, wn = w->w_now;
         const uint32_t *lst = w->nl + (size_t)i * (size_t)w->nl_cap;
         const cg_disk *d = w->d;
-        int32_t m = w->nl_n[i];
-        for (int32_t k = 0; k < m; k++) {
+        int32_t m = w->nl_n[i], k = 0;
+#ifdef __SSE2__
+        const __m128d wn2 = _mm_set1_pd(wn), xi2 = _mm_set1_pd(xi), yi2 = _mm_set1_pd(yi);
+        const __m128d vxi2 = _mm_set1_pd(vxi), vyi2 = _mm_set1_pd(vyi);
+        for (; k + 1 < m; k += 2) {
+            uint32_t e0 = lst[k], e1 = lst[k + 1];
+            int32_t j0 = (int32_t)(e0 & NL_IDX_MASK), j1 = (int32_t)(e1 & NL_IDX_MASK);
+            __m128d ox = _mm_setzero_pd(), oy = _mm_setzero_pd();
+            if ((e0 | e1) > NL_IDX_MASK) {
+                ox = _mm_set_pd(w->img[(e1 >> NL_IMG_SHIFT) & 3u], w->img[(e0 >> NL_IMG_SHIFT) & 3u]);
+                oy = _mm_set_pd(w->img[e1 >> (NL_IMG_SHIFT + 2)], w->img[e0 >> (NL_IMG_SHIFT + 2)]);
+            }
+            pair_try2(&d[j0], &d[j1], j0, j1, skip, wn2, xi2, yi2, vxi2, vyi2, ox, oy, &best, &bp);
+        }
+#endif
+        for (; k < m; k++) {
             uint32_t en = lst[k];
             int32_t j = (int32_t)(en & NL_IDX_MASK);
             double ox = 0, oy = 0;
@@ -547,6 +655,10 @@ static void cross_cell(vb_cg *w, int32_t i, int32_t dir) {
     cg_event *e = &w->e[i];
     double best = e->cw - w->w_now; /* the stored prediction stays a candidate */
     int32_t bp = e->cpartner;
+    if (!(best < w->w_inf - w->w_now)) {
+        best = w->w_inf - w->w_now;
+        bp = -1;
+    }
     double best0 = best;
     /* the new strip: one cell further along the step, three cells across it */
     int32_t cs[3];
@@ -783,6 +895,33 @@ void cg_sync_all(vb_cg *w) {
     w->ev_since_rb = 0;
 }
 
+/* Rebase without re-predicting: the new frame u' = (u - u0)/f with f = 1 - gamma u0 is an
+ * affine image of the old one, so positions stay, V' = V f, and every local time and event time
+ * maps as w' = (w - u0)/f (exact up to one rounding each, like any lazy update): x + V'(u' - w')
+ * = x + V (u - w). Costs O(N) arithmetic instead of N predictions, which matters when the gas
+ * runs down and few collisions happen per frame. */
+void cg_rebase_affine(vb_cg *w) {
+    acc_temperature(w, w->w_now);
+    const double u0 = w->w_now, f = 1.0 - w->gamma * u0;
+    const double tn = cg_t_of_w(w, u0);
+    double S = 0;
+    for (long i = 0; i < w->n; i++) {
+        cg_disk *di = &w->d[i];
+        cg_event *e = &w->e[i];
+        di->w = (di->w - u0) / f;
+        di->vx *= f;
+        di->vy *= f;
+        S += di->vx * di->vx + di->vy * di->vy;
+        if (e->w < INFINITY) e->w = (e->w - u0) / f;
+        if (e->cw < INFINITY) e->cw = (e->cw - u0) / f;
+    }
+    w->S = S;
+    w->t_ref = tn;
+    w->w_now = 0;
+    w->w_acc = 0;
+    cal_rebuild(w, w->bw / f);
+}
+
 /* Rank of each cell along a Z-order (Morton) curve: cells close in the plane get close ranks,
  * so disks sorted by it are close in memory in both directions, not only along rows. */
 void cg_cell_order(vb_cg *w) {
@@ -869,8 +1008,8 @@ void cg_rebuild_all(vb_cg *w) {
         }
         for (long i = 0; i < n; i++) nl_collect(w, (int32_t)i, 0);
     }
+    cal_clear(w);
     for (long i = 0; i < n; i++) {
-        w->e[i].qslot = -1;
         w->e[i].cw = INFINITY;
         predict_full(w, (int32_t)i, -1);
     }

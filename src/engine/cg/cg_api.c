@@ -140,11 +140,13 @@ vb_cg *vb_cg_create(const vb_cg_params *p, vb_err *err) {
     w->cb = track(w, ((size_t)w->nc + 1) * sizeof(double), 0);
     w->gj = track(w, (size_t)(10 * w->ccap) * sizeof(int32_t), 0);
     w->gq = track(w, (size_t)(10 * w->ccap), 0);
-    w->q = track(w, ((size_t)n + ns + 1) * sizeof(cg_qnode), 0);
-    w->q_ovf = (int32_t)(n + (long)ns);
+    /* node pool: one live node per disk plus stale ones awaiting their bucket; grows if needed */
+    w->q_cap = (int32_t)(2 * n + 64);
+    w->q = track(w, (size_t)w->q_cap * sizeof(cg_qnode), 0);
+    w->qhead = track(w, (size_t)ns * sizeof(int32_t), 0);
     w->qbits = track(w, (ns / 64) * sizeof(uint64_t), 0);
     w->perm = track(w, (size_t)n * sizeof(int32_t), 0);
-    int ok = w->d && w->e && w->t_last && w->cn && w->ce && w->crank && w->cb && w->gj && w->gq && w->q && w->qbits && w->perm;
+    int ok = w->d && w->e && w->t_last && w->cn && w->ce && w->crank && w->cb && w->gj && w->gq && w->q && w->qhead && w->qbits && w->perm;
     if (w->mode == VB_CG_NEIGHBOUR_NLIST) {
         /* disks whose centres lie within sigma + 3 shell of a disk: at most the hexagonal packing
          * count of that disc plus a margin; lists grow if ever needed */
@@ -166,7 +168,6 @@ vb_cg *vb_cg_create(const vb_cg_params *p, vb_err *err) {
     memset(w->d, 0, (size_t)n * sizeof(cg_disk));
     memset(w->cn, 0, ncell * sizeof(int32_t));
     memset(w->ce, 0, ncell * (size_t)w->ccap * sizeof(int32_t));
-    for (long s = n; s <= (long)w->q_ovf; s++) w->q[s].next = w->q[s].prev = (int32_t)s;
     memset(w->qbits, 0, (ns / 64) * sizeof(uint64_t));
     for (int32_t c = 0; c < w->nc; c++) w->cb[c] = c * w->lc;
     w->cb[w->nc] = w->L;
@@ -192,6 +193,7 @@ void vb_cg_destroy(vb_cg *w) {
     free(w->gj);
     free(w->gq);
     free(w->q);
+    free(w->qhead);
     free(w->qbits);
     free(w->perm);
     free(w->nl);
@@ -202,8 +204,14 @@ void vb_cg_destroy(vb_cg *w) {
     free(w);
 }
 
-/* Rebase: new frame at the current frame time, everything re-predicted. */
+/* Rebase: new frame at the current frame time. A full rebuild (disks re-sorted in space for
+ * cache locality, everything re-predicted) once enough events happened since the last one,
+ * otherwise the cheap affine map of the frame. */
 static void rebase(vb_cg *w) {
+    if (w->ev_since_rb < w->rb_events / 2) {
+        cg_rebase_affine(w);
+        return;
+    }
     cg_sync_all(w);
     cg_rebuild_all(w);
 }

@@ -34,10 +34,10 @@ typedef struct cg_disk {
     int32_t pad;
 } cg_disk;
 
-/* Calendar node: event time and bucket links (see cg.c). */
+/* Calendar node: event time, disk and bucket link (see cg.c). */
 typedef struct cg_qnode {
     double t;
-    int32_t next, prev;
+    int32_t disk, next;
 } cg_qnode;
 
 /* Per-disk event data. */
@@ -50,6 +50,7 @@ typedef struct cg_event {
     int32_t cpartner; /* partner of cw */
     uint32_t cpcount; /* its ncoll at prediction */
     int32_t qslot;    /* calendar slot, -1 not queued, -2 overflow list */
+    int32_t qnode;    /* live calendar node, -1 none */
 } cg_event;
 
 struct vb_cg {
@@ -93,8 +94,10 @@ struct vb_cg {
     double *lcx, *lcy;      /* nlist: list centres */
 
     /* calendar */
-    cg_qnode *q;            /* n disk nodes, nslot bucket sentinels, one overflow sentinel */
-    int32_t q_ovf;          /* index of the overflow sentinel, n + nslot */
+    cg_qnode *q;            /* node pool (q_cap nodes) */
+    int32_t q_cap, q_free;  /* pool size, free-list head */
+    int32_t *qhead;         /* nslot bucket heads (-1 empty) */
+    int32_t q_ovfh;         /* overflow list head */
     uint64_t *qbits;        /* nslot bits: slot non-empty */
     uint32_t nslot, mask;
     int64_t cur, next_migrate;
@@ -125,6 +128,7 @@ void cg_rebuild_all(vb_cg *w);
 void cg_cell_order(vb_cg *w);
 int cg_process_until(vb_cg *w, double w_stop);
 void cg_sync_all(vb_cg *w);
+void cg_rebase_affine(vb_cg *w);
 void cg_set_gamma(vb_cg *w, double gamma);
 double cg_t_of_w(const vb_cg *w, double u);
 double cg_w_of_t(const vb_cg *w, double t);

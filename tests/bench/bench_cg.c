@@ -5,9 +5,13 @@
  *     (0.73 / 1.25 / 1.57 / 2.34 M collisions per CPU-second, elastic) and the ratio to them;
  *   - memory per disk;
  *   - cost per collision from N = 1e3 to 1e6 (phi = 0.5, elastic).
- * Usage: bench_cg [--quick]   (--quick: shorter runs, scaling up to N = 1e5) */
+ * Usage: bench_cg [--quick] [--repeat K]
+ *   --quick: shorter runs, scaling up to N = 1e5;
+ *   --repeat K: measure every row K times in a row and report the run with the median rate (the
+ *   machine may be shared: the median of 3 is robust to one disturbed run). Default 1. */
 #include <math.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 #include <time.h>
 
@@ -75,23 +79,51 @@ static int measure(long N, double phi, int active, vb_cg_neighbour nb, double ta
     return 0;
 }
 
+static int cmp_rate(const void *a, const void *b) {
+    double x = ((const result *)a)->rate, y = ((const result *)b)->rate;
+    return (x > y) - (x < y);
+}
+
+/* measure() repeated `repeat` times; *r gets the run with the median rate. */
+static int measure_median(long N, double phi, int active, vb_cg_neighbour nb, double target, int repeat, result *r) {
+    result runs[16];
+    if (repeat < 1) repeat = 1;
+    if (repeat > 16) repeat = 16;
+    for (int k = 0; k < repeat; k++)
+        if (measure(N, phi, active, nb, target, &runs[k])) return 1;
+    qsort(runs, (size_t)repeat, sizeof runs[0], cmp_rate);
+    *r = runs[repeat / 2];
+    return 0;
+}
+
 static const char *mode_name(int m) { return m == VB_CG_NEIGHBOUR_NLIST ? "nlist" : "cells"; }
 
 int main(int argc, char **argv) {
-    int quick = argc > 1 && strcmp(argv[1], "--quick") == 0;
+    int quick = 0, repeat = 1;
+    for (int a = 1; a < argc; a++) {
+        if (strcmp(argv[a], "--quick") == 0) {
+            quick = 1;
+        } else if (strcmp(argv[a], "--repeat") == 0 && a + 1 < argc) {
+            repeat = atoi(argv[++a]);
+        } else {
+            fprintf(stderr, "usage: bench_cg [--quick] [--repeat K]\n");
+            return 2;
+        }
+    }
     const double phis[4] = {0.05, 0.3, 0.5, 0.7};
     const double ref[4] = {0.73e6, 1.25e6, 1.57e6, 2.34e6};
     const double target = quick ? 1e6 : 4e6;
     time_t now = time(NULL);
     char date[32];
     strftime(date, sizeof date, "%Y-%m-%d", gmtime(&now));
-    printf("# bench_cg %s (vibro %s); rates in collisions per CPU-second\n", date, VB_VERSION_STRING);
+    printf("# bench_cg %s (vibro %s); rates in collisions per CPU-second; median of %d run(s) per row\n", date,
+           VB_VERSION_STRING, repeat < 1 ? 1 : (repeat > 16 ? 16 : repeat));
     printf("section,N,phi,model,neighbour,collisions,cpu_s,mcoll_per_s,ref_mcoll_per_s,ratio_to_ref,"
            "active_over_elastic,bytes_per_disk,ns_per_collision\n");
     for (int k = 0; k < 4; k++) {
         result el, ac;
-        if (measure(20000, phis[k], 0, VB_CG_NEIGHBOUR_AUTO, target, &el)) return 1;
-        if (measure(20000, phis[k], 1, VB_CG_NEIGHBOUR_AUTO, target, &ac)) return 1;
+        if (measure_median(20000, phis[k], 0, VB_CG_NEIGHBOUR_AUTO, target, repeat, &el)) return 1;
+        if (measure_median(20000, phis[k], 1, VB_CG_NEIGHBOUR_AUTO, target, repeat, &ac)) return 1;
         printf("rate,20000,%.2f,elastic,%s,%.0f,%.3f,%.4f,%.4f,%.4f,,%.1f,%.1f\n", phis[k], mode_name(el.mode), el.coll,
                el.cpu, el.rate / 1e6, ref[k] / 1e6, el.rate / ref[k], el.bytes, 1e9 / el.rate);
         printf("rate,20000,%.2f,fig3%s,%s,%.0f,%.3f,%.4f,%.4f,%.4f,%.4f,%.1f,%.1f\n", phis[k],
@@ -102,7 +134,7 @@ int main(int argc, char **argv) {
         vb_cg_neighbour other = el.mode == VB_CG_NEIGHBOUR_NLIST ? VB_CG_NEIGHBOUR_CELLS : VB_CG_NEIGHBOUR_NLIST;
         if (phis[k] >= 0.3) {
             result o;
-            if (measure(20000, phis[k], 0, other, target, &o)) return 1;
+            if (measure_median(20000, phis[k], 0, other, target, repeat, &o)) return 1;
             printf("rate,20000,%.2f,elastic,%s,%.0f,%.3f,%.4f,%.4f,%.4f,,%.1f,%.1f\n", phis[k], mode_name(o.mode), o.coll,
                    o.cpu, o.rate / 1e6, ref[k] / 1e6, o.rate / ref[k], o.bytes, 1e9 / o.rate);
         }
@@ -111,7 +143,7 @@ int main(int argc, char **argv) {
     int nscale = quick ? 3 : 4;
     for (int k = 0; k < nscale; k++) {
         result r;
-        if (measure(Ns[k], 0.5, 0, VB_CG_NEIGHBOUR_AUTO, quick ? 1e6 : 5e6, &r)) return 1;
+        if (measure_median(Ns[k], 0.5, 0, VB_CG_NEIGHBOUR_AUTO, quick ? 1e6 : 5e6, repeat, &r)) return 1;
         printf("scaling,%ld,0.50,elastic,%s,%.0f,%.3f,%.4f,,,,%.1f,%.1f\n", Ns[k], mode_name(r.mode), r.coll, r.cpu,
                r.rate / 1e6, r.bytes, 1e9 / r.rate);
         fflush(stdout);

@@ -791,7 +791,7 @@ static int collide(vb_cg *w, int32_t i, int32_t j) {
     /* real velocity = V f with f = exp(-gamma (t - t_ref)) = 1 - gamma u */
     double f = 1.0 - w->gamma * wn;
     double tcoll = cg_t_of_w(w, wn);
-    double ti = tcoll - w->t_last[i], tj = tcoll - w->t_last[j];
+    double ti = tcoll - di->t_last, tj = tcoll - dj->t_last;
     double a = w->alpha;
     /* TC model (Luding & McNamara, Granular Matter 1, 113 (1998)): a disk that collided less
      * than tc ago collides elastically, which removes inelastic collapse */
@@ -807,7 +807,7 @@ static int collide(vb_cg *w, int32_t i, int32_t j) {
     w->S += di->vx * di->vx + di->vy * di->vy + dj->vx * dj->vx + dj->vy * dj->vy - s0;
     di->ncoll++;
     dj->ncoll++;
-    w->t_last[i] = w->t_last[j] = tcoll;
+    di->t_last = dj->t_last = tcoll;
     w->t_last_coll = tcoll;
     w->vir += Jv * f; /* sigma m J with the real impulse J = Jv f */
     w->ncoll++;
@@ -986,17 +986,11 @@ void cg_rebuild_all(vb_cg *w) {
     }
     for (long i = 0; i < n; i++) w->perm[cnt[w->crank[w->d[i].cy * nc + w->d[i].cx]]++] = (int32_t)i;
     cg_disk *tmp = (cg_disk *)aligned_alloc(64, (size_t)n * sizeof(cg_disk));
-    double *tl = malloc((size_t)n * sizeof(double));
-    if (tmp && tl) {
-        for (long k = 0; k < n; k++) {
-            tmp[k] = w->d[w->perm[k]];
-            tl[k] = w->t_last[w->perm[k]];
-        }
+    if (tmp) {
+        for (long k = 0; k < n; k++) tmp[k] = w->d[w->perm[k]];
         memcpy(w->d, tmp, (size_t)n * sizeof(cg_disk));
-        memcpy(w->t_last, tl, (size_t)n * sizeof(double));
     }
     free(tmp);
-    free(tl);
     for (size_t c = 0; c < ncell; c++) w->cn[c] = 0;
     cell_grow(w, most);
     for (long i = 0; i < n; i++) cell_add(w, (int32_t)i);

@@ -7,8 +7,13 @@
 
 #include "cg_internal.h"
 
-/* Neighbour-list shell radius (sigma): disks rebuild their list after moving this far. */
-#define NLIST_SHELL 0.3
+/* Neighbour-list shell radius (sigma): disks rebuild their list after moving this far from its
+ * centre. A thin shell means short lists but frequent rebuilds; the best trade-off grows with
+ * the mean free path l: shell = NLIST_SHELL_MIN + l, capped at NLIST_SHELL_MAX (list memory
+ * grows as the shell squared). Measured at N = 20000: 0.35 is best at phi = 0.7 (l = 0.05),
+ * about 0.5 at phi = 0.5 (l = 0.18). */
+#define NLIST_SHELL_MIN 0.3
+#define NLIST_SHELL_MAX 0.5
 /* Cell side relative to sigma in cells mode (>= 1; a hair above so that round-off in positions
  * can never hide a partner two cells away). */
 #define CELL_MIN_SIDE (1.0 + 1e-9)
@@ -16,6 +21,8 @@
 #define CELL_MFP_FRACTION 0.6
 /* Cells of a side below this hold at most 4 disks (sqrt(2) sigma, with room for round-off). */
 #define CELL_CAP4_SIDE 1.414
+/* Most cells per side (cell coordinates are int16_t). */
+#define CELL_NC_MAX 32767
 /* Tolerated overlap of user-supplied positions (vb_cg_set_state), sigma. */
 #define SET_STATE_OVERLAP_TOL 1e-12
 
@@ -104,16 +111,19 @@ vb_cg *vb_cg_create(const vb_cg_params *p, vb_err *err) {
     if (w->mode == VB_CG_NEIGHBOUR_AUTO)
         w->mode = p->phi > VB_CG_NLIST_PHI ? VB_CG_NEIGHBOUR_NLIST : VB_CG_NEIGHBOUR_CELLS;
     /* cells mode: crossings per collision grow as 2.5 l / side (l the mean free path), the pairs
-     * checked per crossing as side^2; side ~ l/2 balances them at low density (measured) */
+     * checked per crossing as side^2; side = 0.6 l balances them at low density (measured at
+     * phi = 0.05, N = 20000: 0.45 l and 0.8 l are both about 5 % slower) */
     double l_mfp = M_PI / (8.0 * M_SQRT2 * p->phi * vb_cg_henderson_chi(p->phi));
     double side = fmax(CELL_MIN_SIDE, CELL_MFP_FRACTION * l_mfp);
     if (w->mode == VB_CG_NEIGHBOUR_NLIST) {
-        w->shell = getenv("CGSHELL") ? atof(getenv("CGSHELL")) : NLIST_SHELL;
+        w->shell = fmin(NLIST_SHELL_MAX, NLIST_SHELL_MIN + l_mfp);
         w->rlist2 = (1.0 + 2.0 * w->shell) * (1.0 + 2.0 * w->shell);
         side = (1.0 + 2.0 * w->shell) * CELL_MIN_SIDE;
     }
     w->nc = (int)floor(w->L / side);
     if (w->nc < 3) w->nc = 1;
+    /* cell coordinates are 16-bit in the disk record; fewer, larger cells are always valid */
+    if (w->nc > CELL_NC_MAX) w->nc = CELL_NC_MAX;
     w->lc = w->L / w->nc;
     w->inv_lc = 1.0 / w->lc;
     uint32_t ns = 64;
@@ -124,7 +134,6 @@ vb_cg *vb_cg_create(const vb_cg_params *p, vb_err *err) {
     w->inv_bw = 1.0;
     w->d = track(w, (size_t)n * sizeof(cg_disk), 1);
     w->e = track(w, (size_t)n * sizeof(cg_event), 0);
-    w->t_last = track(w, (size_t)n * sizeof(double), 0);
     const size_t ncell = (size_t)w->nc * (size_t)w->nc;
     /* cell capacity: a square of side below sqrt(2) sigma holds at most 4 disk centres at
      * mutual distance >= sigma (5 points need a side of sqrt(2)); larger cells get the mean
@@ -146,7 +155,7 @@ vb_cg *vb_cg_create(const vb_cg_params *p, vb_err *err) {
     w->qhead = track(w, (size_t)ns * sizeof(int32_t), 0);
     w->qbits = track(w, (ns / 64) * sizeof(uint64_t), 0);
     w->perm = track(w, (size_t)n * sizeof(int32_t), 0);
-    int ok = w->d && w->e && w->t_last && w->cn && w->ce && w->crank && w->cb && w->gj && w->gq && w->q && w->qhead && w->qbits && w->perm;
+    int ok = w->d && w->e && w->cn && w->ce && w->crank && w->cb && w->gj && w->gq && w->q && w->qhead && w->qbits && w->perm;
     if (w->mode == VB_CG_NEIGHBOUR_NLIST) {
         /* disks whose centres lie within sigma + 3 shell of a disk: at most the hexagonal packing
          * count of that disc plus a margin; lists grow if ever needed */
@@ -185,7 +194,6 @@ void vb_cg_destroy(vb_cg *w) {
     if (!w) return;
     free(w->d);
     free(w->e);
-    free(w->t_last);
     free(w->cn);
     free(w->ce);
     free(w->crank);
@@ -298,7 +306,7 @@ int vb_cg_set_state(vb_cg *w, const double *x, const double *y, const double *vx
         di->y = y[k];
         di->vx = vx[k];
         di->vy = vy[k];
-        if (since) w->t_last[i] = w->t_now - since[k];
+        if (since) di->t_last = w->t_now - since[k];
     }
     w->S = 0;
     for (long i = 0; i < n; i++) w->S += w->d[i].vx * w->d[i].vx + w->d[i].vy * w->d[i].vy;
@@ -329,7 +337,7 @@ double vb_cg_sync_fraction(const vb_cg *w) {
     if (isinf(w->tau_s)) return 0.0;
     long k = 0;
     for (long i = 0; i < w->n; i++)
-        if (w->t_now - w->t_last[i] > w->tau_s) k++;
+        if (w->t_now - w->d[i].t_last > w->tau_s) k++;
     return (double)k / (double)w->n;
 }
 
@@ -389,7 +397,7 @@ int vb_cg_fill_frame(const vb_cg *w, vb_frame *f) {
         f->vy[k] = di->vy * f_v;
         f->vz[k] = 0;
         f->phase[k] = 0;
-        f->since[k] = w->t_now - w->t_last[i];
+        f->since[k] = w->t_now - di->t_last;
     }
     f->kind = VB_FRAME_CG;
     f->n = (size_t)w->n;
@@ -431,7 +439,7 @@ uint64_t vb_cg_state_hash(const vb_cg *w) {
         const cg_disk *di = &w->d[i];
         double dt = w->w_now - di->w;
         double s[6] = {(double)di->id, wrapx(di->x + di->vx * dt, w->L), wrapx(di->y + di->vy * dt, w->L),
-                       di->vx * f_v, di->vy * f_v, w->t_last[i]};
+                       di->vx * f_v, di->vy * f_v, di->t_last};
         h = vb_hash_bytes(h, s, sizeof s);
     }
     h = vb_hash_bytes(h, &w->t_now, sizeof w->t_now);

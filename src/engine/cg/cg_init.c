@@ -89,7 +89,7 @@ int cg_init_state(vb_cg *w, vb_err *err) {
         di->w = 0;
         di->ncoll = 0;
         di->id = (int32_t)i;
-        w->t_last[i] = -INFINITY;
+        di->t_last = -INFINITY;
     }
     free(site);
 
@@ -132,7 +132,7 @@ int cg_init_state(vb_cg *w, vb_err *err) {
     w->nev = 0;
     for (long i = 0; i < n; i++) {
         w->d[i].ncoll = 0;
-        w->t_last[i] = -w->p.last_coll;
+        w->d[i].t_last = -w->p.last_coll;
     }
     draw_velocities(w, w->p.T0, sqrt(w->p.T0));
     w->t_last_coll = 0;

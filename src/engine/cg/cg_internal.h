@@ -27,12 +27,13 @@ typedef struct cg_disk {
     double y;
     double vx, vy;            /* reduced velocity dr/du, sigma/tau-hat */
     double w;                 /* local frame time of (x, y) */
+    double t_last;            /* real time of the last collision (-INFINITY: never) */
     int32_t cslot;            /* slot in its cell's array (cells: current cell; nlist: cell of the list centre) */
     uint32_t ncoll;           /* collision counter: invalidates partners' predictions */
-    int32_t cx, cy;           /* cell coordinates */
+    int16_t cx, cy;           /* cell coordinates (nc < 2^15: see vb_cg_create) */
     int32_t id;               /* external index (disks are reordered spatially at rebuilds) */
-    int32_t pad;
 } cg_disk;
+_Static_assert(sizeof(cg_disk) == 64, "hot disk data is one cache line");
 
 /* Calendar node: event time, disk and bucket link (see cg.c). */
 typedef struct cg_qnode {
@@ -59,7 +60,6 @@ struct vb_cg {
     double L, hL;           /* box side and half side, sigma */
     cg_disk *d;
     cg_event *e;
-    double *t_last;         /* real time of each disk's last collision (-INFINITY: never) */
 
     /* model */
     double alpha, delta, gamma, tau_s, tc;

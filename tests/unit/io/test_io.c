@@ -235,7 +235,7 @@ static void scene_panels(void) {
     /* a bad override in a panel is reported with the panel's number; panels need a movie */
     CHECK(load(&sc, "engine = \"cg\"; panels = ( { set = (\"cg.alpha=2\"); } );", &e) == 2);
     CHECK(find_msg(&e, "panels[0].set: cg.alpha = 2: must be a number in [0, 1]") != NULL);
-    CHECK(find_msg(&e, "panels: side-by-side panels need output.mp4 or output.png") != NULL);
+    CHECK(find_msg(&e, "panels: side-by-side panels need output.mp4, output.png or output.still") != NULL);
     CHECK(load(&sc, "engine = \"cg\"; panels = ( { colour = \"x\"; } );", &e) >= 1);
     CHECK(find_msg(&e, "panels[0].colour: unknown key") != NULL);
 }

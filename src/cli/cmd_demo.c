@@ -30,7 +30,7 @@ static const demo_scene scenes[] = {
      "engine = \"cg\"; run = { label = \"cg_absorbing_vs_active\"; duration = 600.0; sample_dt = 1.0; seed = 11; };"
      "cg = { N = 800; phi = 0.04; alpha = 0.95; delta = 0.025; gamma = 0.01; tau_s = \"inf\"; T0 = 0.05; };"
      "output = { mp4 = \"cg_absorbing_vs_active.mp4\"; still = \"cg_absorbing_vs_active.png\"; still_t = 300.0;"
-     "  frame_dt = 2.0; fps = 30.0; crf = 26; };"
+     "  frame_dt = 4.0; fps = 30.0; crf = 28; };"
      "render = { view = \"top\"; colour = \"energy\"; scale = \"log\"; cmin = 1e-6; cmax = 0.2; width = 960; height = 540; };"
      "panels = ( { name = \"cg_below_phic\"; label = \"phi = 0.04 < phi_c\"; set = (\"cg.phi=0.04\", \"cg.N=800\"); },"
      "           { name = \"cg_above_phic\"; label = \"phi = 0.25 > phi_c\"; set = (\"cg.phi=0.25\", \"cg.N=5000\"); } );"},
@@ -39,7 +39,7 @@ static const demo_scene scenes[] = {
      "engine = \"cg\"; run = { label = \"cg_continuous_vs_discontinuous\"; duration = 600.0; sample_dt = 1.0; seed = 12; };"
      "cg = { N = 3000; phi = 0.15; alpha = 0.95; delta = 0.025; gamma = 0.01; tau_s = \"inf\"; T0 = 0.004; };"
      "output = { mp4 = \"cg_continuous_vs_discontinuous.mp4\"; still = \"cg_continuous_vs_discontinuous.png\";"
-     "  still_t = 300.0; frame_dt = 2.0; fps = 30.0; crf = 26; };"
+     "  still_t = 300.0; frame_dt = 4.0; fps = 30.0; crf = 28; };"
      "render = { view = \"top\"; colour = \"sync\"; width = 960; height = 540; };"
      "panels = ( { name = \"cg_tau_inf\"; label = \"tau_s = inf (no synchronization)\"; set = (\"cg.tau_s=inf\"); },"
      "           { name = \"cg_tau_10\"; label = \"tau_s = 10\"; set = (\"cg.tau_s=10\"); } );"},

@@ -306,12 +306,26 @@ static inline void pair_try(const cg_disk *dj, int32_t j, int32_t skip, double w
 }
 
 #ifdef __SSE2__
-/* Two partners j0, j1 at once in SSE2 lanes: the same operations in the same order as pair_try
- * (so the same values bit for bit), one branch on the pair of rejection tests; the lanes that
- * pass are finished in order against the running best, exactly as two pair_try calls. */
-static inline void pair_try2(const cg_disk *d0, const cg_disk *d1, int32_t j0, int32_t j1, int32_t skip, __m128d wn,
-                             __m128d xi, __m128d yi, __m128d vxi, __m128d vyi, __m128d ox, __m128d oy, double *best,
-                             int32_t *bp) {
+/* Vectorised pair scan (SSE2, two pairs per step). Every root is computed with the scalar
+ * formula above, operation for operation (hence the same values), but without any branch: the
+ * cheap rejection test of pair_core is a branch that mispredicts about a third of the time,
+ * which costs more than computing the square root and the division for every pair. Invalid
+ * pairs (receding, no real root, the excluded disk) get INFINITY by masks; each lane keeps its
+ * smallest root and that partner, and the lanes are merged at the end. */
+typedef struct pair_acc {
+    __m128d best; /* smallest root per lane */
+    __m128d who;  /* its partner (index as a double, exact) */
+} pair_acc;
+
+static inline void pacc_init(pair_acc *acc) {
+    acc->best = _mm_set1_pd(INFINITY);
+    acc->who = _mm_set1_pd(-1.0);
+}
+
+static inline void pair_root2(pair_acc *acc, const cg_disk *d0, const cg_disk *d1, int32_t j0, int32_t j1,
+                              __m128d skip, __m128d wn, __m128d xi, __m128d yi, __m128d vxi, __m128d vyi, __m128d ox,
+                              __m128d oy) {
+    const __m128d zero = _mm_setzero_pd(), inf = _mm_set1_pd(INFINITY);
     __m128d p0 = _mm_load_pd(&d0->x), p1 = _mm_load_pd(&d1->x);
     __m128d v0 = _mm_load_pd(&d0->vx), v1 = _mm_load_pd(&d1->vx);
     __m128d X = _mm_unpacklo_pd(p0, p1), Y = _mm_unpackhi_pd(p0, p1);
@@ -322,16 +336,30 @@ static inline void pair_try2(const cg_disk *d0, const cg_disk *d1, int32_t j0, i
     __m128d DVX = _mm_sub_pd(vxi, VX), DVY = _mm_sub_pd(vyi, VY);
     __m128d B = _mm_add_pd(_mm_mul_pd(DX, DVX), _mm_mul_pd(DY, DVY));
     __m128d C = _mm_sub_pd(_mm_add_pd(_mm_mul_pd(DX, DX), _mm_mul_pd(DY, DY)), _mm_set1_pd(1.0));
-    __m128d T = _mm_mul_pd(_mm_mul_pd(_mm_set1_pd(-2.0), B), _mm_set1_pd(*best));
-    int mask = _mm_movemask_pd(_mm_and_pd(_mm_cmplt_pd(B, _mm_setzero_pd()), _mm_cmplt_pd(C, T)));
-    if (mask) {
-        double b[2], c[2], dvx[2], dvy[2];
-        _mm_storeu_pd(b, B);
-        _mm_storeu_pd(c, C);
-        _mm_storeu_pd(dvx, DVX);
-        _mm_storeu_pd(dvy, DVY);
-        if ((mask & 1) && j0 != skip) pair_finish(b[0], c[0], dvx[0], dvy[0], j0, best, bp);
-        if ((mask & 2) && j1 != skip && c[1] < (-2.0 * b[1]) * *best) pair_finish(b[1], c[1], dvx[1], dvy[1], j1, best, bp);
+    __m128d A = _mm_add_pd(_mm_mul_pd(DVX, DVX), _mm_mul_pd(DVY, DVY));
+    __m128d DISC = _mm_sub_pd(_mm_mul_pd(B, B), _mm_mul_pd(A, C));
+    __m128d SQ = _mm_sqrt_pd(_mm_max_pd(DISC, zero));
+    __m128d NB = _mm_xor_pd(B, _mm_set1_pd(-0.0));
+    __m128d S = _mm_and_pd(_mm_cmpgt_pd(C, zero), _mm_div_pd(C, _mm_add_pd(NB, SQ)));
+    __m128d J = _mm_cvtepi32_pd(_mm_set_epi32(0, 0, j1, j0));
+    __m128d ok = _mm_and_pd(_mm_cmplt_pd(B, zero), _mm_or_pd(_mm_cmple_pd(C, zero), _mm_cmpgt_pd(DISC, zero)));
+    ok = _mm_andnot_pd(_mm_cmpeq_pd(J, skip), ok);
+    S = _mm_or_pd(_mm_and_pd(ok, S), _mm_andnot_pd(ok, inf));
+    __m128d lt = _mm_cmplt_pd(S, acc->best);
+    acc->best = _mm_or_pd(_mm_and_pd(lt, S), _mm_andnot_pd(lt, acc->best));
+    acc->who = _mm_or_pd(_mm_and_pd(lt, J), _mm_andnot_pd(lt, acc->who));
+}
+
+/* Merge the lanes into (*best, *bp): the smaller root, lane 0 on ties; only if it beats *best. */
+static inline void pacc_merge(const pair_acc *acc, double *best, int32_t *bp) {
+    double b[2], j[2];
+    _mm_storeu_pd(b, acc->best);
+    _mm_storeu_pd(j, acc->who);
+    int l = b[1] < b[0];
+    double s = l ? b[1] : b[0];
+    if (s < *best) {
+        *best = s;
+        *bp = (int32_t)(l ? j[1] : j[0]);
     }
 }
 #endif
@@ -477,27 +505,35 @@ static inline void scan_gathered(const vb_cg *w, const cg_disk *di, int m, const
     const double xi = di->x, yi = di->y, vxi = di->vx, vyi = di->vy, wn = w->w_now;
     const cg_disk *d = w->d;
     const int32_t *gj = w->gj;
-    if (sx) {
-        const uint8_t *gq = w->gq;
-        for (int t = 0; t < m; t++) {
-            int32_t j = gj[t];
-            pair_try(&d[j], j, skip, wn, xi, yi, vxi, vyi, sx[gq[t]], sy[gq[t]], best, bp);
-        }
-        return;
-    }
-    int t = 0;
 #ifdef __SSE2__
+    /* pairs of gathered disks; an odd last one is paired with itself (same root twice) */
     const __m128d wn2 = _mm_set1_pd(wn), xi2 = _mm_set1_pd(xi), yi2 = _mm_set1_pd(yi);
     const __m128d vxi2 = _mm_set1_pd(vxi), vyi2 = _mm_set1_pd(vyi), z = _mm_setzero_pd();
-    for (; t + 1 < m; t += 2) {
-        int32_t j0 = gj[t], j1 = gj[t + 1];
-        pair_try2(&d[j0], &d[j1], j0, j1, skip, wn2, xi2, yi2, vxi2, vyi2, z, z, best, bp);
+    const __m128d sk = _mm_set1_pd((double)skip);
+    pair_acc acc;
+    pacc_init(&acc);
+    if (sx) {
+        const uint8_t *gq = w->gq;
+        for (int t = 0; t < m; t += 2) {
+            int t1 = t + 1 < m ? t + 1 : t;
+            int32_t j0 = gj[t], j1 = gj[t1];
+            __m128d ox = _mm_set_pd(sx[gq[t1]], sx[gq[t]]), oy = _mm_set_pd(sy[gq[t1]], sy[gq[t]]);
+            pair_root2(&acc, &d[j0], &d[j1], j0, j1, sk, wn2, xi2, yi2, vxi2, vyi2, ox, oy);
+        }
+    } else {
+        for (int t = 0; t < m; t += 2) {
+            int t1 = t + 1 < m ? t + 1 : t;
+            int32_t j0 = gj[t], j1 = gj[t1];
+            pair_root2(&acc, &d[j0], &d[j1], j0, j1, sk, wn2, xi2, yi2, vxi2, vyi2, z, z);
+        }
+    }
+    pacc_merge(&acc, best, bp);
+#else
+    for (int t = 0; t < m; t++) {
+        int32_t j = gj[t];
+        pair_try(&d[j], j, skip, wn, xi, yi, vxi, vyi, sx ? sx[w->gq[t]] : 0.0, sx ? sy[w->gq[t]] : 0.0, best, bp);
     }
 #endif
-    for (; t < m; t++) {
-        int32_t j = gj[t];
-        pair_try(&d[j], j, skip, wn, xi, yi, vxi, vyi, 0.0, 0.0, best, bp);
-    }
 }
 
 /* Scan the 3 x 3 block of cells around disk i (nc >= 3), or the single cell (nc = 1). */
@@ -533,22 +569,25 @@ static void predict_full(vb_cg *w, int32_t i, int32_t skip) {
         const double xi = di->x, yi = di->y, vxi = di->vx, vyi = di->vy, wn = w->w_now;
         const uint32_t *lst = w->nl + (size_t)i * (size_t)w->nl_cap;
         const cg_disk *d = w->d;
-        int32_t m = w->nl_n[i], k = 0;
+        int32_t m = w->nl_n[i];
 #ifdef __SSE2__
         const __m128d wn2 = _mm_set1_pd(wn), xi2 = _mm_set1_pd(xi), yi2 = _mm_set1_pd(yi);
-        const __m128d vxi2 = _mm_set1_pd(vxi), vyi2 = _mm_set1_pd(vyi);
-        for (; k + 1 < m; k += 2) {
-            uint32_t e0 = lst[k], e1 = lst[k + 1];
+        const __m128d vxi2 = _mm_set1_pd(vxi), vyi2 = _mm_set1_pd(vyi), sk = _mm_set1_pd((double)skip);
+        pair_acc acc;
+        pacc_init(&acc);
+        for (int32_t k = 0; k < m; k += 2) {
+            uint32_t e0 = lst[k], e1 = lst[k + 1 < m ? k + 1 : k];
             int32_t j0 = (int32_t)(e0 & NL_IDX_MASK), j1 = (int32_t)(e1 & NL_IDX_MASK);
             __m128d ox = _mm_setzero_pd(), oy = _mm_setzero_pd();
             if ((e0 | e1) > NL_IDX_MASK) {
                 ox = _mm_set_pd(w->img[(e1 >> NL_IMG_SHIFT) & 3u], w->img[(e0 >> NL_IMG_SHIFT) & 3u]);
                 oy = _mm_set_pd(w->img[e1 >> (NL_IMG_SHIFT + 2)], w->img[e0 >> (NL_IMG_SHIFT + 2)]);
             }
-            pair_try2(&d[j0], &d[j1], j0, j1, skip, wn2, xi2, yi2, vxi2, vyi2, ox, oy, &best, &bp);
+            pair_root2(&acc, &d[j0], &d[j1], j0, j1, sk, wn2, xi2, yi2, vxi2, vyi2, ox, oy);
         }
-#endif
-        for (; k < m; k++) {
+        pacc_merge(&acc, &best, &bp);
+#else
+        for (int32_t k = 0; k < m; k++) {
             uint32_t en = lst[k];
             int32_t j = (int32_t)(en & NL_IDX_MASK);
             double ox = 0, oy = 0;
@@ -558,6 +597,7 @@ static void predict_full(vb_cg *w, int32_t i, int32_t skip) {
             }
             pair_try(&d[j], j, skip, wn, xi, yi, vxi, vyi, ox, oy, &best, &bp);
         }
+#endif
         set_collision(w, i, best, bp);
         schedule(w, i, shell_lead(w, i), EV_SHELL, 0);
         return;

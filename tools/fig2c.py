@@ -1,15 +1,17 @@
 #!/usr/bin/python3
 """Draw the synchronization map (paper Fig. 2c; Maire et al., PRL 132, 238202 (2024)) from the
-table written by `vibro syncmap -o FILE.h5` (/tables/syncmap: columns A, h, s, s_floor, c,
+tables written by `vibro syncmap -o FILE.h5` (/tables/syncmap: columns A, h, s, s_floor, c,
 c_period, periodic; attributes nA, nh, grains, dem.*).
 
-Three panels over (A, h): the degree of synchronization s, the synchronized fraction c (the
-largest group of grains on one common vertical trajectory), and the period of that group where
-c is large. The paths of the paper's Fig. 2a (h = 1.88) and Fig. 2b (h = 1.63) are marked at the
-amplitudes given with --paths-A (default: the paper's, including A = 0.105 and 0.121).
+One row per map, three panels over (A, h): the degree of synchronization s, the synchronized
+fraction c (the largest group of grains on one common vertical trajectory), and the period of
+that group where c is large. The paths of the paper's Fig. 2a (h = 1.88) and Fig. 2b (h = 1.63)
+are marked at the amplitudes given with --paths-A (default: the paper's, including A = 0.105 and
+0.121), the extra points of --extra (A,h pairs) as stars, and the lift-off amplitude
+A = g / (2 pi f)^2 (below it a grain resting on the floor never leaves it) as a dashed line.
 
 Run with Debian's python3 (python3-matplotlib, python3-h5py):
-  /usr/bin/python3 tools/fig2c.py syncmap.h5 -o media/fig2c.png
+  /usr/bin/python3 tools/fig2c.py syncmap.h5 [more.h5 ...] -o media/fig2c.png
 """
 import argparse
 import sys
@@ -63,30 +65,31 @@ def mark_paths(ax, A_paths, grid):
                 ax.plot([a], [h], mk, ms=7, mfc="red", mec="black", mew=1.0, zorder=6)
 
 
-def main():
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("map", help="HDF5 file of vibro syncmap")
-    ap.add_argument("-o", "--out", default="media/fig2c.png", help="PNG to write (default media/fig2c.png)")
-    ap.add_argument("--paths-A", default=",".join("%g" % a for a in PATH_A),
-                    help="amplitudes marked on the h = 1.88 and 1.63 paths (default %(default)s)")
-    ap.add_argument("--dpi", type=int, default=150)
-    args = ap.parse_args()
-    A_paths = [float(x) for x in args.paths_A.split(",") if x]
+def liftoff_A(at):
+    """Amplitude (sigma) where the plate's peak acceleration (2 pi f)^2 A reaches g."""
+    g = float(at.get("dem.g", 9.81))
+    f = float(at.get("dem.f", 53.0))
+    sigma = float(at.get("dem.sigma", 2.5e-3))
+    return g / ((2 * np.pi * f) ** 2 * sigma)
 
-    g, at = read_map(args.map)
+
+def draw_row(fig, axs, path, A_paths, extra, first):
+    g, at = read_map(path)
     Ae, he = edges(g["A"][:, 0]), edges(g["h"][0, :])
     floor = float(np.median(g["s_floor"]))
-    fig, axs = plt.subplots(1, 3, figsize=(15.5, 4.9), constrained_layout=True)
+    E = float(at.get("dem.E", np.nan))
+    e = float(at.get("dem.e_gw", np.nan))
+    tag = "E = %.3g Pa, $e_{gw}$ = %g" % (E, e)
 
     ax = axs[0]
     pm = ax.pcolormesh(Ae, he, g["s"].T, cmap="viridis", vmin=0, vmax=1, shading="flat")
     fig.colorbar(pm, ax=ax, label=r"$s = \langle|\langle e^{i\theta_j}\rangle|\rangle_t$")
-    ax.set_title(r"degree of synchronization $s$ (random floor %.3f)" % floor)
+    ax.set_title(r"%s: $s$ (random floor %.3f)" % (tag, floor), fontsize=9.5)
 
     ax = axs[1]
     pm = ax.pcolormesh(Ae, he, g["c"].T, cmap="magma", vmin=0, vmax=1, shading="flat")
     fig.colorbar(pm, ax=ax, label="largest coinciding group / N")
-    ax.set_title(r"synchronized fraction $c$")
+    ax.set_title(r"%s: synchronized fraction $c$" % tag, fontsize=9.5)
 
     ax = axs[2]
     per = np.where(g["c"] >= 0.5, g["c_period"], -1).astype(float)
@@ -94,20 +97,46 @@ def main():
     cmap = plt.get_cmap("tab10", 9)
     cmap.set_bad("0.85")
     pm = ax.pcolormesh(Ae, he, per.T, cmap=cmap, vmin=-0.5, vmax=8.5, shading="flat")
-    cb = fig.colorbar(pm, ax=ax, ticks=range(0, 9), label="period of the group, drive periods (0 = aperiodic)")
+    cb = fig.colorbar(pm, ax=ax, ticks=range(0, 9), label="period, drive periods (0 = aperiodic)")
     cb.ax.set_yticklabels(["0"] + [str(k) for k in range(1, 9)])
-    ax.set_title("orbit period where c >= 1/2 (grey: c < 1/2)")
+    ax.set_title("%s: period where c >= 1/2 (grey: c < 1/2)" % tag, fontsize=9.5)
 
+    Al = liftoff_A(at)
     for ax in axs:
         ax.set_xlabel(r"$A/\sigma$")
         ax.set_ylabel(r"$h/\sigma$")
         mark_paths(ax, A_paths, g)
-    axs[0].legend(loc="lower right", fontsize=7, framealpha=0.85)
-    E = float(at.get("dem.E", np.nan))
-    e = float(at.get("dem.e_gw", np.nan))
-    fig.suptitle("Isolated grains between the vibrating plates: %d grains per point, %d transient periods, "
-                 "E = %.3g Pa, $e_{gw}$ = %g (red markers: A = 0.105, 0.121)"
-                 % (int(at["grains"]), int(at["periods"]), E, e), fontsize=10)
+        ax.axvline(Al, color="white", lw=2.2, ls="-", zorder=2)
+        ax.axvline(Al, color="black", lw=1.0, ls="--", zorder=2, label="lift-off A = %.4f" % Al)
+        for (a, h) in extra:
+            ax.plot([a], [h], "*", ms=12, mfc="magenta", mec="black", mew=0.8, zorder=7,
+                    label="control A = %g, h = %g" % (a, h))
+    if first:
+        axs[0].legend(loc="lower right", fontsize=6.5, framealpha=0.85)
+    return at
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("map", nargs="+", help="HDF5 files of vibro syncmap (one row each)")
+    ap.add_argument("-o", "--out", default="media/fig2c.png", help="PNG to write (default media/fig2c.png)")
+    ap.add_argument("--paths-A", default=",".join("%g" % a for a in PATH_A),
+                    help="amplitudes marked on the h = 1.88 and 1.63 paths (default %(default)s)")
+    ap.add_argument("--dpi", type=int, default=150)
+    ap.add_argument("--extra", default="", help="extra points A,h;A,h;... drawn as stars")
+    ap.add_argument("--title", default="", help="text appended to the figure title")
+    args = ap.parse_args()
+    A_paths = [float(x) for x in args.paths_A.split(",") if x]
+    extra = [tuple(float(v) for v in p.split(",")) for p in args.extra.split(";") if p]
+
+    n = len(args.map)
+    fig, axs = plt.subplots(n, 3, figsize=(15.5, 4.6 * n + 0.3), constrained_layout=True, squeeze=False)
+    at = None
+    for k, path in enumerate(args.map):
+        at = draw_row(fig, axs[k], path, A_paths, extra, k == 0)
+    fig.suptitle("Isolated grains between the vibrating plates (vibro syncmap): %d grains per point, %d transient "
+                 "periods (red markers: A = 0.105, 0.121)%s" % (int(at["grains"]), int(at["periods"]), args.title),
+                 fontsize=10)
     fig.savefig(args.out, dpi=args.dpi)
     print("fig2c.py: wrote %s" % args.out)
 

@@ -54,11 +54,11 @@ void cg_set_gamma(vb_cg *w, double gamma) {
 /* Event calendar: nslot buckets of width bw in frame time, a window [cur, cur + nslot) of bucket
  * indices maps one-to-one onto the slots; later events wait in an overflow list that is merged
  * in every nslot/2 bucket advances, before any of them can become due. Buckets are singly
- * linked lists of pooled nodes (time, disk, link: 16 bytes) and removal is lazy: a disk's live
- * node is e->qnode, any other node of it is stale and is freed when its bucket is scanned.
- * Inserting thus writes only the bucket head and a recycled node (last freed, still in cache),
- * and removing writes only the disk's own event record: no access to other disks' nodes, which
- * would be cache misses at large N. A bitmap of non-empty slots skips empty buckets. */
+ * linked lists of pooled nodes (time, disk, link: 16 bytes) and removal is lazy: it marks the
+ * disk's live node (e->qnode) dead, and dead nodes are unlinked and freed when their bucket is
+ * scanned. Inserting thus writes only the bucket head and a recycled node (last freed, still in
+ * cache), and removing touches no other disk's node (cache misses at large N); scanning reads
+ * nodes only. A bitmap of non-empty slots skips empty buckets. */
 
 static void cal_pool_grow(vb_cg *w) {
     int32_t cap = w->q_cap * 2;
@@ -83,7 +83,8 @@ static inline void node_free(vb_cg *w, int32_t k) {
     w->q_free = k;
 }
 
-static inline int node_live(const vb_cg *w, int32_t k) { return w->e[w->q[k].disk].qnode == k; }
+/* Removal marks the node dead (disk -1): scans then need no access to the event records. */
+static inline int node_live(const vb_cg *w, int32_t k) { return w->q[k].disk >= 0; }
 
 static inline void cal_insert(vb_cg *w, int32_t i) {
     cg_event *e = &w->e[i];
@@ -122,6 +123,7 @@ static inline void cal_remove(vb_cg *w, int32_t i) {
         w->n_cal--;
     else
         w->n_ovf--;
+    w->q[e->qnode].disk = -1;
     e->qslot = -1;
     e->qnode = -1;
 }
@@ -137,11 +139,13 @@ static void cal_migrate(vb_cg *w) {
                 w->q[prev].next = nx;
             else
                 w->q_ovfh = nx;
-            node_free(w, k);
             if (live) {
                 int32_t i = w->q[k].disk;
                 cal_remove(w, i);
+                node_free(w, k);
                 cal_insert(w, i);
+            } else {
+                node_free(w, k);
             }
         } else {
             prev = k;

@@ -5,13 +5,20 @@
  * "reduced velocity" V = dr/du = v(t) exp(gamma (t - t_ref)) (DESIGN.md 4.2). The engine is thus
  * an ordinary hard-disk event-driven code in u, whose horizon is u_inf = 1/gamma (t -> infinity).
  * The frame origin t_ref is moved forward ("rebase") every 1/gamma, so that V grows at most by
- * e and u keeps full relative precision; for gamma = 0, u = t - t_ref.
+ * e and u keeps full relative precision; for gamma = 0, u = t - t_ref. A rebase is an affine map
+ * of the frame (no re-prediction) unless enough events happened since the last full rebuild,
+ * which also re-sorts the disks in space.
  *
  * Event scheme (Smallenburg, EPJE 45, 22 (2022)): each disk has exactly one scheduled event
  * (the earliest of its predicted collision and its cell crossing / neighbour-shell exit); a
  * predicted collision stores the partner's collision counter and is discarded when popped if the
- * partner collided since. The calendar is a bucket queue with O(1) insertion and removal.
- * Disk positions are updated lazily: (x, y) is the position at the disk's own frame time w. */
+ * partner collided since. The calendar is a bucket queue with O(1) insertion and lazy removal.
+ * Disk positions are updated lazily: (x, y) is the position at the disk's own frame time w.
+ *
+ * Speed (see cg.c): the hot disk data is one 64-byte line per disk, disks are kept in Z-order of
+ * their cells, cells are fixed-capacity arrays gathered without data-dependent branches, and
+ * pair roots are computed two at a time without branches (a mispredicted branch costs more than
+ * a square root); the calendar never touches other disks' nodes. */
 #ifndef VB_CG_INTERNAL_H
 #define VB_CG_INTERNAL_H
 

@@ -363,6 +363,85 @@ static void test_neighbour_modes_agree(void) {
     vb_cg_destroy(b);
 }
 
+/* A dense hexagonal cluster (nearest distance 1.02 sigma, local packing 0.87) in a dilute box:
+ * the cells, sized for the mean density (about 4 sigma), must grow their arrays far beyond the
+ * initial capacity, and the calendar takes the burst of events of the cluster. Cells and
+ * neighbour lists follow the same trajectory over 3 collisions per disk (round-off only, far
+ * below 1e-6); over 200 collisions per disk energy and momentum stay at round-off
+ * (TOL_CHAIN) and no overlap appears. */
+static void test_dense_cluster(void) {
+    vb_cg_params p = vb_cg_params_default();
+    p.N = 361;
+    p.phi = 0.04;
+    p.alpha = 1;
+    p.delta = 0;
+    p.gamma = 0;
+    p.T0 = 0.7385;
+    p.melt = 0;
+    p.seed = 2024;
+    p.neighbour = VB_CG_NEIGHBOUR_CELLS;
+    vb_err err;
+    vb_cg *a = vb_cg_create(&p, &err);
+    p.neighbour = VB_CG_NEIGHBOUR_NLIST;
+    vb_cg *b = vb_cg_create(&p, &err);
+    CHECK(a && b);
+    if (!a || !b) {
+        vb_cg_destroy(a);
+        vb_cg_destroy(b);
+        return;
+    }
+    const double L = vb_cg_box(a), sp = 1.02;
+    double x[361], y[361], vx[361], vy[361], mx = 0, my = 0;
+    for (int k = 0; k < 361; k++) {
+        int ix = k % 19, iy = k / 19;
+        x[k] = 0.5 * L + (ix - 9 + 0.5 * (iy & 1)) * sp;
+        y[k] = 0.5 * L + (iy - 9) * sp * sqrt(3.0) / 2;
+        vx[k] = 0.93 * sin(1.37 * k + 0.2);
+        vy[k] = 0.81 * cos(2.11 * k);
+        mx += vx[k] / 361;
+        my += vy[k] / 361;
+    }
+    for (int k = 0; k < 361; k++) {
+        vx[k] -= mx;
+        vy[k] -= my;
+    }
+    CHECK(vb_cg_set_state(a, x, y, vx, vy, NULL, &err) == VB_OK);
+    CHECK(vb_cg_set_state(b, x, y, vx, vy, NULL, &err) == VB_OK);
+    vb_frame *f = frame_for(a), *g = frame_for(b);
+    vb_cg_fill_frame(a, f);
+    double px0, py0, e0 = frame_energy(f, &px0, &py0);
+    double t = 0;
+    while (vb_cg_collisions(a) < 3u * 361u) {
+        t += 0.01;
+        CHECK(vb_cg_run_until(a, t, &err) == VB_OK);
+    }
+    CHECK(vb_cg_run_until(b, t, &err) == VB_OK);
+    CHECK(vb_cg_collisions(a) == vb_cg_collisions(b));
+    vb_cg_fill_frame(a, f);
+    vb_cg_fill_frame(b, g);
+    double worst = 0;
+    for (size_t i = 0; i < f->n; i++) {
+        double dx = fabs(f->x[i] - g->x[i]), dy = fabs(f->y[i] - g->y[i]);
+        if (dx > 0.5 * f->lx) dx = f->lx - dx;
+        if (dy > 0.5 * f->ly) dy = f->ly - dy;
+        worst = fmax(worst, fmax(dx, dy));
+    }
+    CHECK(worst < 1e-6);
+    while (vb_cg_collisions(a) < 200u * 361u) {
+        t += 0.05;
+        CHECK(vb_cg_run_until(a, t, &err) == VB_OK);
+        CHECK(vb_cg_max_overlap(a) < TOL_OVERLAP);
+    }
+    vb_cg_fill_frame(a, f);
+    double px, py, e = frame_energy(f, &px, &py);
+    CHECK_REL(e, e0, TOL_CHAIN);
+    CHECK(fabs(px - px0) < 1e-10 && fabs(py - py0) < 1e-10);
+    vb_frame_destroy(f);
+    vb_frame_destroy(g);
+    vb_cg_destroy(a);
+    vb_cg_destroy(b);
+}
+
 /* Skipping to the end once the state is absorbing gives the same T(t) and positions as
  * resynchronizing every 1/gamma; after the last collision T decays as exp(-2 gamma t). */
 static void test_absorbing_fast_forward(void) {
@@ -556,6 +635,7 @@ int main(int argc, char **argv) {
         {"elastic_conservation_nlist", test_elastic_conservation_nlist},
         {"enskog_rate", test_enskog_rate},
         {"neighbour_modes_agree", test_neighbour_modes_agree},
+        {"dense_cluster", test_dense_cluster},
         {"absorbing_fast_forward", test_absorbing_fast_forward},
         {"same_seed", test_same_seed},
         {"tc_model", test_tc_model},

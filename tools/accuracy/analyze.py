@@ -121,16 +121,26 @@ def cg(study, res, media, md):
             D = np.array([float(r["D"]) for r in d])
             es = np.array([float(r["rel_err_scatter"]) for r in d])
             eb = np.array([float(r["rel_err_block"]) for r in d])
-            # 1 % from the longest windows with >= 4 of them: err ~ D^-1/2
+            # D for 1 %: the shortest window length whose scatter is below 1 %; else extrapolated
+            # as D^-1/2 from the longest windows (the regime of windows longer than the relaxation)
             k = len(d) - 1
-            D1 = D[k] * (es[k] / 0.01) ** 2
+            below = [i for i in range(len(d)) if es[i] <= 0.01]
+            D1 = D[below[0]] if below else D[k] * (es[k] / 0.01) ** 2
+            t_tr = float("nan")
+            logp = p + ".log"
+            if os.path.exists(logp):
+                m = re.search(r"transient ([0-9.eE+-]+)", open(logp).read())
+                if m:
+                    t_tr = float(m.group(1))
             cpu_per_tau = float(d[0]["wall_per_tau"])
             lab = "N %s, phi %g, tau_s %s" % (N, phi, tau)
             ax[1].loglog(D, es, "o-", label=lab)
             ax[1].loglog(D, eb, "x:", color=ax[1].lines[-1].get_color())
             summ.append([N, phi, tau, fmt(float(d[0]["T_ss"]), ".5g"), fmt(float(d[0]["T_theory"]), ".5g"),
-                         fmt(D[k], ".0f"), d[k]["n_windows"], fmt(es[k] * 100, ".2f"), fmt(eb[k] * 100, ".2f"),
-                         fmt(D1, ".3g"), fmt(D1 * cpu_per_tau, ".3g"), fmt(float(d[0]["coll_per_tau"]), ".4g")])
+                         fmt(t_tr, ".0f"), "%.2f / %.2f" % (es[0] * 100, eb[0] * 100), fmt(D[k], ".0f"), d[k]["n_windows"],
+                         "%.2f / %.2f" % (es[k] * 100, eb[k] * 100), fmt(D1, ".3g"),
+                         fmt((D1 + (t_tr if t_tr == t_tr else 0)) * cpu_per_tau, ".3g"),
+                         fmt(float(d[0]["coll_per_tau"]), ".4g")])
         write_csv(os.path.join(res, "accuracy_cg_tss.csv"), rows, list(rows[0].keys()))
         ax[1].axhline(0.01, color="k", lw=0.6)
         ax[1].set_xlabel("run length D after the transient (tau-hat)")
@@ -138,11 +148,14 @@ def cg(study, res, media, md):
         ax[1].set_title("T_ss error: o scatter of windows, x block-averaging estimate")
         ax[1].legend(fontsize=7)
         md.append("### cg: statistical error of T_ss against run length and N (Fig. 3 parameters)\n")
-        md.append("Windows of length D cut from one long run after its MSER-5 transient; the scatter of "
-                  "the window means is the one-run error at length D; D(1 %) extrapolates it as "
-                  "D^-1/2 from the longest windows.\n")
-        md.append(md_table(["N", "phi", "tau_s", "T_ss", "theory", "D", "windows", "err % (scatter)",
-                            "err % (block est.)", "D for 1 %", "wall s for 1 %", "collisions per tau"], summ))
+        md.append("Windows of length D cut from one long run after its MSER-5 transient: the scatter of "
+                  "the window means is the true one-run error at length D (scatter), next to the mean "
+                  "block-averaging estimate a single window of length D reports (block). D for 1 %: the "
+                  "shortest window with scatter <= 1 %, else extrapolated as D^-1/2 from the longest; "
+                  "wall s for 1 %: (transient + D) x the measured wall time per tau-hat.\n")
+        md.append(md_table(["N", "phi", "tau_s", "T_ss", "theory", "transient", "err % at D = 25 (scatter / block)",
+                            "longest D", "windows", "err % at longest D (scatter / block)", "D for 1 %",
+                            "wall s for 1 %", "collisions per tau"], summ))
         md.append("")
     th = sorted(glob.glob(os.path.join(study, "cg_theory_*.csv")))
     if th:
@@ -321,39 +334,71 @@ def dem(study, res, media, md):
                         "traj dz vs 200 GPa (sigma)", "sync attractor dz vs 200 GPa",
                         "T_ss diff % +- 1 sigma", "s / c sync point", "s / c async point",
                         "absorbing fraction near phi_c"], t))
-    md.append("")
     pareto_plot(rows, media, n_ref)
+    md.append("Run time in the figure: steps per period x 1000 / the median grain-step rate at that E "
+              "(grain-steps/s at E = " + ", ".join("%s: %.3g" % (e_label(E), v) for E, v in sorted(
+                  {r["E_Pa"]: 1000.0 * r["steps_per_period"] / r["s_per_period_model"] for r in rows
+                   if "s_per_period_model" in r}.items(), reverse=True)) + ").\n")
 
 
 def pareto_plot(rows, media, n_ref):
-    panels = [("impact_tc_err", "single impact: contact time rel. error (max)"),
-              ("impact_e_err", "single impact: restitution rel. error (max)"),
-              ("traj_async_dz_E", "one grain, async point, 3 periods: max |dz| vs 200 GPa t_c/240 (sigma)"),
-              ("T_rel_err", "T_ss at phi = 0.5: |T/T_ref - 1| (bars: 1 sigma)")]
-    fig, axs = plt.subplots(2, 2, figsize=(13, 9.5))
+    """Six panels of error against run time; run time = steps per period x 1000 grains / the
+    median grain-step rate of the runs at that E (one thread), which removes the load noise of
+    single runs on the shared machine and keeps the E dependence of the cost per step."""
+    rate = {}
+    for E in {r["E_Pa"] for r in rows}:
+        v = [r["grain_steps_per_s"] for r in rows if r["E_Pa"] == E and "grain_steps_per_s" in r]
+        if v:
+            rate[E] = float(np.median(v))
+    for r in rows:
+        if "steps_per_period" in r and r["E_Pa"] in rate:
+            r["s_per_period_model"] = 1000.0 * r["steps_per_period"] / rate[r["E_Pa"]]
+    panels = [("impact_tc_err", "single impact: contact time, max rel. error", "log"),
+              ("impact_e_err", "single impact: restitution, max rel. error", "log"),
+              ("traj_async_dz_E", "one grain, A 0.105, h 1.88, 3 periods: max |dz| (sigma) vs 200 GPa t_c/240", "log"),
+              ("traj_sync_dz_E", "one grain, A 0.025, h 1.2: attractor max |dz| (sigma) vs 200 GPa t_c/240", "log"),
+              ("T_signed", "T_ss at phi 0.5: T/T_ref - 1 (bars 1 sigma; grey: reference 1 sigma)", "linear"),
+              ("c_sync_signed", "c at the synchronized point (A 0.025, h 1.2, phi 0.05): c - c_ref", "linear")]
+    ref = [r for r in rows if r["E_Pa"] == REF_E and r["n"] == n_ref]
+    for r in rows:
+        if "T_ss" in r and ref and "T_ss" in ref[0]:
+            r["T_signed"] = r["T_ss"] / ref[0]["T_ss"] - 1
+        if "c_sync" in r and ref and "c_sync" in ref[0]:
+            r["c_sync_signed"] = r["c_sync"] - ref[0]["c_sync"]
+    fig, axs = plt.subplots(2, 3, figsize=(18, 9.5))
     Es = sorted({r["E_Pa"] for r in rows}, reverse=True)
     cmap = plt.get_cmap("viridis")
-    for ax, (key, title) in zip(axs.flat, panels):
+    for ax, (key, title, yscale) in zip(axs.flat, panels):
         for k, E in enumerate(Es):
-            rr = [r for r in rows if r["E_Pa"] == E and key in r and "s_per_period_1000" in r]
+            rr = [r for r in rows if r["E_Pa"] == E and key in r and "s_per_period_model" in r]
             if not rr:
                 continue
-            x = [r["s_per_period_1000"] for r in rr]
-            y = [max(r[key], 1e-7) for r in rr]
+            x = [r["s_per_period_model"] for r in rr]
+            y = [r[key] if yscale == "linear" else max(r[key], 1e-12) for r in rr]
             col = cmap(k / max(1, len(Es) - 1))
-            ax.loglog(x, y, "o-", color=col, label=e_label(E))
-            if key == "T_rel_err":
-                ax.errorbar(x, y, yerr=[r["T_rel_sigma"] for r in rr], fmt="none", ecolor=col, alpha=0.5)
+            ax.plot(x, y, "o-", color=col, label=e_label(E))
+            if key == "T_signed":
+                ax.errorbar(x, y, yerr=[r["T_ss_err"] / ref[0]["T_ss"] for r in rr], fmt="none", ecolor=col, alpha=0.6)
             for r, xi, yi in zip(rr, x, y):
                 ax.annotate("%g" % r["n"], (xi, yi), textcoords="offset points", xytext=(4, 3), fontsize=7)
                 if r["E_Pa"] == REF_E and r["n"] == 30:
-                    ax.plot([xi], [yi], "s", ms=11, mfc="none", mec="r", mew=1.5)
-        ax.set_xlabel("run time: s per drive period for 1000 grains (1 thread, loaded machine)")
+                    ax.plot([xi], [yi], "s", ms=12, mfc="none", mec="r", mew=1.5)
+                if r["E_Pa"] == REF_E and r["n"] == 20:
+                    ax.plot([xi], [yi], "D", ms=12, mfc="none", mec="m", mew=1.5)
+        ax.set_xscale("log")
+        ax.set_yscale(yscale)
+        if key == "T_signed" and ref:
+            e0 = ref[0]["T_ss_err"] / ref[0]["T_ss"]
+            ax.axhspan(-e0, e0, color="0.85", zorder=0)
+            ax.axhline(0, color="k", lw=0.6)
+        if key == "c_sync_signed":
+            ax.axhline(0, color="k", lw=0.6)
+        ax.set_xlabel("run time: s per drive period for 1000 grains, 1 thread")
         ax.set_title(title, fontsize=9)
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=7, title="E (labels: n of dt = t_c/n)", title_fontsize=7)
-    fig.suptitle("DEM run time against error (red square: the default, 200 GPa and t_c/30; reference "
-                 "200 GPa, t_c/%g)" % n_ref, fontsize=10)
+    fig.suptitle("DEM run time against error. Red square: the current default (200 GPa, t_c/30); magenta "
+                 "diamond: the knee (200 GPa, t_c/20); observables against 200 GPa, t_c/%g" % n_ref, fontsize=10)
     fig.tight_layout()
     fig.savefig(os.path.join(media, "accuracy_dem_pareto.png"), dpi=110)
     plt.close(fig)

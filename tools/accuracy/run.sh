@@ -4,7 +4,8 @@
 # and the DEM run time against error over dt = t_c/n and Young's modulus E (single impacts,
 # one grain's trajectory, the observables T_ss, s, c and the absorbing outcome near phi_c).
 #
-#   tools/accuracy/run.sh            reduced size, under 15 minutes on 2 shared cores; tables and
+#   tools/accuracy/run.sh            reduced size, under 15 minutes on 2 shared cores (measured
+#                                    7.6 min at load 9); tables and
 #                                    figures in $WORK (default build/accuracy): results/, media/, tables.md
 #   tools/accuracy/run.sh --full     the committed study (about 1.5 hours on 2 shared cores):
 #                                    1e9-collision drift, longer and larger runs, reference t_c/120;
@@ -29,7 +30,8 @@ cmake --build "$BUILD" -j "$JOBS" --target vibro bench_accuracy_theory bench_acc
 mkdir -p "$WORK"
 stamp "built"
 
-"$BUILD/tests/bench/bench_accuracy_theory" > "$WORK/theory_tol.csv"
+# (root_rel_tol = 1e-16 cannot converge: the bench logs those failures to theory_tol.log)
+"$BUILD/tests/bench/bench_accuracy_theory" > "$WORK/theory_tol.csv" 2> "$WORK/theory_tol.log"
 stamp "theory tolerance table"
 
 B="$BUILD/tests/bench/bench_accuracy_dem"

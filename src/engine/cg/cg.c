@@ -251,6 +251,14 @@ static inline int32_t cal_peek(vb_cg *w) {
             w->qbits[found >> 6] &= ~((uint64_t)1 << (found & 63));
             continue;
         }
+        /* the next pop comes from this bucket or the next non-empty one: fetch that bucket's
+         * first node now (its head is almost always in the same cache line as this one's),
+         * so that the next scan does not start with a cache miss */
+        uint64_t rest = w->qbits[found >> 6] & (~(uint64_t)1 << (found & 63));
+        if (rest) {
+            int32_t h2 = w->qhead[(found & ~63u) + (uint32_t)__builtin_ctzll(rest)];
+            if (h2 >= 0) __builtin_prefetch(&q[h2]);
+        }
         return q[best].disk;
     }
 }

@@ -55,6 +55,29 @@ static const demo_scene scenes[] = {
      "render = { view = \"top\"; colour = \"energy\"; scale = \"log\"; cmin = 1e-5; cmax = 2.0; width = 960; height = 540; };"
      "panels = ( { name = \"dem_phi010\"; label = \"phi = 0.1: absorbing\"; set = (\"dem.phi=0.1\", \"dem.N=200\"); },"
      "           { name = \"dem_phi050\"; label = \"phi = 0.5: active\"; set = (\"dem.phi=0.5\", \"dem.N=1000\"); } );"},
+    /* Synchronization: isolated grains at E = 1e8 Pa, h = 1.63 lock onto one period-1 orbit at
+     * A = 0.115 (s = 0.98 in the isolated-grain map) and bounce aperiodically at A = 0.105
+     * (s at the random floor); a dilute cell (phi = 0.05) soon stops meeting (absorbing after
+     * ~30 periods), so each grain shows its own vertical dynamics. Phases are defined once a
+     * 16-period window is recorded; the locking then takes ~100 periods (s: 0.3 -> 0.97). */
+    {"dem_sync_vs_async_side",
+     "movie: DEM side view, vertical phase: h = 1.63, A = 0.115 (synchronized) and A = 0.105 (not)",
+     "engine = \"dem\"; run = { label = \"dem_sync_vs_async_side\"; duration = 160.0; sample_dt = 0.25; seed = 14; };"
+     "dem = { N = 300; phi = 0.05; h = 1.63; A = 0.115; E = 1e8; v0 = 0.5; phase = true; };"
+     "output = { mp4 = \"dem_sync_vs_async_side.mp4\"; still = \"dem_sync_vs_async_side.png\"; still_t = -1.0;"
+     "  frame_dt = 0.25; fps = 32.0; crf = 26; };"
+     "render = { view = \"side\"; colour = \"phase\"; width = 960; height = 540; };"
+     "panels = ( { name = \"dem_sync_A0115\"; label = \"A = 0.115: synchronized\"; set = (\"dem.A=0.115\"); },"
+     "           { name = \"dem_async_A0105\"; label = \"A = 0.105: asynchronized\"; set = (\"dem.A=0.105\"); } );"},
+    {"dem_sync_vs_async_top",
+     "movie: the same two cells from above, coloured by vertical phase",
+     "engine = \"dem\"; run = { label = \"dem_sync_vs_async_top\"; duration = 160.0; sample_dt = 0.25; seed = 14; };"
+     "dem = { N = 300; phi = 0.05; h = 1.63; A = 0.115; E = 1e8; v0 = 0.5; phase = true; };"
+     "output = { mp4 = \"dem_sync_vs_async_top.mp4\"; still = \"dem_sync_vs_async_top.png\"; still_t = -1.0;"
+     "  frame_dt = 0.25; fps = 32.0; crf = 26; };"
+     "render = { view = \"top\"; colour = \"phase\"; width = 960; height = 540; };"
+     "panels = ( { name = \"dem_sync_top_A0115\"; label = \"A = 0.115: synchronized\"; set = (\"dem.A=0.115\"); },"
+     "           { name = \"dem_async_top_A0105\"; label = \"A = 0.105: asynchronized\"; set = (\"dem.A=0.105\"); } );"},
 };
 
 static const char *demo_usage =
@@ -193,9 +216,14 @@ int vb_cmd_demo(int argc, char **argv) {
             cJSON *pp;
             cJSON_ArrayForEach(pp, panels) {
                 cJSON *ab = cJSON_GetObjectItem(pp, "absorbing"), *lb = cJSON_GetObjectItem(pp, "label");
-                printf("  %-18.18s %-7s %-11s %-12.5g %-10.3g %-9s\n", cJSON_IsString(lb) ? lb->valuestring : "",
+                char other[160];
+                if (sc[i].engine == VB_ENGINE_DEM)
+                    snprintf(other, sizeof other, "s=%.3g (floor %.2g) c=%.3g", num(pp, "s"), num(pp, "s_floor"), num(pp, "c"));
+                else
+                    snprintf(other, sizeof other, "%.3g coll/s", num(pp, "collisions_per_s"));
+                printf("  %-18.18s %-7s %-11s %-12.5g %-10.3g %-9s %s\n", cJSON_IsString(lb) ? lb->valuestring : "",
                        vb_engine_name(sc[i].engine), "", num(pp, "T_ss"), num(pp, "T_ss_err"),
-                       cJSON_IsBool(ab) ? (cJSON_IsTrue(ab) ? "yes" : "no") : "-");
+                       cJSON_IsBool(ab) ? (cJSON_IsTrue(ab) ? "yes" : "no") : "-", other);
             }
             cJSON_Delete(res[i]);
             continue;

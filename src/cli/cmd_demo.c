@@ -26,11 +26,11 @@ static const demo_scene scenes[] = {
      "engine = \"theory\"; run = { label = \"theory_fig3_tau10\"; };"
      "theory = { phi_min = 0.02; phi_max = 0.8; phi_step = 0.01; alpha = 0.95; delta = 0.025; gamma = 0.01; tau_s = 10.0; };"},
     {"cg_absorbing_vs_active",
-     "movie: cg, same hot start below (phi = 0.04) and above (phi = 0.25) phi_c, energy colouring",
-     "engine = \"cg\"; run = { label = \"cg_absorbing_vs_active\"; duration = 600.0; sample_dt = 1.0; seed = 11; };"
+     "movie: cg, same hot start below (phi = 0.04: absorbing at t = 1033) and above (phi = 0.25) phi_c",
+     "engine = \"cg\"; run = { label = \"cg_absorbing_vs_active\"; duration = 1200.0; sample_dt = 1.0; seed = 11; };"
      "cg = { N = 800; phi = 0.04; alpha = 0.95; delta = 0.025; gamma = 0.01; tau_s = \"inf\"; T0 = 0.05; };"
-     "output = { mp4 = \"cg_absorbing_vs_active.mp4\"; still = \"cg_absorbing_vs_active.png\"; still_t = 300.0;"
-     "  frame_dt = 4.0; fps = 30.0; crf = 28; };"
+     "output = { mp4 = \"cg_absorbing_vs_active.mp4\"; still = \"cg_absorbing_vs_active.png\"; still_t = 1100.0;"
+     "  frame_dt = 8.0; fps = 25.0; crf = 28; };"
      "render = { view = \"top\"; colour = \"energy\"; scale = \"log\"; cmin = 1e-6; cmax = 0.2; width = 960; height = 540; };"
      "panels = ( { name = \"cg_below_phic\"; label = \"phi = 0.04 < phi_c\"; set = (\"cg.phi=0.04\", \"cg.N=800\"); },"
      "           { name = \"cg_above_phic\"; label = \"phi = 0.25 > phi_c\"; set = (\"cg.phi=0.25\", \"cg.N=5000\"); } );"},

@@ -317,10 +317,12 @@ def dem(study, res, media, md):
             "traj_sync_dz_dt", "traj_sync_dz_E", "traj_async_dz_dt", "traj_async_dz_E", "T_ss", "T_ss_err", "T_rel_err",
             "T_rel_sigma", "s_sync", "c_sync", "s_sync_err", "c_sync_err", "s_async", "c_async", "s_async_err",
             "c_async_err", "phic_absorbing_frac", "phic_seeds", "phic_outcome_diff"]
+    cost_model(rows)
+    keys.insert(4, "s_per_period_model")
     write_csv(os.path.join(res, "accuracy_dem.csv"), rows, keys)
     t = []
     for r in rows:
-        t.append([e_label(r["E_Pa"]), "%g" % r["n"], r.get("steps_per_period", "-"), fmt(r.get("s_per_period_1000"), ".2f"),
+        t.append([e_label(r["E_Pa"]), "%g" % r["n"], r.get("steps_per_period", "-"), fmt(r.get("s_per_period_model"), ".2f"),
                   fmt(r.get("impact_e_err"), ".1e"), fmt(r.get("impact_tc_err"), ".1e"),
                   fmt(r.get("traj_async_dz_dt"), ".1e"), fmt(r.get("traj_async_dz_E"), ".1e"),
                   fmt(r.get("traj_sync_dz_E"), ".1e"),
@@ -329,7 +331,7 @@ def dem(study, res, media, md):
                   "%s / %s" % (fmt(r.get("s_async"), ".3f"), fmt(r.get("c_async"), ".3f")),
                   fmt(r.get("phic_absorbing_frac"), ".2f")])
     md.append("### DEM: run time against error (reference: %s, dt = t_c/%g)\n" % (e_label(REF_E), n_ref))
-    md.append(md_table(["E", "n (dt = t_c/n)", "steps/period", "s/period (1000 grains, 1 thread)",
+    md.append(md_table(["E", "n (dt = t_c/n)", "steps/period", "s/period (1000 grains, 1 thread, cost model)",
                         "impact e err (max)", "impact t_c err (max)", "traj dz, same E (sigma)",
                         "traj dz vs 200 GPa (sigma)", "sync attractor dz vs 200 GPa",
                         "T_ss diff % +- 1 sigma", "s / c sync point", "s / c async point",
@@ -341,10 +343,10 @@ def dem(study, res, media, md):
                    if "s_per_period_model" in r}.items(), reverse=True)) + ").\n")
 
 
-def pareto_plot(rows, media, n_ref):
-    """Six panels of error against run time; run time = steps per period x 1000 grains / the
-    median grain-step rate of the runs at that E (one thread), which removes the load noise of
-    single runs on the shared machine and keeps the E dependence of the cost per step."""
+def cost_model(rows):
+    """Run time of each setting: steps per period x 1000 grains / the median grain-step rate of
+    the runs at that E (one thread), which removes the load noise of single runs on the shared
+    machine and keeps the E dependence of the cost per step."""
     rate = {}
     for E in {r["E_Pa"] for r in rows}:
         v = [r["grain_steps_per_s"] for r in rows if r["E_Pa"] == E and "grain_steps_per_s" in r]
@@ -353,6 +355,12 @@ def pareto_plot(rows, media, n_ref):
     for r in rows:
         if "steps_per_period" in r and r["E_Pa"] in rate:
             r["s_per_period_model"] = 1000.0 * r["steps_per_period"] / rate[r["E_Pa"]]
+
+
+def pareto_plot(rows, media, n_ref):
+    """Six panels of error against run time; run time = steps per period x 1000 grains / the
+    median grain-step rate of the runs at that E (one thread), which removes the load noise of
+    single runs on the shared machine and keeps the E dependence of the cost per step."""
     panels = [("impact_tc_err", "single impact: contact time, max rel. error", "log"),
               ("impact_e_err", "single impact: restitution, max rel. error", "log"),
               ("traj_async_dz_E", "one grain, A 0.105, h 1.88, 3 periods: max |dz| (sigma) vs 200 GPa t_c/240", "log"),

@@ -145,8 +145,9 @@ int vb_theory_params_validate(const vb_theory_params *p, vb_err *err) {
     if (vb_theory_grid_size(p) > GRID_MAX)
         return vb_err_set(err, VB_ERR_INPUT, "theory.phi_step = %g: gives more than %d grid points over [%g, %g]; must be >= %g (packing fraction)",
                           p->phi_step, GRID_MAX, p->phi_min, p->phi_max, (p->phi_max - p->phi_min) / (GRID_MAX - 1));
-    if (!(p->root_rel_tol >= 1e-16 && p->root_rel_tol <= 1e-3))
-        return vb_err_set(err, VB_ERR_INPUT, "theory.root_rel_tol = %g: must be in [1e-16, 1e-3] (relative, on sqrt(T))", p->root_rel_tol);
+    /* below ~2 ulp of sqrt(T) the bracket cannot shrink further: 4e-16 is the tightest tolerance Brent can meet */
+    if (!(p->root_rel_tol >= 4e-16 && p->root_rel_tol <= 1e-3))
+        return vb_err_set(err, VB_ERR_INPUT, "theory.root_rel_tol = %g: must be in [4e-16, 1e-3] (relative, on sqrt(T))", p->root_rel_tol);
     if (!(p->cell_rel_width >= 1e-15 && p->cell_rel_width <= 1e-4))
         return vb_err_set(err, VB_ERR_INPUT, "theory.cell_rel_width = %g: must be in [1e-15, 1e-4] (relative to the scan range)", p->cell_rel_width);
     if (!(p->phi_tol >= 1e-15 && p->phi_tol <= 1e-3))

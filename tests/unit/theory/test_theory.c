@@ -373,6 +373,24 @@ static void phi_star_is_saddle_node(void) {
 
 /* Table over the grid: one row per (phi, root), T = 0 first at every phi, the saddle-node row
  * inserted in order, tau_s = inf rows agreeing with eq. 8. */
+/* The tightest accepted root tolerance must converge on every root of the Fig. 3 tables. */
+static void tightest_tolerance_converges(void) {
+    const double taus[3] = {INFINITY, 100, 10};
+    for (int k = 0; k < 3; k++) {
+        vb_theory_params p = vb_theory_params_default();
+        p.tau_s = taus[k];
+        p.root_rel_tol = 4e-16;
+        vb_theory *th = make(&p);
+        vb_theory_table tab;
+        vb_err err;
+        vb_err_clear(&err);
+        CHECK(vb_theory_table_compute(th, &tab, &err) == VB_OK);
+        if (err.msg[0]) fprintf(stderr, "%s\n", err.msg);
+        vb_theory_table_free(&tab);
+        vb_theory_destroy(th);
+    }
+}
+
 static void table_layout(void) {
     vb_theory_params p = vb_theory_params_default();
     p.tau_s = 10;
@@ -473,7 +491,8 @@ static void validation_errors(void) {
     BAD("theory.phi_max", (p.phi_min = 0.5, p.phi_max = 0.4), "0.4", "[phi_min = 0.5");
     BAD("theory.phi_step", p.phi_step = 0, "0", "> 0");
     BAD("theory.phi_step", p.phi_step = 1e-9, "1e-09", "grid points");
-    BAD("theory.root_rel_tol", p.root_rel_tol = 0.1, "0.1", "[1e-16, 1e-3]");
+    BAD("theory.root_rel_tol", p.root_rel_tol = 0.1, "0.1", "[4e-16, 1e-3]");
+    BAD("theory.root_rel_tol", p.root_rel_tol = 1e-16, "1e-16", "[4e-16, 1e-3]");
     BAD("theory.cell_rel_width", p.cell_rel_width = 0, "0", "[1e-15, 1e-4]");
     BAD("theory.phi_tol", p.phi_tol = 1, "1", "[1e-15, 1e-3]");
     BAD("theory.max_iter", p.max_iter = 3, "3", "[10, 100000]");
@@ -519,6 +538,7 @@ int main(int argc, char **argv) {
         {"phi_c_solves_mfp", phi_c_solves_mfp},
         {"phi_star_is_saddle_node", phi_star_is_saddle_node},
         {"table_layout", table_layout},
+        {"tightest_tolerance_converges", tightest_tolerance_converges},
         {"elastic_runaway", elastic_runaway},
         {"validation_errors", validation_errors},
         {"building_blocks", building_blocks},

@@ -33,7 +33,7 @@ typedef struct vb_theory_params {
     double phi_min;        ///< first packing fraction of the table grid, in (0, phi_max]. Default 0.02.
     double phi_max;        ///< last packing fraction of the table grid, below 0.9069 (close packing). Default 0.8.
     double phi_step;       ///< grid step of the table, > 0. Default 0.005.
-    double root_rel_tol;   ///< relative tolerance on sqrt(T) of each bracketed root, in [1e-16, 1e-3]. Default 1e-15.
+    double root_rel_tol;   ///< relative tolerance on sqrt(T) of each bracketed root, in [4e-16, 1e-3]. Default 1e-15.
     double cell_rel_width; ///< smallest scan cell in sqrt(T), relative to the scan range, in [1e-15, 1e-4]. Default 1e-11.
     double phi_tol;        ///< absolute tolerance on phi* and phi_c, in [1e-15, 1e-3]. Default 1e-13.
     int max_iter;          ///< iteration cap of each GSL bracketing solve, in [10, 100000]. Default 500.

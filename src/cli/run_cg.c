@@ -228,6 +228,10 @@ static int cg_finish(void *state, int status, vb_h5 *h5, cJSON *summary, vb_err 
         cJSON_AddNumberToObject(s, "T_ss", T_ss);
         cJSON_AddNumberToObject(s, "T_ss_err", T_ss_err);
         cJSON_AddNumberToObject(s, "T_ss_t_start", st.t_start);
+        /* false: the run after the transient spans fewer than 50 correlation times, so T_ss_err is
+         * a lower bound (use a longer run or seeds) */
+        cJSON_AddBoolToObject(s, "T_ss_err_converged", absorbing || st.converged);
+        cJSON_AddNumberToObject(s, "T_tau_int", st.tau_int * r->sc->run.sample_dt);
         cJSON_AddNumberToObject(s, "T_final", vb_cg_temperature(w));
         cJSON_AddBoolToObject(s, "absorbing", absorbing);
         if (absorbing)

@@ -6,8 +6,12 @@
  * i.e. the squared standard error of the retained batch means.
  * Error: Flyvbjerg & Petersen, J. Chem. Phys. 91, 461 (1989): repeated blocking; each level
  * halves the sample count, and the error estimate sqrt(var / (n - 1)) rises to a plateau once
- * blocks are longer than the correlation time. We report the largest estimate among levels that
- * keep at least 16 blocks (a conservative plateau value). */
+ * blocks are longer than the correlation time. We take the largest estimate among levels that
+ * keep at least 16 blocks, and the larger of it and the autocorrelation estimate
+ * sqrt(2 tau_int var / n) (Sokal, "Monte Carlo methods in statistical mechanics", 1997, with his
+ * automatic window): on runs not much longer than the correlation time the blocks never reach
+ * the plateau and underestimate the error (by up to 13x on short cg runs), while the windowed
+ * autocorrelation sum still sees the correlation. */
 #include "vibro/stats.h"
 
 #include <math.h>
@@ -38,6 +42,26 @@ void vb_series_free(vb_series *s) {
 }
 
 enum { MSER_BATCH = 5, MIN_SAMPLES = 8, MIN_BLOCKS = 16 };
+/* Sokal's window constant (tau_int is summed up to the first W >= SOKAL_C tau_int(W)) and the run
+ * length, in units of tau_int, above which the error estimate counts as converged. */
+#define SOKAL_C 5.0
+#define CONVERGED_TAUS 50.0
+
+/* Integrated autocorrelation time (in samples) of y[0..m), 1/2 + sum_{t=1}^{W} rho(t), with
+ * Sokal's automatic window; the sum stops at m/4 lags at most (then the estimate is a bound). */
+static double tau_int_sokal(const double *y, size_t m, double mean, double var) {
+    if (m < 4 || !(var > 0)) return 0.5;
+    double tau = 0.5;
+    size_t wmax = m / 4;
+    for (size_t t = 1; t <= wmax; t++) {
+        double c = 0;
+        for (size_t i = 0; i + t < m; i++) c += (y[i] - mean) * (y[i + t] - mean);
+        c /= (double)(m - t) * var;
+        tau += c;
+        if ((double)t >= SOKAL_C * tau) break;
+    }
+    return tau < 0.5 ? 0.5 : tau;
+}
 
 static size_t mser5_start(const double *y, size_t n) {
     size_t k = n / MSER_BATCH;
@@ -130,6 +154,14 @@ void vb_steady_state(const double *t, const double *y, size_t n, double t_transi
         err_best = sqrt(v / ((double)m * (double)(m - 1)));
     }
     free(b);
-    out->err = err_best;
+    /* autocorrelation estimate: sqrt(2 tau_int var / m) */
+    double var = 0;
+    for (size_t i = i0; i < n; i++) var += (y[i] - mean) * (y[i] - mean);
+    var /= (double)m;
+    double tau = tau_int_sokal(y + i0, m, mean, var);
+    double err_acf = sqrt(2.0 * tau * var / (double)m);
+    out->tau_int = tau;
+    out->converged = (double)m >= CONVERGED_TAUS * tau;
+    out->err = err_acf > err_best ? err_acf : err_best;
     out->block_len = len_best;
 }

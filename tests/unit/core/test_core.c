@@ -42,7 +42,7 @@ static void steady_ar1_error(void) {
         }
         vb_steady st;
         vb_steady_state(t, y, n, 0.0, &st);
-        CHECK(st.ok && st.n_used == n);
+        CHECK(st.ok && st.n_used == n && st.converged); /* 16384 samples = 1700 tau_int */
         sum_err += st.err;
         sum_mean += st.mean;
         sum_mean2 += st.mean * st.mean;
@@ -54,6 +54,38 @@ static void steady_ar1_error(void) {
     double m = sum_mean / reps, sd = sqrt(sum_mean2 / reps - m * m);
     CHECK_NEAR(m, mu, 4 * true_err / sqrt(reps));
     CHECK(sd > 0.6 * true_err && sd < 1.5 * true_err); /* 40 samples: sd known to ~11 % */
+    free(t);
+    free(y);
+}
+
+/* A run only ~4 correlation times long (AR(1), a = 0.99: tau_int = (1 + a) / (2 (1 - a)) = 99.5
+ * samples, 400 samples): block averaging alone cannot reach its plateau. The combined estimate
+ * must stay within a factor 2 of the true scatter of the mean over 60 independent runs (whose
+ * own uncertainty is ~9 %), and the result must say it is not converged. */
+static void steady_short_run_error(void) {
+    const int reps = 60;
+    const size_t n = 400;
+    const double a = 0.99, s = 0.1;
+    double *t = malloc(n * sizeof *t), *y = malloc(n * sizeof *y);
+    double sum_err = 0, sum_mean = 0, sum_mean2 = 0;
+    int converged = 0;
+    for (int r = 0; r < reps; r++) {
+        double x = s / sqrt(1 - a * a) * grand();
+        for (size_t i = 0; i < n; i++) {
+            t[i] = (double)i;
+            y[i] = 3.25 + x;
+            x = a * x + s * grand();
+        }
+        vb_steady st;
+        vb_steady_state(t, y, n, 0.0, &st);
+        sum_err += st.err;
+        sum_mean += st.mean;
+        sum_mean2 += st.mean * st.mean;
+        converged += st.converged;
+    }
+    double m = sum_mean / reps, sd = sqrt(sum_mean2 / reps - m * m), mean_err = sum_err / reps;
+    CHECK(mean_err > 0.5 * sd && mean_err < 2.0 * sd);
+    CHECK(converged == 0);
     free(t);
     free(y);
 }
@@ -129,7 +161,8 @@ static void errors_and_hash(void) {
 
 int main(int argc, char **argv) {
     static const check_case cases[] = {
-        {"steady_ar1_error", steady_ar1_error}, {"steady_transient", steady_transient}, {"series_grows", series_grows},
+        {"steady_ar1_error", steady_ar1_error}, {"steady_short_run_error", steady_short_run_error},
+        {"steady_transient", steady_transient}, {"series_grows", series_grows},
         {"frame_copy", frame_copy},             {"errors_and_hash", errors_and_hash},
     };
     return check_main(argc, argv, cases, (int)(sizeof cases / sizeof cases[0]));

@@ -26,6 +26,8 @@ typedef struct vb_steady {
     double t_start;    ///< first time included (end of the transient)
     size_t n_used;     ///< samples used
     size_t block_len;  ///< block length (samples) of the error estimate
+    double tau_int;    ///< integrated autocorrelation time of the samples, in samples (Sokal window)
+    int converged;     ///< 1 if the run spans at least 50 tau_int: the error estimate is reliable
     int ok;            ///< 1 if at least 8 samples remained after the transient
 } vb_steady;
 
@@ -33,9 +35,12 @@ typedef struct vb_steady {
 /// t_transient >= 0: samples with t < t_transient are discarded.
 /// t_transient < 0: automatic: the MSER-5 rule (White 1997) picks the truncation point that
 ///   minimises the standard error of the remaining batch means, restricted to the first half.
-/// The error is the Flyvbjerg-Petersen block-averaging estimate: block lengths double until at
-/// least 8 blocks remain; the largest error over block lengths with >= 16 blocks (the plateau
-/// estimate, conservative for correlated data) is reported.
+/// The error is the larger of two estimates: the Flyvbjerg-Petersen block-averaging error (block
+/// lengths double while >= 16 blocks remain; the largest over those levels) and
+/// sqrt(2 tau_int var / n) with tau_int from the autocorrelation function summed over Sokal's
+/// automatic window (the smallest W >= 5 tau_int(W)). Block averaging alone underestimates the
+/// error when the run is not much longer than the correlation time (no plateau is reached);
+/// converged = 0 then says that even the combined estimate is a lower bound.
 void vb_steady_state(const double *t, const double *y, size_t n, double t_transient, vb_steady *out);
 
 #ifdef __cplusplus

@@ -58,6 +58,12 @@ static const double GRAIN_R = 0.5;          /* sphere radius, sigma */
 static const double INV_INERTIA = 10.0;     /* I = (2/5) m (sigma/2)^2 = 0.1 in reduced units */
 static const double DT_PER_TC_MIN = 10.0;   /* fewer steps per contact: restitution error above 1 %
                                                and fast impacts near the leapfrog bound dt < 2/omega */
+/* Fewest steps a Hertz contact may last: t_c(v) = t_c(v_tc) (v_tc / v)^(1/5), so impacts faster
+ * than v_tc (n / DEM_MIN_CONTACT_STEPS)^5 (n = t_c(v_tc) / dt) stop the run. Head-on impacts at
+ * e = 0.9 over five positions of the first contact step (tests/stress/stress_robust_dem.c):
+ * 4 to 5 steps keep e within 6 % (the documented degradation), 2.9 to 3.2 steps within 8 %,
+ * 2.5 steps and fewer give e > 1 (energy created). 3.5 leaves a factor 2.6 in speed before that. */
+static const double DEM_MIN_CONTACT_STEPS = 3.5;
 static const double PHI_MAX = 0.8;          /* initial states are built up to this packing */
 static const long CHUNK_STEPS = 2000;       /* steps between cancellation polls */
 #ifdef _OPENMP
@@ -344,8 +350,8 @@ static inline double contact_age(double d, double v_a, double dt) {
 
 /* Plate contact of grain i (s = +1 floor, normal +z; s = -1 ceiling, normal -z) with overlap d,
  * plate velocity vw; adds to the acceleration a and angular acceleration al and updates the
- * spring (hx, hy). */
-static inline void plate_contact(const vb_dem *w, size_t i, double s, double d, double vw, int onset,
+ * spring (hx, hy). Returns the approach speed (predicted full-step), sigma f. */
+static inline double plate_contact(const vb_dem *w, size_t i, double s, double d, double vw, int onset,
                                  double *hx, double *hy, double a[3], double al[3]) {
     double sd = sqrt(d);
     /* separation speed along the normal from the predicted full-step velocity */
@@ -382,6 +388,7 @@ static inline void plate_contact(const vb_dem *w, size_t i, double s, double d, 
         al[0] += s * GRAIN_R * Fy * INV_INERTIA;
         al[1] -= s * GRAIN_R * Fx * INV_INERTIA;
     }
+    return -vn;
 }
 
 static inline void mark_busy(vb_dem *w, size_t i, dem_slot *ts) {
@@ -401,22 +408,38 @@ static void plate_grain(vb_dem *w, size_t i, double zb, double vw, dem_slot *ts)
     double dc = GRAIN_R - (zb + w->h - z);
     unsigned char ws = w->wall[i];
     int bad = BAD_NONE;
+    double bval = 0;
     if (df > 0) {
-        if (df > w->max_ov) bad = BAD_FLOOR;
+        if (df > w->max_ov) {
+            bad = BAD_FLOOR;
+            bval = df;
+        }
         int onset = !(ws & W_FLOOR);
         ts->nimp_floor += onset;
         ws |= W_FLOOR;
-        plate_contact(w, i, 1.0, df, vw, onset, &w->sfx[i], &w->sfy[i], a, al);
+        double va = plate_contact(w, i, 1.0, df, vw, onset, &w->sfx[i], &w->sfy[i], a, al);
+        /* checked at the onset only: the speed of a contact only drops while it lasts */
+        if (onset && w->onset && va > w->vmax_gw && bad == BAD_NONE) {
+            bad = BAD_FAST_FLOOR;
+            bval = va;
+        }
     } else if (ws & W_FLOOR) {
         ws &= (unsigned char)~W_FLOOR;
         w->sfx[i] = w->sfy[i] = 0;
     }
     if (dc > 0) {
-        if (dc > w->max_ov) bad = BAD_CEIL;
+        if (dc > w->max_ov) {
+            bad = BAD_CEIL;
+            bval = dc;
+        }
         int onset = !(ws & W_CEIL);
         ts->nimp_ceil += onset;
         ws |= W_CEIL;
-        plate_contact(w, i, -1.0, dc, vw, onset, &w->scx[i], &w->scy[i], a, al);
+        double va = plate_contact(w, i, -1.0, dc, vw, onset, &w->scx[i], &w->scy[i], a, al);
+        if (onset && w->onset && va > w->vmax_gw && bad == BAD_NONE) {
+            bad = BAD_FAST_CEIL;
+            bval = va;
+        }
     } else if (ws & W_CEIL) {
         ws &= (unsigned char)~W_CEIL;
         w->scx[i] = w->scy[i] = 0;
@@ -436,7 +459,7 @@ static void plate_grain(vb_dem *w, size_t i, double zb, double vw, dem_slot *ts)
     if (bad != BAD_NONE && (long)i < ts->bad) {
         ts->bad = (long)i;
         ts->bad_kind = bad;
-        ts->bad_val = bad == BAD_FLOOR ? df : dc;
+        ts->bad_val = bval;
     }
 }
 
@@ -456,14 +479,19 @@ static inline int pair_force(vb_dem *w, size_t k, dem_slot *ts) {
         }
         return 0;
     }
-    double r = sqrt(r2), inv = 1.0 / r;
-    double nx = dx * inv, ny = dy * inv, nz = dz * inv; /* from j to i */
+    double r = sqrt(r2);
     double d = 1.0 - r;
-    if (!(d <= w->max_ov) && (long)k < ts->bad) {
-        ts->bad = (long)k;
-        ts->bad_kind = BAD_PAIR;
-        ts->bad_val = d;
+    if (!(d <= w->max_ov)) {
+        /* the step fails: no force, so that r = 0 (coincident centres) is never divided by */
+        if ((long)k < ts->bad) {
+            ts->bad = (long)k;
+            ts->bad_kind = BAD_PAIR;
+            ts->bad_val = d;
+        }
+        return 0;
     }
+    double inv = 1.0 / r; /* r >= 1 - max_overlap >= 0.8 */
+    double nx = dx * inv, ny = dy * inv, nz = dz * inv; /* from j to i */
     int onset = !P->c[k];
     if (onset) {
         P->c[k] = 1;
@@ -477,6 +505,12 @@ static inline int pair_force(vb_dem *w, size_t k, dem_slot *ts) {
     double vn = prx * nx + pry * ny + prz * nz;
     double sd = sqrt(d);
     int fresh = onset && w->onset;
+    if (fresh && -vn > w->vmax_gg && (long)k < ts->bad) {
+        /* checked at the onset only: the speed of a contact only drops while it lasts */
+        ts->bad = (long)k;
+        ts->bad_kind = BAD_FAST_PAIR;
+        ts->bad_val = -vn;
+    }
     double qd = fresh ? vb_dem_onset_mean(d, -vn, w->dt) : sqrt(sd);
     double Fn = w->K_gg * d * sd - w->G_gg * qd * vn;
     if (Fn < 0) Fn = 0;
@@ -700,10 +734,31 @@ static int shift_velocities(vb_dem *w, double sign) {
     return 0;
 }
 
-/* Grain with a non-finite or escaped position, or -1. */
-static long find_escaped(const vb_dem *w, double zb, double zlim) {
-    for (size_t i = 0; i < w->n; i++)
-        if (!isfinite(w->x[i]) || !isfinite(w->y[i]) || !(fabs(w->z[i] - zb - 0.5 * w->h) < zlim)) return (long)i;
+/* Runaway or non-finite velocity or spin of grain i (half-step values): its largest component
+ * (sigma f; spins as the surface speed R w) when beyond w->vlim, else 0. */
+static double runaway_speed(const vb_dem *w, size_t i) {
+    const double c[6] = {w->vx[i], w->vy[i], w->vz[i], GRAIN_R * w->wx[i], GRAIN_R * w->wy[i], GRAIN_R * w->wz[i]};
+    for (int k = 0; k < 6; k++)
+        if (!(fabs(c[k]) < w->vlim)) return isnan(c[k]) ? NAN : fabs(c[k]);
+    return 0;
+}
+
+/* Grain with a non-finite or escaped position (*kind = BAD_NAN, *val = z) or a runaway or
+ * non-finite velocity (*kind = BAD_VEL, *val = the speed), or -1. */
+static long find_escaped(const vb_dem *w, double zb, double zlim, int *kind, double *val) {
+    for (size_t i = 0; i < w->n; i++) {
+        if (!isfinite(w->x[i]) || !isfinite(w->y[i]) || !(fabs(w->z[i] - zb - 0.5 * w->h) < zlim)) {
+            *kind = BAD_NAN;
+            *val = w->z[i];
+            return (long)i;
+        }
+        double v = runaway_speed(w, i);
+        if (v != 0) {
+            *kind = BAD_VEL;
+            *val = v;
+            return (long)i;
+        }
+    }
     return -1;
 }
 
@@ -791,6 +846,7 @@ static int grain_phase(vb_dem *w, dem_slot *ts, size_t g0, size_t g1, double zb,
         double *restrict vx = w->vx, *restrict vy = w->vy, *restrict vz = w->vz;
         const double *restrict x0 = w->x0, *restrict y0 = w->y0;
         const double gdt = w->g * dt, lim2 = 0.25 * w->p.skin * w->p.skin, zmid = zb + 0.5 * w->h;
+        const double vlim = w->vlim;
         for (size_t i = g0; i < g1; i++) {
             double v = vz[i] - gdt;
             vz[i] = v;
@@ -800,7 +856,15 @@ static int grain_phase(vb_dem *w, dem_slot *ts, size_t g0, size_t g1, double zb,
             z[i] = zn;
             double ddx = xn - x0[i], ddy = yn - y0[i];
             moved |= !(ddx * ddx + ddy * ddy <= lim2);
-            esc |= !(fabs(zn - zmid) < zlim);
+            /* every velocity component (NaN fails the comparisons): z alone misses a horizontal
+             * overflow, which the periodic wrap hides */
+            esc |= !(fabs(zn - zmid) < zlim) | !(fabs(vx[i]) < vlim) | !(fabs(vy[i]) < vlim) | !(fabs(v) < vlim);
+        }
+        if (w->rot) {
+            const double *restrict wx = w->wx, *restrict wy = w->wy, *restrict wz = w->wz;
+            const double wlim = vlim / GRAIN_R;
+            for (size_t i = g0; i < g1; i++)
+                esc |= !(fabs(wx[i]) < wlim) | !(fabs(wy[i]) < wlim) | !(fabs(wz[i]) < wlim);
         }
     }
     /* plate forces where a grain touches a plate or just left one */
@@ -929,13 +993,15 @@ static void team_body(vb_dem *w, int tid) {
         for (int t = 0; t < nt; t++) any |= w->slots[t].flag;
         if (any & DEM_FLAG_ERR) {
             if (tid == 0) {
-                long bad = find_escaped(w, zb, zlim);
+                int kind = BAD_NONE;
+                double val = 0;
+                long bad = find_escaped(w, zb, zlim, &kind, &val);
                 if (bad >= 0) {
                     J->fail = 1;
-                    J->fail_kind = BAD_NAN;
+                    J->fail_kind = kind;
                     J->fail_idx = bad;
                     J->fail_step = stepn;
-                    J->fail_val = w->z[bad];
+                    J->fail_val = val;
                 }
             }
             break; /* plate overlaps are resolved after the chunk */
@@ -1081,8 +1147,8 @@ static int run_chunk_team(vb_dem *w, long nsteps, vb_err *err) {
         for (int t = 0; t < nt; t++) {
             dem_slot *ts = &w->slots[t];
             if (ts->bad == LONG_MAX) continue;
-            int plate = ts->bad_kind != BAD_PAIR;
-            int best_plate = kind != BAD_PAIR && kind != BAD_NONE;
+            int plate = ts->bad_kind != BAD_PAIR && ts->bad_kind != BAD_FAST_PAIR;
+            int best_plate = kind != BAD_PAIR && kind != BAD_FAST_PAIR && kind != BAD_NONE;
             if (kind == BAD_NONE || (plate && !best_plate) || (plate == best_plate && ts->bad < best)) {
                 best = ts->bad;
                 kind = ts->bad_kind;
@@ -1112,6 +1178,28 @@ static int run_chunk_team(vb_dem *w, long nsteps, vb_err *err) {
         checkpoint_restore(w);
         return vb_err_set(err, VB_ERR_RUNTIME, "DEM: out of memory while rebuilding the neighbour list");
     }
+    if (fail_kind == BAD_FAST_PAIR || fail_kind == BAD_FAST_FLOOR || fail_kind == BAD_FAST_CEIL) {
+        int pair = fail_kind == BAD_FAST_PAIR;
+        char who[96];
+        if (pair)
+            snprintf(who, sizeof who, "grains %d and %d meet", w->pairs.i[fail_idx], w->pairs.j[fail_idx]);
+        else
+            snprintf(who, sizeof who, "grain %ld hits the %s plate", fail_idx,
+                     fail_kind == BAD_FAST_FLOOR ? "bottom" : "top");
+        double nref = pair ? w->nref_gg : w->nref_gw, vmax = pair ? w->vmax_gg : w->vmax_gw;
+        double nsteps_c = nref * pow(w->v_ref / fail_val, 0.2);
+        char rel[64] = "";
+        if (w->info.v_tc > 0) snprintf(rel, sizeof rel, " = %.3g x dem.v_tc", fail_val / w->info.v_tc);
+        checkpoint_restore(w);
+        return vb_err_set(err, VB_ERR_RUNTIME,
+                          "DEM step %ld (t = %.6f periods): %s at %.4g sigma f%s: its Hertz contact lasts %.2f "
+                          "steps < %g, too few for the integrator (the restitution can exceed 1); impacts above "
+                          "%.4g sigma f need a smaller step: lower dem.dt, raise dem.dt_per_tc (t_c / dt = %.3g "
+                          "at dem.v_tc = %g sigma f) or raise dem.v_tc towards the fastest impact; state restored "
+                          "to the last good checkpoint at t = %.6f periods",
+                          fail_step, t, who, fail_val, rel, nsteps_c, DEM_MIN_CONTACT_STEPS, vmax, w->nref_gg,
+                          w->v_ref,                           vb_dem_time(w));
+    }
     if (fail_kind == BAD_PAIR) {
         /* name the grains before the pair list is replaced by the checkpoint's */
         int gi = w->pairs.i[fail_idx], gj = w->pairs.j[fail_idx];
@@ -1130,6 +1218,12 @@ static int run_chunk_team(vb_dem *w, long nsteps, vb_err *err) {
                           "last good checkpoint at t = %.6f periods",
                           fail_step, t, fail_idx, fail_kind == BAD_FLOOR ? "bottom" : "top", fail_val, w->max_ov,
                           vb_dem_time(w));
+    if (fail_kind == BAD_VEL)
+        return vb_err_set(err, VB_ERR_RUNTIME,
+                          "DEM step %ld (t = %.6f periods): grain %ld has a non-finite or runaway velocity "
+                          "(%g sigma f, the bound is %g sigma f: a radius per step); state restored to the last good "
+                          "checkpoint at t = %.6f periods",
+                          fail_step, t, fail_idx, fail_val, w->vlim, vb_dem_time(w));
     return vb_err_set(err, VB_ERR_RUNTIME,
                       "DEM step %ld (t = %.6f periods): grain %ld escaped the plates or is not finite (z = %g sigma); "
                       "state restored to the last good checkpoint at t = %.6f periods",
@@ -1239,6 +1333,17 @@ vb_dem *vb_dem_create(const vb_dem_params *p, vb_err *err) {
     w->mu_gw = p->mu_gw;
     w->inv_I = INV_INERTIA;
     w->max_ov = p->max_overlap;
+    /* Hertz contact time in steps at v_ref and the impact speeds that make it
+     * DEM_MIN_CONTACT_STEPS: t_c(v) = t_c(v_ref) (v_ref / v)^(1/5); v_ref = v_tc, or any speed
+     * when v_tc is 0 (the limit does not depend on it). */
+    w->v_ref = v_tc > 0 ? v_tc : 1.0;
+    w->nref_gg = vb_dem_hertz_time(m_gg, R_gg, Estar, w->v_ref) / w->dt;
+    w->nref_gw = vb_dem_hertz_time(m_gw, R_gw, Estar, w->v_ref) / w->dt;
+    w->vmax_gg = w->v_ref * pow(w->nref_gg / DEM_MIN_CONTACT_STEPS, 5);
+    w->vmax_gw = w->v_ref * pow(w->nref_gw / DEM_MIN_CONTACT_STEPS, 5);
+    /* a grain moving a radius per step passes contacts unseen: no physical state gets there
+     * (the impact limit above stops contacts long before) */
+    w->vlim = GRAIN_R / w->dt;
     w->tan_gg = p->mu_gg > 0;
     w->tan_gw = p->mu_gw > 0;
     w->rot = w->tan_gg || w->tan_gw;

@@ -67,7 +67,10 @@ typedef struct dem_barrier {
     _Atomic int spin;         /* current polling budget (heuristic) */
     int n;
 } dem_barrier;
-enum { BAD_NONE, BAD_FLOOR, BAD_CEIL, BAD_NAN, BAD_PAIR };
+/* Kinds of step failure: overlap beyond max_overlap (floor, ceiling, pair), escaped or
+ * non-finite position, runaway or non-finite velocity, impact too fast for the step (pair,
+ * floor, ceiling: fewer than DEM_MIN_CONTACT_STEPS steps per Hertz contact). */
+enum { BAD_NONE, BAD_FLOOR, BAD_CEIL, BAD_NAN, BAD_PAIR, BAD_VEL, BAD_FAST_PAIR, BAD_FAST_FLOOR, BAD_FAST_CEIL };
 
 /* Inputs and outputs of one chunk of steps run by the team (dem.c team_body). */
 typedef struct dem_job {
@@ -111,6 +114,9 @@ struct vb_dem {
     double mu_gg, mu_gw;
     double inv_I;             /* 1 / I, I = m sigma^2 / 10 = 0.1 */
     double max_ov;
+    double vmax_gg, vmax_gw;  /* impact speeds whose Hertz contact lasts DEM_MIN_CONTACT_STEPS steps, sigma f */
+    double v_ref, nref_gg, nref_gw; /* Hertz contact time in steps at speed v_ref (sigma f) */
+    double vlim;              /* runaway speed: a radius per step, sigma f */
     int rot, tan_gg, tan_gw;  /* rotation integrated; tangential forces on */
     int nthreads;
     vb_dem_info info;

@@ -12,13 +12,7 @@ option(VIBRO_KNOWN_FAILURES "Register the stress cases that expose known engine 
 if(VIBRO_KNOWN_FAILURES)
   vibro_add_cases(stress_robust_cg stress-known-failure n2 collapse_no_tc)
 endif()
-#   stress_robust_dem.fast_impacts_guard  contacts of 2-3 steps give e > 1 without an error
-#   stress_robust_dem.coincident_grains   set_grain onto another grain's centre makes NaN with VB_OK
-#   stress_robust_dem.overflow_horizontal a 1e200 horizontal velocity runs on with T = inf and VB_OK
 vibro_test_exe(stress_robust_dem ${CMAKE_CURRENT_LIST_DIR}/stress_robust_dem.c)
 target_link_libraries(stress_robust_dem PRIVATE vb_dem)
-vibro_add_cases(stress_robust_dem stress dt_limit fast_impacts_degrade high_amplitude gap_extremes dense_phi08
-                initial_overlap long_run_energy nan_injection)
-if(VIBRO_KNOWN_FAILURES)
-  vibro_add_cases(stress_robust_dem stress-known-failure fast_impacts_guard coincident_grains overflow_horizontal)
-endif()
+vibro_add_cases(stress_robust_dem stress dt_limit fast_impacts_degrade fast_impacts_guard high_amplitude gap_extremes
+                dense_phi08 initial_overlap long_run_energy nan_injection overflow_horizontal coincident_grains)

@@ -193,9 +193,9 @@ static void test_fast_impacts_degrade(void) {
 
 /* No silent garbage beyond that: at r = 300 to 3000 (2 to 3 steps per contact) an impact must
  * either stop with an error or give a physical restitution, 0 < e <= 1 (e_gg = e_gw = 0.9 can
- * never create energy). The engine has no check on the steps per contact: depending on where
- * the first contact step falls it returns e from 1.01 to 2.4 (r = 1000 and 3000, grain-grain and
- * grain-plate; also 30 sigma f at v_tc = 0.01 sigma f) with VB_OK: known failure. */
+ * never create energy). Unchecked, such impacts give e from 1.01 to 2.4 depending on where the
+ * first contact step falls (r = 1000 and 3000, grain-grain and grain-plate; also 30 sigma f at
+ * v_tc = 0.01 sigma f); the engine stops contacts of fewer than 3.5 steps at their onset. */
 static void test_fast_impacts_guard(void) {
     announce("fast_impacts_guard", 0);
     const double rs[] = {300, 1000, 3000};
@@ -290,8 +290,11 @@ static void test_dense_phi08(void) {
  * pushed apart, and the kinetic energy it ends with is at most the elastic energy it started with
  * (vb_dem_total_energy: (2/5) K d^(5/2); damping e = 0.9 only removes energy; 1e-9 relative for
  * round-off) and more than e^2 / 4 of it (the weakest Tsuji loss of a half contact).
- * Above the guard (0.05 sigma > 0.02): the first step fails with a message naming both grains
- * and the step, and the state is the one before the step. */
+ * Above the guard (0.05 sigma > 0.02): vb_dem_set_grain refuses the position with a message
+ * naming the other grain and the overlap, and changes nothing. A pair placed at 0.019 sigma
+ * (inside the guard) closing at 0.03 sigma per step reaches ~0.049 sigma in the first step (the
+ * Hertz force at 0.019 sigma changes the speed by far less than that in one step): the step
+ * fails with a message naming both grains and the step, and the state is the one before it. */
 static void test_initial_overlap(void) {
     announce("initial_overlap", 0);
     vb_dem_params p = vb_dem_params_default();
@@ -327,9 +330,22 @@ static void test_initial_overlap(void) {
     a.x = 4.31;
     a.vx = b.vx = 0;
     b.x = a.x + 1.0 - 0.05;
-    vb_dem_set_grain(w, 0, &a, &err);
-    vb_dem_set_grain(w, 1, &b, &err);
+    CHECK(vb_dem_set_grain(w, 0, &a, &err) == VB_OK);
     uint64_t h0 = vb_dem_hash(w);
+    CHECK(vb_dem_set_grain(w, 1, &b, &err) == VB_ERR_INPUT);
+    CHECK_STR_CONTAINS(err.msg, "grain 0 ");
+    CHECK_STR_CONTAINS(err.msg, "0.05 sigma");
+    CHECK(vb_dem_hash(w) == h0);
+
+    vb_dem_info info;
+    vb_dem_get_info(w, &info);
+    double vc = 0.03 / info.dt; /* closing speed, sigma f: 0.03 sigma per step */
+    b.x = a.x + 1.0 - 0.019;
+    a.vx = 0.5 * vc;
+    b.vx = -0.5 * vc;
+    CHECK(vb_dem_set_grain(w, 0, &a, &err) == VB_OK);
+    CHECK(vb_dem_set_grain(w, 1, &b, &err) == VB_OK);
+    h0 = vb_dem_hash(w);
     int st = vb_dem_step(w, 10, &err);
     CHECK(st == VB_ERR_RUNTIME);
     CHECK_STR_CONTAINS(err.msg, "step 1 ");
@@ -467,10 +483,9 @@ static void test_nan_injection(void) {
     CHECK(h2 == h1);
 }
 
-/* The same with a horizontal velocity of 1e200 sigma f: the grain's x wraps to 0 every step and
- * its kinetic energy overflows (T = inf); the step must stop with an error as for vz. The engine
- * checks only z, overlaps and non-finite positions, so it runs on with VB_OK and T = inf
- * (unless the wrapped grain happens to land on another): known failure. */
+/* The same with a horizontal velocity of 1e200 sigma f: the grain's x wraps into the box every
+ * step, so z and the positions stay finite while its kinetic energy overflows (T = inf); the step
+ * must stop with an error as for vz, with the state of step 100. */
 static void test_overflow_horizontal(void) {
     announce("overflow_horizontal", 5108);
     vb_dem_params p = nan_params();
@@ -486,9 +501,8 @@ static void test_overflow_horizontal(void) {
 }
 
 /* A grain placed exactly on another (distance 0: the contact normal is 0/0) must be refused by
- * vb_dem_set_grain or stop the next step with the last good state intact (finite). The engine
- * accepts it and its force evaluation inside set_grain turns the other grain's velocity into NaN
- * with VB_OK, so the checkpoint the failing step restores is already NaN: known failure. */
+ * vb_dem_set_grain or stop the next step with the last good state intact (finite); the engine
+ * refuses it, naming both grains. */
 static void test_coincident_grains(void) {
     announce("coincident_grains", 5108);
     vb_dem_params p = vb_dem_params_default();
@@ -514,6 +528,7 @@ static void test_coincident_grains(void) {
             st != VB_OK ? err.msg : "");
     CHECK(s1 == VB_ERR_INPUT || st == VB_ERR_RUNTIME);
     CHECK(isfinite(T1) && isfinite(T2));
+    if (s1 != VB_OK) CHECK_STR_CONTAINS(err.msg, "grain 7 ");
     vb_dem_destroy(w);
 }
 

@@ -624,8 +624,19 @@ static void total_accel(const vb_dem *w, double *a) {
 
 /* ---------------------------------------------------------------- checkpoints */
 
+/* Index of the first non-finite per-grain value (field-major block), or -1. */
+static long first_nonfinite(const vb_dem *w) {
+    size_t m = (size_t)G_NFIELDS * w->n;
+    for (size_t k = 0; k < m; k++)
+        if (!isfinite(w->g_block[k])) return (long)k;
+    return -1;
+}
+
+/* Save the state as the last good one: -1 when out of memory, -2 (nothing saved) when the
+ * state is not finite. */
 static int checkpoint_save(vb_dem *w) {
     dem_checkpoint *c = &w->ck;
+    if (first_nonfinite(w) >= 0) return -2;
     if (!c->g) {
         c->g = malloc((size_t)G_NFIELDS * w->n * sizeof(double));
         c->wall = malloc(w->n);
@@ -1243,9 +1254,23 @@ static int run_chunk(vb_dem *w, long nsteps, vb_err *err) {
     return st;
 }
 
+/* Checkpoint, or the error of a failed one. */
+static int checkpoint_or_fail(vb_dem *w, vb_err *err) {
+    int rc = checkpoint_save(w);
+    if (rc == 0) return VB_OK;
+    if (rc == -1) return vb_err_set(err, VB_ERR_RUNTIME, "DEM: out of memory for the checkpoint");
+    long k = first_nonfinite(w);
+    return vb_err_set(err, VB_ERR_RUNTIME,
+                      "DEM step %ld (t = %.6f periods): grain %ld has a non-finite value (field %ld); not taken as a "
+                      "checkpoint, the last good one is at t = %.6f periods",
+                      w->step, vb_dem_time(w), k % (long)w->n, k / (long)w->n,
+                      (double)w->ck.step / (double)w->spp);
+}
+
 int vb_dem_step(vb_dem *w, long nsteps, vb_err *err) {
     if (nsteps <= 0) return VB_OK;
-    if (checkpoint_save(w) != 0) return vb_err_set(err, VB_ERR_RUNTIME, "DEM: out of memory for the checkpoint");
+    int cst = checkpoint_or_fail(w, err);
+    if (cst != VB_OK) return cst;
     long since_ck = 0;
     while (nsteps > 0) {
         if (vb_cancel_requested())
@@ -1257,8 +1282,8 @@ int vb_dem_step(vb_dem *w, long nsteps, vb_err *err) {
         nsteps -= c;
         since_ck += c;
         if (since_ck >= w->spp && nsteps > 0) {
-            if (checkpoint_save(w) != 0)
-                return vb_err_set(err, VB_ERR_RUNTIME, "DEM: out of memory for the checkpoint");
+            cst = checkpoint_or_fail(w, err);
+            if (cst != VB_OK) return cst;
             since_ck = 0;
         }
     }
@@ -1523,6 +1548,35 @@ int vb_dem_set_grain(vb_dem *w, size_t i, const vb_dem_grain *gr, vb_err *err) {
     double vals[] = {gr->x, gr->y, gr->z, gr->vx, gr->vy, gr->vz, gr->wx, gr->wy, gr->wz};
     for (size_t k = 0; k < sizeof vals / sizeof vals[0]; k++)
         if (!isfinite(vals[k])) return vb_err_set(err, VB_ERR_INPUT, "DEM set_grain: component %zu is not finite", k);
+    /* the new position must pass the step's overlap checks (a grain on another's centre has no
+     * contact normal); checked before anything changes */
+    double zb, vw;
+    plate_at(w, w->step, &zb, &vw);
+    double df = GRAIN_R - (gr->z - zb), dc = GRAIN_R - (zb + w->h - gr->z);
+    if (df > w->max_ov || dc > w->max_ov)
+        return vb_err_set(err, VB_ERR_INPUT,
+                          "DEM set_grain: grain %zu at z = %g sigma overlaps the %s plate (at z = %g sigma) by %.4g "
+                          "sigma > dem.max_overlap = %g sigma",
+                          i, gr->z, df > w->max_ov ? "bottom" : "top", df > w->max_ov ? zb : zb + w->h,
+                          df > w->max_ov ? df : dc, w->max_ov);
+    long worst = -1;
+    double dworst = w->max_ov;
+    for (size_t j = 0; j < w->n; j++) {
+        if (j == i) continue;
+        double dx = gr->x - w->x[j], dy = gr->y - w->y[j], dz = gr->z - w->z[j];
+        dx -= w->L * round(dx / w->L); /* nearest periodic image */
+        dy -= w->L * round(dy / w->L);
+        double d = 1.0 - sqrt(dx * dx + dy * dy + dz * dz);
+        if (d > dworst) {
+            dworst = d;
+            worst = (long)j;
+        }
+    }
+    if (worst >= 0)
+        return vb_err_set(err, VB_ERR_INPUT,
+                          "DEM set_grain: grain %zu at (%g, %g, %g) sigma overlaps grain %ld by %.4g sigma > "
+                          "dem.max_overlap = %g sigma",
+                          i, gr->x, gr->y, gr->z, worst, dworst, w->max_ov);
     /* back to full-step velocities, change the grain, rebuild, recompute forces, back to half steps */
     if (shift_velocities(w, 1.0) != 0) return vb_err_set(err, VB_ERR_RUNTIME, "DEM: out of memory");
     w->x[i] = gr->x;

@@ -629,6 +629,74 @@ static void test_failures(void) {
     vb_dem_destroy(w);
 }
 
+/* Guards. (1) An impact 1000 times faster than v_tc (dt_per_tc 10: 10 x 1000^(-1/5) = 2.5 steps
+ * per contact, below the 3.5-step minimum; unchecked it gives e > 1) stops at its first contact
+ * step with a message naming the step, the grain, the speed and the fix; state of the step
+ * before. The same impact at 10 v_tc (6.3 steps) runs. (2) set_grain onto another grain's
+ * centre or 0.03 sigma into a plate is refused with VB_ERR_INPUT, state unchanged. (3) A
+ * horizontal speed of 1e200 sigma f stops the next step. */
+static void test_guards(void) {
+    const double v = 0.6597;
+    vb_err err;
+    for (int k = 0; k < 2; k++) {
+        vb_dem_params p = two_body_params(0.9, k ? v / 10 : v / 1000);
+        p.dt_per_tc = 10;
+        vb_dem *w = vb_dem_create(&p, &err);
+        CHECK(w != NULL);
+        if (!w) return;
+        vb_dem_info info;
+        vb_dem_get_info(w, &info);
+        vb_dem_grain a = {5.3, 5.1, 0.5 + 2.385 * v * info.dt, 0, 0, -v, 0, 0, 0};
+        CHECK(vb_dem_set_grain(w, 0, &a, &err) == VB_OK);
+        CHECK(vb_dem_step(w, 2, &err) == VB_OK);
+        uint64_t h0 = vb_dem_hash(w);
+        int st = vb_dem_step(w, 20, &err);
+        if (k == 0) {
+            CHECK(st == VB_ERR_RUNTIME);
+            CHECK_STR_CONTAINS(err.msg, "step 3 ");
+            CHECK_STR_CONTAINS(err.msg, "grain 0 hits the bottom plate at 0.6597 sigma f");
+            CHECK_STR_CONTAINS(err.msg, "dem.dt_per_tc");
+            CHECK(vb_dem_steps(w) == 2);
+            CHECK(vb_dem_hash(w) == h0);
+        } else {
+            CHECK(st == VB_OK);
+        }
+        vb_dem_destroy(w);
+    }
+    vb_dem_params p = vb_dem_params_default();
+    p.N = 40;
+    p.phi = 0.3;
+    p.seed = 7319;
+    p.threads = 1;
+    vb_dem *w = vb_dem_create(&p, &err);
+    CHECK(w != NULL);
+    if (!w) return;
+    CHECK(vb_dem_step(w, 50, &err) == VB_OK);
+    uint64_t h0 = vb_dem_hash(w);
+    vb_dem_grain g, h;
+    vb_dem_get_grain(w, 3, &g);
+    vb_dem_get_grain(w, 11, &h);
+    g.x = h.x;
+    g.y = h.y;
+    g.z = h.z;
+    CHECK(vb_dem_set_grain(w, 3, &g, &err) == VB_ERR_INPUT);
+    CHECK_STR_CONTAINS(err.msg, "grain 3 ");
+    CHECK_STR_CONTAINS(err.msg, "grain 11 by 1 sigma");
+    vb_dem_get_grain(w, 3, &g);
+    g.z = vb_dem_floor(w) + 0.5 - 0.03;
+    CHECK(vb_dem_set_grain(w, 3, &g, &err) == VB_ERR_INPUT);
+    CHECK_STR_CONTAINS(err.msg, "bottom plate");
+    CHECK(vb_dem_hash(w) == h0);
+    vb_dem_get_grain(w, 3, &g);
+    g.vx = 1e200;
+    CHECK(vb_dem_set_grain(w, 3, &g, &err) == VB_OK);
+    CHECK(vb_dem_step(w, 5, &err) == VB_ERR_RUNTIME);
+    CHECK_STR_CONTAINS(err.msg, "step 51 ");
+    CHECK_STR_CONTAINS(err.msg, "grain 3 has a non-finite or runaway velocity");
+    CHECK(vb_dem_steps(w) == 50);
+    vb_dem_destroy(w);
+}
+
 /* Without friction no rotational state is integrated and spins stay zero. */
 static void test_no_rotation_without_friction(void) {
     vb_dem_params p = vb_dem_params_default();
@@ -687,6 +755,7 @@ int main(int argc, char **argv) {
         {"initial_states", test_initial_states},
         {"validation", test_validation},
         {"failures", test_failures},
+        {"guards", test_guards},
         {"no_rotation_without_friction", test_no_rotation_without_friction},
         {"default_time_step", test_default_time_step},
     };

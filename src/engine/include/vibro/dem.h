@@ -66,7 +66,8 @@ vb_dem *vb_dem_create(const vb_dem_params *p, vb_err *err);
 void vb_dem_destroy(vb_dem *w);
 
 /// Advance n steps. Returns VB_OK; VB_ERR_RUNTIME (NaN, overlap beyond max_overlap, grain
-/// escaped: message with step and grain; the state is rolled back to the last good
+/// escaped, a velocity beyond a radius per step, an impact whose Hertz contact would last
+/// fewer than 3.5 steps: message with step and grain; the state is rolled back to the last good
 /// checkpoint, at most one drive period earlier); VB_ERR_CANCEL when vb_cancel_requested().
 int vb_dem_step(vb_dem *w, long n, vb_err *err);
 /// Advance to the first step at or after time t (drive periods). Same returns as vb_dem_step.
@@ -111,7 +112,8 @@ typedef struct vb_dem_grain {
 } vb_dem_grain;
 /// Read grain i (velocities at the current full step).
 int vb_dem_get_grain(const vb_dem *w, size_t i, vb_dem_grain *gr);
-/// Overwrite grain i (tests, prepared states). Contact histories of i are cleared.
+/// Overwrite grain i (tests, prepared states). Contact histories of i are cleared. VB_ERR_INPUT
+/// (nothing changed) for a non-finite value or an overlap with a grain or plate beyond max_overlap.
 int vb_dem_set_grain(vb_dem *w, size_t i, const vb_dem_grain *gr, vb_err *err);
 
 /// Horizontal temperature T = (m/2) <vx^2 + vy^2>, m (sigma f)^2.

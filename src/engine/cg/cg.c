@@ -309,7 +309,7 @@ static inline void pair_core(double dx, double dy, double dvx, double dvy, int32
 }
 
 /* Disk j against disk i (updated to wn: xi, yi, vxi, vyi) with the image shift (ox, oy) of i. */
-static inline void pair_try(const cg_disk *dj, int32_t j, int32_t skip, double wn, double xi, double yi, double vxi,
+__attribute__((unused)) static inline void pair_try(const cg_disk *dj, int32_t j, int32_t skip, double wn, double xi, double yi, double vxi,
                             double vyi, double ox, double oy, double *best, int32_t *bp) {
     double dtj = wn - dj->w;
     double dx = xi - (dj->x + dj->vx * dtj) + ox;
@@ -551,9 +551,17 @@ static inline void scan_gathered(const vb_cg *w, const cg_disk *di, int m, const
 /* Scan the 3 x 3 block of cells around disk i (nc >= 3), or the single cell (nc = 1). */
 static inline void scan_block(vb_cg *w, const cg_disk *di, int32_t skip, double *best, int32_t *bp) {
     if (w->nc == 1) {
+        /* a box below three cells: positions stay in [0, L) (crossings at the box sides), so
+         * r_i - r_j lies in (-L, L)^2 and any of the 9 images of j may be touched before the
+         * next crossing, not only the nearest one now (L can be as small as 2 sigma) */
         const double xi = di->x, yi = di->y, vxi = di->vx, vyi = di->vy, wn = w->w_now;
         const int32_t m = w->cn[0];
-        for (int32_t t = 0; t < m; t++) pair_try_wrap(w, w->ce[t], skip, wn, xi, yi, vxi, vyi, best, bp);
+        for (int32_t t = 0; t < m; t++) {
+            const int32_t j = w->ce[t];
+            for (int gy = 0; gy < 3; gy++)
+                for (int gx = 0; gx < 3; gx++)
+                    pair_try(&w->d[j], j, skip, wn, xi, yi, vxi, vyi, w->img[gx], w->img[gy], best, bp);
+        }
         return;
     }
     int32_t cs[9];
@@ -772,8 +780,23 @@ static void nl_collect(vb_cg *w, int32_t i, int both) {
     const double cxi = w->lcx[i], cyi = w->lcy[i], hL = w->hL, r2 = w->rlist2;
     int m;
     if (w->nc == 1) {
-        m = w->cn[0];
-        memcpy(w->gj, w->ce, (size_t)m * sizeof *w->gj);
+        /* small box: every image of every disk whose centre is within the list range (several
+         * images of one disk may be, each gets its own entry; L >= 2 >= sigma + 2 shell keeps
+         * a disk's own images out) */
+        for (int32_t t = 0; t < w->cn[0]; t++) {
+            int32_t j = w->ce[t];
+            if (j == i) continue;
+            double rx = cxi - w->lcx[j], ry = cyi - w->lcy[j];
+            for (uint32_t gy = 0; gy < 3; gy++)
+                for (uint32_t gx = 0; gx < 3; gx++) {
+                    double dx = rx + w->img[gx], dy = ry + w->img[gy];
+                    if (!(dx * dx + dy * dy < r2)) continue;
+                    nl_push(w, i, (uint32_t)j | gx << NL_IMG_SHIFT | gy << (NL_IMG_SHIFT + 2));
+                    if (both)
+                        nl_push(w, j, (uint32_t)i | img_flip(gx) << NL_IMG_SHIFT | img_flip(gy) << (NL_IMG_SHIFT + 2));
+                }
+        }
+        return;
     } else {
         int32_t cs[9];
         double sx[9], sy[9];

@@ -377,7 +377,7 @@ static inline void pacc_merge(const pair_acc *acc, double *best, int32_t *bp) {
 #endif
 
 /* Same with the nearest periodic image found per pair (single-cell boxes). */
-static inline void pair_try_wrap(const vb_cg *w, int32_t j, int32_t skip, double wn, double xi, double yi,
+__attribute__((unused)) static inline void pair_try_wrap(const vb_cg *w, int32_t j, int32_t skip, double wn, double xi, double yi,
                                  double vxi, double vyi, double *best, int32_t *bp) {
     const cg_disk *dj = &w->d[j];
     double dtj = wn - dj->w;

@@ -4,13 +4,13 @@
 # leaves them out) and move to the stress label once the engine passes them
 # (docs/accuracy.md, "Stress suite"). Run them: ctest -L stress-known-failure
 #   stress_robust_cg.n2              disks of N <= 4 pass through each other (cells and lists)
-#   stress_robust_cg.collapse_no_tc  inelastic collapse without TC never returns (no watchdog)
 vibro_test_exe(stress_robust_cg ${CMAKE_CURRENT_LIST_DIR}/stress_robust_cg.c)
 target_link_libraries(stress_robust_cg PRIVATE vb_cg)
-vibro_add_cases(stress_robust_cg stress phi_08 alpha_range collapse_tc gamma_extremes tau_s_range n1e6 touching)
+vibro_add_cases(stress_robust_cg stress phi_08 alpha_range collapse_tc collapse_no_tc gamma_extremes tau_s_range n1e6
+                touching)
 option(VIBRO_KNOWN_FAILURES "Register the stress cases that expose known engine defects" OFF)
 if(VIBRO_KNOWN_FAILURES)
-  vibro_add_cases(stress_robust_cg stress-known-failure n2 collapse_no_tc)
+  vibro_add_cases(stress_robust_cg stress-known-failure n2)
 endif()
 vibro_test_exe(stress_robust_dem ${CMAKE_CURRENT_LIST_DIR}/stress_robust_dem.c)
 target_link_libraries(stress_robust_dem PRIVATE vb_dem)

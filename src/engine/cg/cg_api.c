@@ -25,6 +25,13 @@
 #define CELL_NC_MAX 32767
 /* Tolerated overlap of user-supplied positions (vb_cg_set_state), sigma. */
 #define SET_STATE_OVERLAP_TOL 1e-12
+/* Watchdog on events per unit time. A rebase window holds a fixed number of events (about 64 per
+ * disk); inelastic collapse (Delta_ij = 0, alpha < 1, no TC model) packs infinitely many
+ * collisions before a finite time, so the windows shrink geometrically until time stops
+ * advancing at round-off. WD_STALL_WINDOWS consecutive windows advancing the clock by less than
+ * WD_STALL_REL (1 + |t|) stop the run with an error instead of looping forever. */
+#define WD_STALL_REL 1e-10
+#define WD_STALL_WINDOWS 3
 
 vb_cg_params vb_cg_params_default(void) {
     vb_cg_params p;
@@ -257,6 +264,20 @@ int vb_cg_run_until(vb_cg *w, double t, vb_err *err) {
             return vb_err_set(err, VB_ERR_CANCEL, "cg: interrupted at t = %.6g (tau-hat)", w->t_now);
         }
         if (st == CG_P_REBASE) {
+            double tn = cg_t_of_w(w, w->w_now);
+            if (tn - w->wd_t <= WD_STALL_REL * (1.0 + fabs(tn))) {
+                if (++w->wd_stalls >= WD_STALL_WINDOWS) {
+                    w->t_now = tn;
+                    return vb_err_set(err, VB_ERR_RUNTIME,
+                                      "cg: inelastic collapse at t = %.9g (tau-hat): after %llu events, %d consecutive windows of "
+                                      "~64 events per disk each moved the clock by less than %.1g tau-hat; purely dissipative collisions (cg.delta = 0 or tau_s "
+                                      "reached, alpha = %g < 1) need the TC model: set cg.tc > 0 (e.g. 1e-4 tau-hat)",
+                                      tn, (unsigned long long)w->nev, WD_STALL_WINDOWS, WD_STALL_REL * (1.0 + fabs(tn)), w->p.alpha);
+                }
+            } else {
+                w->wd_stalls = 0;
+            }
+            w->wd_t = tn;
             rebase(w);
             continue;
         }

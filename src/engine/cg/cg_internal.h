@@ -78,6 +78,8 @@ struct vb_cg {
     double w_now;           /* current frame time */
     double w_inf;           /* frame horizon 1/gamma (INFINITY for gamma = 0) */
     double w_rb;            /* frame time of the next rebase (INFINITY for gamma = 0) */
+    double wd_t;            /* watchdog: time at the previous event-count rebase, tau-hat */
+    int wd_stalls;          /* watchdog: consecutive rebase windows in which time did not advance */
     uint64_t rb_events;     /* rebase also after this many events (precision of u for gamma = 0) */
     uint64_t ev_since_rb;
 

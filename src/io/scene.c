@@ -775,8 +775,9 @@ int vb_scene_validate(const vb_scene *sc, vb_scene_errors *e) {
                 r->duration / r->sample_dt, r->duration);
     if (sc->engine == VB_ENGINE_CG) {
         double L = sqrt(M_PI * (double)sc->cg.N / (4.0 * sc->cg.phi));
-        if (L < 2.0)
-            add_err(e, "cg.N = %ld with cg.phi = %g: box side L = sqrt(pi N / (4 phi)) = %.3g sigma; must be at least 2 sigma "
+        /* three cells of one diameter for the periodic collision search (the engine's own check) */
+        if (L < 3.0)
+            add_err(e, "cg.N = %ld with cg.phi = %g: box side L = sqrt(pi N / (4 phi)) = %.3g sigma; must be at least 3 sigma "
                     "(more disks or lower phi)", sc->cg.N, sc->cg.phi, L);
         if (sc->cg.delta == 0 && sc->cg.alpha < 1 && sc->cg.tc == 0)
             vb_log(VB_LOG_DEBUG, "cg.delta = 0 with cg.alpha < 1: purely dissipative collisions; cg.tc guards against "

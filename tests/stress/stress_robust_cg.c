@@ -314,11 +314,23 @@ static void test_tau_s_range(void) {
  * the engine's vb_cg_max_overlap. */
 static void test_n2(void) {
     announce("n2", 8107);
-    const double phis[2] = {0.05, 0.3};
+    /* L = 5.6 and 3.24 sigma; a box under 3 sigma (phi = 0.3: L = 2.29) is refused with a message */
+    const double phis[2] = {0.05, 0.15};
+    {
+        vb_cg_params p = vb_cg_params_default();
+        p.N = 2;
+        p.phi = 0.3;
+        vb_err err;
+        vb_cg *w = vb_cg_create(&p, &err);
+        CHECK(w == NULL && err.code == VB_ERR_INPUT);
+        if (!w) CHECK_STR_CONTAINS(err.msg, "must be at least 3 sigma");
+        vb_cg_destroy(w);
+    }
+    for (int nd = 2; nd <= 4; nd++)
     for (int j = 0; j < 2; j++)
         for (int nb = VB_CG_NEIGHBOUR_CELLS; nb <= VB_CG_NEIGHBOUR_NLIST; nb++) {
             vb_cg_params p = vb_cg_params_default();
-            p.N = 2;
+            p.N = nd;
             p.phi = phis[j];
             p.alpha = 1;
             p.delta = 0;
@@ -329,7 +341,7 @@ static void test_n2(void) {
             p.neighbour = (vb_cg_neighbour)nb;
             vb_cg *w = make(&p);
             if (!w) return;
-            vb_frame *f = vb_frame_create(2);
+            vb_frame *f = vb_frame_create((size_t)nd);
             double px0, py0, e0 = kinetic(w, f, &px0, &py0), px, py, L = vb_cg_box(w), worst = -1;
             for (int k = 1; k <= 400; k++) {
                 if (run_to(w, 0.5 * k) != VB_OK) break;
@@ -340,7 +352,7 @@ static void test_n2(void) {
                 worst = fmax(worst, fmax(1 - hypot(dx, dy), vb_cg_max_overlap(w)));
             }
             double e = kinetic(w, f, &px, &py);
-            fprintf(stderr, "  N = 2, phi %.2f (L %.3f), %s: %llu collisions, drift %.2g, worst overlap %.3g\n", phis[j], L,
+            fprintf(stderr, "  N = %d, phi %.2f (L %.3f), %s: %llu collisions, drift %.2g, worst overlap %.3g\n", nd, phis[j], L,
                     nb == 1 ? "cells" : "nlist", (unsigned long long)vb_cg_collisions(w), e / e0 - 1, worst);
             CHECK(worst < TOL_OVERLAP);
             CHECK(vb_cg_collisions(w) > 10u);

@@ -76,10 +76,11 @@ int vb_cg_params_validate(const vb_cg_params *p, vb_err *err) {
     if (p->fast_forward != 0 && p->fast_forward != 1)
         return vb_err_set(err, VB_ERR_INPUT, "cg.fast_forward = %d: must be 0 or 1", p->fast_forward);
     double L = sqrt(M_PI * (double)p->N / (4.0 * p->phi));
-    if (L < 2.0)
+    if (L < 3.0 * CELL_MIN_SIDE)
         return vb_err_set(err, VB_ERR_INPUT,
                           "cg.N = %ld with cg.phi = %g: box side L = sqrt(pi N / (4 phi)) = %.4g sigma; must be at "
-                          "least 2 sigma (more disks or lower phi)",
+                          "least 3 sigma (three cells of one diameter for the periodic collision search: more disks "
+                          "or lower phi)",
                           p->N, p->phi, L);
     return VB_OK;
 }
@@ -128,7 +129,14 @@ vb_cg *vb_cg_create(const vb_cg_params *p, vb_err *err) {
         side = (1.0 + 2.0 * w->shell) * CELL_MIN_SIDE;
     }
     w->nc = (int)floor(w->L / side);
-    if (w->nc < 3) w->nc = 1;
+    if (w->nc < 3) {
+        /* Fewer than 3 cells of the preferred side: use 3 cells of at least one diameter, with
+         * cell crossings (a 3 x 3 block then holds every image a disk can reach before its next
+         * crossing). A single cell would see only each partner's nearest image and miss
+         * collisions with the others in small boxes; validation guarantees L >= 3 sigma. */
+        w->mode = VB_CG_NEIGHBOUR_CELLS;
+        w->nc = 3;
+    }
     /* cell coordinates are 16-bit in the disk record; fewer, larger cells are always valid */
     if (w->nc > CELL_NC_MAX) w->nc = CELL_NC_MAX;
     w->lc = w->L / w->nc;

@@ -106,8 +106,8 @@ static void scene_combinations(void) {
     CHECK(find_msg(&e, "vertical phases exist only for engine dem") != NULL);
     CHECK(find_msg(&e, "render.width = 641: must be even") != NULL);
     CHECK(load(&sc, "engine = \"theory\"; theory = { phi_min = 0.5; phi_max = 0.3; };", &e) == 1);
-    CHECK(load(&sc, "engine = \"cg\"; cg = { N = 2; phi = 0.5; };", &e) == 1);
-    CHECK_STR_CONTAINS(find_msg(&e, "box side"), "at least 2 sigma");
+    CHECK(load(&sc, "engine = \"cg\"; cg = { N = 2; phi = 0.3; };", &e) == 1);
+    CHECK_STR_CONTAINS(find_msg(&e, "box side"), "at least 3 sigma");
 }
 
 static void scene_roundtrip(void) {

@@ -87,24 +87,39 @@ static const char *demo_usage =
     "table of their outputs and key numbers.\n"
     "\n"
     "  -o, --out DIR      output directory (default vibro-demo)\n"
-    "      --quality Q    draft (default: minutes on 2 cores) or paper (N and duration x 10)\n"
+    "      --quality Q    draft (default: about a minute on 2 cores) or paper (N x 10 cg / x 5 DEM,\n"
+    "                     runs x 5 longer, 1920 x 1080 movies)\n"
     "  -f, --force        overwrite existing outputs\n"
     "  -q, --quiet        no progress output\n"
     "      --list         list the scenes and exit\n"
     "      --scene NAME   run only this scene (repeatable)\n";
 
+/* Paper quality: N x k (in the scene and in every panel override of the N key, so the panels
+ * of a movie keep one box size), run x 5 longer, movies at 1920 x 1080 and crf 20. */
+static void scale_n(vb_scene *sc, const char *key, long *n, long k) {
+    *n *= k;
+    size_t kl = strlen(key);
+    for (int p = 0; p < sc->npanels; p++)
+        for (int q = 0; q < sc->panels[p].nset; q++) {
+            char *set = sc->panels[p].set[q];
+            if (strncmp(set, key, kl) == 0 && set[kl] == '=')
+                snprintf(set + kl + 1, sizeof sc->panels[p].set[q] - kl - 1, "%ld", atol(set + kl + 1) * k);
+        }
+}
+
 static int scene_for_quality(vb_scene *sc, const demo_scene *d, int paper) {
     vb_scene_errors *e = calloc(1, sizeof *e);
     vb_scene_defaults(sc, VB_ENGINE_CG);
     vb_scene_load_string(sc, d->text, d->name, e);
-    if (paper && e->n == 0) {
-        if (sc->engine == VB_ENGINE_CG) {
-            sc->cg.N *= 10;
-            sc->run.duration *= 5;
-        } else if (sc->engine == VB_ENGINE_DEM) {
-            sc->dem.N = 1000;
-            sc->run.duration *= 5;
-        }
+    if (paper && e->n == 0 && sc->engine != VB_ENGINE_THEORY) {
+        if (sc->engine == VB_ENGINE_CG)
+            scale_n(sc, "cg.N", &sc->cg.N, 10);
+        else
+            scale_n(sc, "dem.N", &sc->dem.N, 5);
+        sc->run.duration *= 5;
+        sc->render.width = 1920;
+        sc->render.height = 1080;
+        sc->output.crf = 20;
     }
     if (e->n == 0) vb_scene_validate(sc, e);
     int n = e->n;

@@ -19,6 +19,8 @@ static const char *json_help =
     "  T_ss, T_ss_err  steady-state horizontal temperature and its one-sigma error\n"
     "                  (cg: m sigma^2/tau-hat^2; dem: m (sigma f)^2)\n"
     "  absorbing       true when the run ended in the absorbing state\n"
+    "  T_ss_err_converged  false when the run after its transient spans fewer than 50 correlation\n"
+    "                  times: T_ss_err is then a lower bound (run longer or use seeds)\n"
     "cg: collisions, collisions_per_s, t_absorbing (tau-hat; null when active), t_end, events,\n"
     "    collision_rate and enskog_rate (1/tau-hat) and their ratio enskog_ratio, pressure, Z and\n"
     "    henderson_Z (virial and hard-disk compressibility), sync_fraction, neighbour, bytes_per_disk\n"

@@ -172,6 +172,8 @@ static int dem_finish(void *state, int status, vb_h5 *h5, cJSON *summary, vb_err
         add_number_or_null(s, "T_ss", res.T.mean);
         add_number_or_null(s, "T_ss_err", res.T.err);
         add_number_or_null(s, "T_ss_t_start", res.T.t_start);
+        /* false: fewer than 50 correlation times after the transient; T_ss_err is a lower bound */
+        cJSON_AddBoolToObject(s, "T_ss_err_converged", res.absorbing || res.T.converged);
         add_number_or_null(s, "T_final", res.T_final);
         cJSON_AddBoolToObject(s, "absorbing", res.absorbing);
         if (res.absorbing)

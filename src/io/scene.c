@@ -395,28 +395,17 @@ static int enum_ok(const field *f, const char *v) {
 static int assign_text(vb_scene *sc, const field *f, const char *text, const char *where, vb_scene_errors *e) {
     char *end = NULL;
     switch (f->type) {
-    case T_INT: {
-        errno = 0;
-        double v = strtod(text, &end);
-        if (end == text || *end || errno || v != floor(v)) {
-            range_error(e, where, f, text);
-            return 1;
-        }
-        if (!check_number(f, v)) {
-            range_error(e, where, f, text);
-            return 1;
-        }
-        store_number(sc, f, v);
-        return 0;
-    }
+    case T_INT:
     case T_FLOAT: {
+        /* one numeric path: "inf" only where infinity is meaningful (check_number), integers
+         * must have no fractional part */
         double v;
-        if (strcmp(text, "inf") == 0 || strcmp(text, "infinity") == 0 || strcmp(text, "Inf") == 0) {
+        if (f->type == T_FLOAT && (!strcmp(text, "inf") || !strcmp(text, "infinity") || !strcmp(text, "Inf"))) {
             v = INFINITY;
         } else {
             errno = 0;
             v = strtod(text, &end);
-            if (end == text || *end || errno || !isfinite(v)) {
+            if (end == text || *end || errno || !isfinite(v) || (f->type == T_INT && v != floor(v))) {
                 range_error(e, where, f, text);
                 return 1;
             }

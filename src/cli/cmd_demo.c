@@ -128,6 +128,15 @@ static int scene_for_quality(vb_scene *sc, const demo_scene *d, int paper) {
     return n;
 }
 
+/* A number for the table, or "-" where it does not apply (absent or non-finite). */
+static const char *cell(char *buf, size_t n, const char *fmt, double v) {
+    if (isfinite(v))
+        snprintf(buf, n, fmt, v);
+    else
+        snprintf(buf, n, "-");
+    return buf;
+}
+
 static double num(cJSON *o, const char *k) {
     cJSON *v = o ? cJSON_GetObjectItem(o, k) : NULL;
     return cJSON_IsNumber(v) ? v->valuedouble : NAN;
@@ -247,14 +256,18 @@ int vb_cmd_demo(int argc, char **argv) {
         cJSON *st = r ? cJSON_GetObjectItem(r, "status") : NULL;
         cJSON *ab = r ? cJSON_GetObjectItem(r, "absorbing") : NULL;
         char other[160] = "";
+        char c1[32], c2[32];
         if (sc[i].engine == VB_ENGINE_THEORY)
-            snprintf(other, sizeof other, "phi_c_mfp=%.4g phi_star=%.4g", num(r, "phi_c_mfp"), num(r, "phi_star"));
+            snprintf(other, sizeof other, "phi_c_mfp=%s phi_star=%s", cell(c1, sizeof c1, "%.4g", num(r, "phi_c_mfp")),
+                     cell(c2, sizeof c2, "%.4g", num(r, "phi_star")));
         else if (sc[i].engine == VB_ENGINE_CG)
             snprintf(other, sizeof other, "%.3g coll/s", num(r, "collisions_per_s"));
         else
             snprintf(other, sizeof other, "s=%.3g  %.3g grain-steps/s", num(r, "s"), num(r, "grain_steps_per_s"));
-        printf("%-20s %-7s %-11s %-12.5g %-10.3g %-9s %s\n", scenes[i].name, vb_engine_name(sc[i].engine),
-               cJSON_IsString(st) ? st->valuestring : "not run", num(r, "T_ss"), num(r, "T_ss_err"),
+        char t1[32], t2[32];
+        printf("%-20s %-7s %-11s %-12s %-10s %-9s %s\n", scenes[i].name, vb_engine_name(sc[i].engine),
+               cJSON_IsString(st) ? st->valuestring : "not run", cell(t1, sizeof t1, "%.5g", num(r, "T_ss")),
+               cell(t2, sizeof t2, "%.3g", num(r, "T_ss_err")),
                cJSON_IsBool(ab) ? (cJSON_IsTrue(ab) ? "yes" : "no") : "-", other);
         cJSON_Delete(r);
     }

@@ -576,6 +576,23 @@ static void fmt_eta(char *buf, size_t n, double s) {
         snprintf(buf, n, "%02ld:%02ld", (long)s / 60, (long)s % 60);
 }
 
+/* The usual name of the signals a crashed child dies of. */
+static const char *signal_name(int sig) {
+    switch (sig) {
+    case SIGSEGV: return "SIGSEGV";
+    case SIGBUS: return "SIGBUS";
+    case SIGABRT: return "SIGABRT";
+    case SIGFPE: return "SIGFPE";
+    case SIGILL: return "SIGILL";
+    case SIGKILL: return "SIGKILL";
+    case SIGTERM: return "SIGTERM";
+    case SIGINT: return "SIGINT";
+    case SIGXFSZ: return "SIGXFSZ";
+    case SIGXCPU: return "SIGXCPU";
+    default: return "a signal";
+    }
+}
+
 /* Run all points; returns 1 when interrupted. */
 static int run_all(sweep *s, long *n_done, long *n_failed) {
     long next = 0, running = 0, finished = 0;
@@ -622,7 +639,10 @@ static int run_all(sweep *s, long *n_done, long *n_failed) {
         running--;
         p->wall = vb_wall_time() - p->t0;
         p->status = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + (WIFSIGNALED(st) ? WTERMSIG(st) : 0);
-        if (p->status == VB_ERR_CANCEL || (killed && p->status != 0 && WIFSIGNALED(st))) {
+        /* interrupted: the child saved what it had (130), or died of the SIGTERM / SIGKILL this
+         * sweep sent it; any other death by a signal (SIGSEGV, SIGABRT, ...) is a crash, a failure */
+        int sig = WIFSIGNALED(st) ? WTERMSIG(st) : 0;
+        if (p->status == VB_ERR_CANCEL || (killed && (sig == SIGTERM || sig == SIGKILL))) {
             p->state = 3; /* interrupted: not part of the table */
             continue;
         }
@@ -648,6 +668,8 @@ static int run_all(sweep *s, long *n_done, long *n_failed) {
             if (s->mpi) snprintf(who, sizeof who, " (rank %d)", s->rank);
             fprintf(stderr, "vibro sweep%s: %ld/%ld %s%s%s [%.1f s; %ld running, ETA %s]\n", who, finished, s->nmine, d,
                     res, p->status == 0 ? "" : " FAILED", p->wall, running, eta);
+            if (sig)
+                fprintf(stderr, "vibro sweep%s: point %ld crashed: killed by signal %d (%s)\n", who, i, sig, signal_name(sig));
             if (p->status != 0) show_stderr_tail(s, i);
         }
     }

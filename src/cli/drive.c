@@ -37,6 +37,7 @@ typedef struct lane {
     long frames;
     double t;      /* time reached */
     int done;
+    int ready;     /* the engine exists (open / resume succeeded): it has a state to save */
 } lane;
 
 static int emit(lane *l, vb_err *err) {
@@ -105,6 +106,7 @@ static int drive_lanes(const vb_scene *movie, lane *ln, int n, vb_run_ctx *ctx) 
             rc = ln[i].ops->resume(ln[i].sc, ctx->resume_eng, ctx->resume_rec, &ln[i].st, &ln[i].t, &ctx->err);
         else
             rc = ln[i].ops->open(ln[i].sc, &ln[i].st, &ctx->err);
+        ln[i].ready = rc == VB_OK;
         if (rc == VB_OK && want_frames && !(ln[i].f = vb_frame_create(0)))
             rc = vb_err_set(&ctx->err, VB_ERR_RUNTIME, "out of memory for frames");
     }
@@ -180,6 +182,17 @@ static int drive_lanes(const vb_scene *movie, lane *ln, int n, vb_run_ctx *ctx) 
         if (!ln[i].st) continue;
         vb_err e2;
         vb_err_clear(&e2);
+        if (!ln[i].ready) {
+            /* stopped (Ctrl-C, SIGTERM) or failed while the engine was being built: there is no
+             * state to checkpoint or analyse; the results file says so */
+            if (rc == VB_ERR_CANCEL)
+                fprintf(stderr, "vibro: %s: interrupted during start-up, before the engine existed: no state and no "
+                                "/checkpoint to resume from (run the scene again)\n", ln[i].sc->run.label);
+            if (ln[i].h5)
+                vb_h5_attr_string(ln[i].h5, "/results", "stopped_in", "start-up: the engine was never created (no state, no checkpoint)");
+            if (ln[i].summary) cJSON_AddStringToObject(ln[i].summary, "stopped_in", "start-up");
+            continue;
+        }
         if (ln[i].h5 && n == 1 && (rc == VB_ERR_CANCEL || (rc == VB_OK && ln[i].sc->output.checkpoint))) {
             int crc = write_checkpoint(&ln[i], rc == VB_ERR_CANCEL ? "interruption" : "end of run", &e2);
             if (crc != VB_OK && rc == VB_OK) {

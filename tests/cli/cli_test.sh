@@ -22,6 +22,17 @@ expect_err() { # expect_err TEXT: stderr contains TEXT
 expect_out() {
   if ! grep -qF -- "$1" out.txt; then echo "FAIL: stdout lacks: $1"; echo "--- stdout:"; cat out.txt; fail=1; fi
 }
+signal_when() { # signal_when SIG CONDITION CMD...: run CMD, send SIG once the shell test CONDITION
+  # holds (polled while CMD runs: e.g. a file the run writes exists); its status in st. The signal
+  # follows the run's own progress, never a wall-clock delay.
+  local sig=$1 cond=$2; shift 2
+  "$@" > out.txt 2> err.txt &
+  local pid=$!
+  while kill -0 $pid 2> /dev/null && ! eval "$cond"; do sleep 0.02; done
+  kill -"$sig" $pid 2> /dev/null
+  wait $pid 2> /dev/null
+  st=$?
+}
 signal_after() { # signal_after SIG SECONDS CMD...: run CMD, send SIG after SECONDS; its status in st
   local sig=$1 secs=$2; shift 2
   "$@" > out.txt 2> err.txt &
@@ -294,6 +305,46 @@ CFG
     h5dump -a /state/at cend.h5 | grep -q '"end of run"' || { echo "FAIL: cg /state/at"; fail=1; }
     h5dump -a /state/t cend.h5 | grep -q '(0): 20$' || { echo "FAIL: cg /state/t is not 20"; h5dump -a /state/t cend.h5; fail=1; }
     h5dump -H -d /state/since cend.h5 | grep -q 'SIMPLE { ( 300 )' || { echo "FAIL: cg /state/since"; fail=1; }
+    ;;
+  startup_signal)
+    # SIGTERM while the cg engine builds its initial state (the signal as soon as the temporary
+    # results file exists, i.e. before the engine does): exit 130, no crash, a results file that
+    # says the run stopped in start-up and has no /checkpoint (there was no state to save)
+    printf 'engine = "cg";\nrun = { duration = 100.0; seed = 1; };\ncg = { N = 100000; phi = 0.5; };\noutput = { hdf5 = "big.h5"; };\n' > in.cfg
+    signal_when TERM 'ls big.h5.tmp-* > /dev/null 2>&1' "$vibro" run in.cfg --quiet --json
+    [ $st -eq 130 ] || { echo "FAIL: exit status $st after SIGTERM in start-up, expected 130"; cat err.txt; fail=1; }
+    expect_err "interrupted during start-up, before the engine existed: no state and no /checkpoint"
+    expect_out '"status":"interrupted"'
+    expect_out '"stopped_in":"start-up"'
+    [ -f big.h5 ] || { echo "FAIL: big.h5 missing"; ls; fail=1; }
+    ls | grep -q 'tmp-' && { echo "FAIL: temporary file left behind"; ls; fail=1; }
+    h5dump -a /results/status big.h5 | grep -q '"interrupted"' || { echo "FAIL: /results/status is not interrupted"; fail=1; }
+    h5dump -a /results/stopped_in big.h5 | grep -q 'start-up' || { echo "FAIL: /results/stopped_in does not say start-up"; fail=1; }
+    h5dump -g /checkpoint big.h5 > /dev/null 2>&1 && { echo "FAIL: a /checkpoint without an engine state"; fail=1; }
+    ;;
+  sweep_crash)
+    # a point that dies of a signal is a failed point, named with its signal, also when the sweep
+    # is being interrupted: the sweep is stopped (SIGSTOP), its child killed with SIGSEGV, then the
+    # sweep gets SIGTERM and goes on (SIGCONT), so it reaps the crashed child while stopping
+    cat > sw.cfg <<'CFG'
+engine = "cg";
+run = { label = "swc"; duration = 1e6; sample_dt = 1.0; };
+cg = { N = 400; phi = 0.3; };
+CFG
+    "$vibro" sweep sw.cfg --vary cg.phi=0.3 -o sw.h5 > out.txt 2> err.txt &
+    spid=$!
+    child=""
+    while kill -0 $spid 2> /dev/null && [ -z "$child" ]; do child=$(pgrep -P $spid); sleep 0.02; done
+    # the child is a running 'vibro run' once its results file exists
+    while kill -0 $spid 2> /dev/null && ! ls sw.h5.runs/*/swc.h5.tmp-* > /dev/null 2>&1; do sleep 0.02; done
+    kill -STOP $spid; kill -SEGV $child
+    while kill -0 $child 2> /dev/null && [ "$(ps -o stat= -p $child | cut -c1)" != Z ]; do sleep 0.02; done
+    kill -TERM $spid; kill -CONT $spid
+    wait $spid
+    st=$?
+    [ $st -eq 130 ] || { echo "FAIL: sweep exit status $st, expected 130"; cat err.txt; fail=1; }
+    expect_err "point 0 crashed: killed by signal 11 (SIGSEGV)"
+    expect_err "0 ok, 1 failed, interrupted, of 1 points"
     ;;
   *) echo "unknown case $case_name"; exit 2 ;;
 esac

@@ -1,12 +1,7 @@
 /* vibro sweep: run one scene over a grid of key values, each grid point a child
- * `vibro run SCENE --set ... --json -o <point dir> --quiet` process, JOBS at a time, and gather
- * the points' JSON summaries into one HDF5 table (/tables/sweep).
- *
- * Why child processes: every point is an independent run with its own outputs, signals and
- * exit status; a crash or a runaway point cannot corrupt the others, and the parent only
- * schedules and collects. Children get their own process group (a terminal Ctrl-C reaches only
- * the parent, which then stops them with one SIGTERM so that each saves and exits 130) and die
- * with the parent (PR_SET_PDEATHSIG). */
+ * `vibro run SCENE --set ... --json -o <point dir> --quiet` process, JOBS at a time (the process
+ * pool of pool.h, also over MPI ranks), and gather the points' JSON summaries into one HDF5 table
+ * (/tables/sweep). */
 #include <errno.h>
 #include <fcntl.h>
 #include <dirent.h>
@@ -24,9 +19,7 @@
 #include <unistd.h>
 
 #include "cli.h"
-#ifdef VIBRO_HAVE_MPI
-#include <mpi.h>
-#endif
+#include "pool.h"
 
 static const char *sweep_usage =
     "usage: vibro sweep SCENE --vary KEY=A:B:STEP|V1,V2,... [--vary ...] [--set KEY=VALUE]...\n"
@@ -69,10 +62,6 @@ static const char *sweep_usage =
 #define MAX_VARY 8
 #define MAX_VALUES 100000
 #define MAX_POINTS 1000000
-/* After SIGTERM, children get this long to save before SIGKILL, s. */
-#define KILL_GRACE_S 30.0
-/* Scheduler poll interval, s. */
-#define POLL_S 0.02
 
 typedef struct vary {
     char key[128];
@@ -85,11 +74,6 @@ typedef struct vary {
 typedef struct point {
     int idx[MAX_VARY];
     long seed;
-    pid_t pid;
-    int state;       /* 0 pending, 1 running, 2 finished, 3 interrupted */
-    int status;      /* child's exit status */
-    double t0, wall;
-    cJSON *summary;  /* child's JSON summary, or NULL */
 } point;
 
 typedef struct sweep {
@@ -104,15 +88,12 @@ typedef struct sweep {
     const char *seed_key;
     char out[1024];
     char runs[1100];
-    char exe[4096];
     int force, keep, json, quiet;
-    int mpi, rank, size;   /* --mpi: this rank of size; points i with i % size == rank are ours */
+    vb_pool pool;          /* the children; under --mpi point i runs on rank i mod ranks */
     point *pts;
+    vb_pool_task *tk;      /* the run of each point */
     long npts, nmine;      /* points, and those this process runs */
 } sweep;
-
-/* Point i belongs to this process (always without --mpi). */
-static int point_is_mine(const sweep *s, long i) { return !s->mpi || i % s->size == s->rank; }
 
 static int parse_num(const char *s, double *v) {
     char *end;
@@ -277,146 +258,51 @@ static int validate_points(const sweep *s, const vb_scene *base) {
     return bad ? -1 : 0;
 }
 
-static int mkdir_one(const char *d) { return mkdir(d, 0777) == 0 || errno == EEXIST ? 0 : -1; }
-
-static void point_dir(const sweep *s, long i, char *buf, size_t len) { snprintf(buf, len, "%s/p%05ld", s->runs, i); }
-
-static pid_t launch(const sweep *s, long i) {
-    point *p = &s->pts[i];
-    char dir[1200], fo[1300], fe[1300];
-    point_dir(s, i, dir, sizeof dir);
-    if (mkdir_one(dir) != 0) {
-        fprintf(stderr, "vibro sweep: cannot create %s: %s\n", dir, strerror(errno));
-        return -1;
-    }
-    snprintf(fo, sizeof fo, "%s/summary.json", dir);
-    snprintf(fe, sizeof fe, "%s/stderr.log", dir);
+/* The child's arguments: run SCENE (--set X)* --json -o DIR --quiet [--force]. */
+static char **point_argv(void *ctx, long i) {
+    const sweep *s = ctx;
     char **sets;
-    int n = point_sets(s, p, &sets);
-    if (n < 0) return -1;
-    /* vibro run SCENE (--set X)*n --json -o DIR --quiet [--force] */
-    char **argv = calloc((size_t)(2 * n + 10), sizeof *argv);
-    if (!argv) {
+    int n = point_sets(s, &s->pts[i], &sets);
+    if (n < 0) return NULL;
+    char **a = calloc((size_t)(2 * n + 10), sizeof *a);
+    if (!a) {
         free_sets(sets, n);
-        return -1;
+        return NULL;
     }
     int k = 0;
-    argv[k++] = (char *)"vibro";
-    argv[k++] = (char *)"run";
-    argv[k++] = (char *)s->scene_path;
+    a[k++] = strdup("run");
+    a[k++] = strdup(s->scene_path);
     for (int j = 0; j < n; j++) {
-        argv[k++] = (char *)"--set";
-        argv[k++] = sets[j];
+        a[k++] = strdup("--set");
+        a[k++] = sets[j];
     }
-    argv[k++] = (char *)"--json";
-    argv[k++] = (char *)"-o";
-    argv[k++] = dir;
-    argv[k++] = (char *)"--quiet";
-    if (s->force) argv[k++] = (char *)"--force";
-    argv[k] = NULL;
-    fflush(stdout);
-    fflush(stderr);
-    pid_t pid = fork();
-    if (pid == 0) {
-        setpgid(0, 0);
-        prctl(PR_SET_PDEATHSIG, SIGTERM);
-        int o = open(fo, O_WRONLY | O_CREAT | O_TRUNC, 0644), e = open(fe, O_WRONLY | O_CREAT | O_TRUNC, 0644);
-        if (o < 0 || e < 0) _exit(127);
-        dup2(o, STDOUT_FILENO);
-        dup2(e, STDERR_FILENO);
-        close(o);
-        close(e);
-        execv(s->exe, argv);
-        _exit(127);
-    }
-    free(argv);
-    free_sets(sets, n);
-    if (pid > 0) {
-        p->pid = pid;
-        p->state = 1;
-        p->t0 = vb_wall_time();
-    }
-    return pid;
-}
-
-static char *slurp(const char *path) {
-    FILE *f = fopen(path, "rb");
-    if (!f) return NULL;
-    fseek(f, 0, SEEK_END);
-    long n = ftell(f);
-    fseek(f, 0, SEEK_SET);
-    char *b = malloc((size_t)(n > 0 ? n : 0) + 1);
-    if (b) {
-        size_t r = fread(b, 1, (size_t)(n > 0 ? n : 0), f);
-        b[r] = '\0';
-    }
-    fclose(f);
-    return b;
-}
-
-/* The child's JSON summary: the last non-empty line of its stdout. */
-static cJSON *read_summary(const sweep *s, long i) {
-    char dir[1200], path[1300];
-    point_dir(s, i, dir, sizeof dir);
-    snprintf(path, sizeof path, "%s/summary.json", dir);
-    char *b = slurp(path);
-    if (!b) return NULL;
-    char *end = b + strlen(b);
-    while (end > b && (end[-1] == '\n' || end[-1] == ' ')) *--end = '\0';
-    char *line = strrchr(b, '\n');
-    cJSON *j = cJSON_Parse(line ? line + 1 : b);
-    free(b);
-    return j;
-}
-
-static void show_stderr_tail(const sweep *s, long i) {
-    char dir[1200], path[1300];
-    point_dir(s, i, dir, sizeof dir);
-    snprintf(path, sizeof path, "%s/stderr.log", dir);
-    char *b = slurp(path);
-    if (!b) return;
-    size_t n = strlen(b);
-    const char *t = n > 600 ? b + n - 600 : b;
-    if (*t) fprintf(stderr, "vibro sweep: point %ld said:\n%s%s", i, t, t[strlen(t) - 1] == '\n' ? "" : "\n");
-    free(b);
-}
-
-/* Remove a point directory and what the child wrote into it (files and sub-directories). */
-static void remove_tree(const char *path, int depth) {
-    struct stat st;
-    if (lstat(path, &st) != 0) return;
-    if (S_ISDIR(st.st_mode) && depth < 16) {
-        DIR *d = opendir(path);
-        if (d) {
-            struct dirent *e;
-            while ((e = readdir(d))) {
-                if (!strcmp(e->d_name, ".") || !strcmp(e->d_name, "..")) continue;
-                char sub[4096];
-                snprintf(sub, sizeof sub, "%s/%s", path, e->d_name);
-                remove_tree(sub, depth + 1);
-            }
-            closedir(d);
+    free(sets);
+    a[k++] = strdup("--json");
+    a[k++] = strdup("-o");
+    a[k++] = strdup(s->tk[i].dir);
+    a[k++] = strdup("--quiet");
+    if (s->force) a[k++] = strdup("--force");
+    a[k] = NULL;
+    for (int j = 0; j < k; j++)
+        if (!a[j]) {
+            for (int m = 0; m < k; m++) free(a[m]);
+            free(a);
+            return NULL;
         }
-        rmdir(path);
-    } else {
-        unlink(path);
-    }
+    return a;
+}
+
+static void point_describe(void *ctx, long i, char *buf, size_t len) {
+    const sweep *s = ctx;
+    describe_point(s, &s->pts[i], buf, len);
 }
 
 static void remove_runs(const sweep *s) {
     for (long i = 0; i < s->npts; i++) {
-        if (s->pts[i].state == 0) continue;
-        char dir[1200];
-        point_dir(s, i, dir, sizeof dir);
-        remove_tree(dir, 0);
+        if (s->tk[i].state == VB_TASK_PENDING) continue;
+        vb_pool_remove_tree(s->tk[i].dir);
     }
     rmdir(s->runs); /* only if empty */
-}
-
-static double num_of(const cJSON *it) {
-    if (cJSON_IsBool(it)) return cJSON_IsTrue(it) ? 1.0 : 0.0;
-    if (cJSON_IsNumber(it)) return it->valuedouble;
-    return NAN;
 }
 
 /* Columns: union of the numeric / boolean summary keys, in order of first appearance. */
@@ -424,8 +310,8 @@ static int collect_keys(const sweep *s, char ***keys_out) {
     char **keys = NULL;
     int nk = 0, cap = 0;
     for (long i = 0; i < s->npts; i++) {
-        const cJSON *sum = s->pts[i].summary, *it;
-        if (s->pts[i].state != 2 || !sum) continue;
+        const cJSON *sum = s->tk[i].summary, *it;
+        if (s->tk[i].state != VB_TASK_DONE || !sum) continue;
         cJSON_ArrayForEach(it, sum) {
             if (!(cJSON_IsNumber(it) || cJSON_IsBool(it) || cJSON_IsNull(it)) || !it->string) continue;
             if (!strcmp(it->string, "seed") || !strcmp(it->string, "wall_s")) continue; /* own columns */
@@ -450,7 +336,7 @@ static int write_table(const sweep *s, const vb_scene *base, int interrupted, do
     vb_h5 *h = vb_h5_create(s->out, s->force, base, err);
     if (!h) return err->code ? err->code : VB_ERR_RUNTIME;
     long nrows = 0;
-    for (long i = 0; i < s->npts; i++) nrows += s->pts[i].state == 2;
+    for (long i = 0; i < s->npts; i++) nrows += s->tk[i].state == VB_TASK_DONE;
     size_t nr = (size_t)nrows;
     double *col = malloc((nr ? nr : 1) * sizeof *col);
     long *lcol = malloc((nr ? nr : 1) * sizeof *lcol);
@@ -463,22 +349,22 @@ static int write_table(const sweep *s, const vb_scene *base, int interrupted, do
     do {                                                                     \
         r = 0;                                                               \
         for (long i = 0; i < s->npts; i++)                                   \
-            if (s->pts[i].state == 2) lcol[r++] = (expr);                    \
+            if (s->tk[i].state == VB_TASK_DONE) lcol[r++] = (expr);                    \
     } while (0)
 #define ROWS_D(expr)                                                         \
     do {                                                                     \
         r = 0;                                                               \
         for (long i = 0; i < s->npts; i++)                                   \
-            if (s->pts[i].state == 2) col[r++] = (expr);                     \
+            if (s->tk[i].state == VB_TASK_DONE) col[r++] = (expr);                     \
     } while (0)
     if (!fail) {
         ROWS_L(i);
         fail |= vb_h5_write_1d_long(h, "tables/sweep/point", lcol, nr, "grid point index");
         ROWS_L(s->pts[i].seed);
         fail |= vb_h5_write_1d_long(h, "tables/sweep/seed", lcol, nr, "-");
-        ROWS_L(s->pts[i].status);
+        ROWS_L(s->tk[i].status);
         fail |= vb_h5_write_1d_long(h, "tables/sweep/status", lcol, nr, "exit status: 0 ok, 1 failed");
-        ROWS_D(s->pts[i].wall);
+        ROWS_D(s->tk[i].wall);
         fail |= vb_h5_write_1d(h, "tables/sweep/wall_s", col, nr, "s");
         for (int v = 0; v < s->nv; v++) {
             snprintf(path, sizeof path, "tables/sweep/%s", s->v[v].key);
@@ -504,7 +390,7 @@ static int write_table(const sweep *s, const vb_scene *base, int interrupted, do
             }
         }
         for (int k = 0; k < nk; k++) {
-            ROWS_D(s->pts[i].summary ? num_of(cJSON_GetObjectItemCaseSensitive(s->pts[i].summary, keys[k])) : NAN);
+            ROWS_D(s->tk[i].summary ? vb_pool_num(cJSON_GetObjectItemCaseSensitive(s->tk[i].summary, keys[k])) : NAN);
             snprintf(path, sizeof path, "tables/sweep/%s", keys[k]);
             fail |= vb_h5_write_1d(h, path, col, nr, NULL);
         }
@@ -549,7 +435,8 @@ static void print_json(const sweep *s, int interrupted, double wall, long n_done
     cJSON *arr = cJSON_AddArrayToObject(o, "points");
     for (long i = 0; i < s->npts; i++) {
         const point *p = &s->pts[i];
-        if (p->state != 2) continue;
+        const vb_pool_task *t = &s->tk[i];
+        if (t->state != VB_TASK_DONE) continue;
         cJSON *q = cJSON_CreateObject();
         cJSON_AddNumberToObject(q, "point", (double)i);
         for (int v = 0; v < s->nv; v++) {
@@ -559,206 +446,13 @@ static void print_json(const sweep *s, int interrupted, double wall, long n_done
                 cJSON_AddStringToObject(q, s->v[v].key, s->v[v].values[p->idx[v]]);
         }
         cJSON_AddNumberToObject(q, "seed", (double)p->seed);
-        cJSON_AddNumberToObject(q, "status", p->status);
-        if (p->summary) cJSON_AddItemToObject(q, "summary", cJSON_Duplicate(p->summary, 1));
+        cJSON_AddNumberToObject(q, "status", t->status);
+        if (t->summary) cJSON_AddItemToObject(q, "summary", cJSON_Duplicate(t->summary, 1));
         cJSON_AddItemToArray(arr, q);
     }
     vb_json_print(o);
     cJSON_Delete(o);
 }
-
-static void fmt_eta(char *buf, size_t n, double s) {
-    if (!isfinite(s) || s < 0)
-        snprintf(buf, n, "--:--");
-    else if (s >= 3600)
-        snprintf(buf, n, "%ld:%02ld:%02ld", (long)s / 3600, ((long)s / 60) % 60, (long)s % 60);
-    else
-        snprintf(buf, n, "%02ld:%02ld", (long)s / 60, (long)s % 60);
-}
-
-/* The usual name of the signals a crashed child dies of. */
-static const char *signal_name(int sig) {
-    switch (sig) {
-    case SIGSEGV: return "SIGSEGV";
-    case SIGBUS: return "SIGBUS";
-    case SIGABRT: return "SIGABRT";
-    case SIGFPE: return "SIGFPE";
-    case SIGILL: return "SIGILL";
-    case SIGKILL: return "SIGKILL";
-    case SIGTERM: return "SIGTERM";
-    case SIGINT: return "SIGINT";
-    case SIGXFSZ: return "SIGXFSZ";
-    case SIGXCPU: return "SIGXCPU";
-    default: return "a signal";
-    }
-}
-
-/* Run all points; returns 1 when interrupted. */
-static int run_all(sweep *s, long *n_done, long *n_failed) {
-    long next = 0, running = 0, finished = 0;
-    int killed = 0, launch_failed = 0;
-    double t_start = vb_wall_time(), t_kill = 0;
-    *n_done = *n_failed = 0;
-    while (1) {
-        if (vb_cancel_requested() && !killed) {
-            killed = 1;
-            t_kill = vb_wall_time();
-            if (running && !s->quiet) fprintf(stderr, "vibro sweep: interrupted; stopping %ld running point%s\n", running, running > 1 ? "s" : "");
-            for (long i = 0; i < s->npts; i++)
-                if (s->pts[i].state == 1) kill(s->pts[i].pid, SIGTERM);
-        }
-        while (!killed && !launch_failed && running < s->jobs && next < s->npts) {
-            if (!point_is_mine(s, next)) {
-                next++;
-                continue;
-            }
-            if (launch(s, next) < 0) {
-                fprintf(stderr, "vibro sweep: cannot start point %ld: %s\n", next, strerror(errno));
-                launch_failed = 1;
-                break;
-            }
-            next++;
-            running++;
-        }
-        if (running == 0) break;
-        int st;
-        pid_t pid = waitpid(-1, &st, WNOHANG);
-        if (pid < 0 && errno == ECHILD) break;
-        if (pid <= 0) {
-            if (killed && vb_wall_time() - t_kill > KILL_GRACE_S)
-                for (long i = 0; i < s->npts; i++)
-                    if (s->pts[i].state == 1) kill(s->pts[i].pid, SIGKILL);
-            struct timespec ts = {0, (long)(POLL_S * 1e9)};
-            nanosleep(&ts, NULL);
-            continue;
-        }
-        long i = 0;
-        while (i < s->npts && !(s->pts[i].state == 1 && s->pts[i].pid == pid)) i++;
-        if (i == s->npts) continue;
-        point *p = &s->pts[i];
-        running--;
-        p->wall = vb_wall_time() - p->t0;
-        p->status = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + (WIFSIGNALED(st) ? WTERMSIG(st) : 0);
-        /* interrupted: the child saved what it had (130), or died of the SIGTERM / SIGKILL this
-         * sweep sent it; any other death by a signal (SIGSEGV, SIGABRT, ...) is a crash, a failure */
-        int sig = WIFSIGNALED(st) ? WTERMSIG(st) : 0;
-        if (p->status == VB_ERR_CANCEL || (killed && (sig == SIGTERM || sig == SIGKILL))) {
-            p->state = 3; /* interrupted: not part of the table */
-            continue;
-        }
-        p->state = 2;
-        p->summary = read_summary(s, i);
-        finished++;
-        if (p->status == 0)
-            (*n_done)++;
-        else
-            (*n_failed)++;
-        if (!s->quiet || p->status != 0) { /* failures are reported even with --quiet */
-            char d[512], eta[32], res[160] = "";
-            describe_point(s, p, d, sizeof d);
-            double el = vb_wall_time() - t_start;
-            fmt_eta(eta, sizeof eta, el / (double)finished * (double)(s->nmine - finished));
-            const cJSON *T = p->summary ? cJSON_GetObjectItemCaseSensitive(p->summary, "T_ss") : NULL;
-            const cJSON *E = p->summary ? cJSON_GetObjectItemCaseSensitive(p->summary, "T_ss_err") : NULL;
-            const cJSON *A = p->summary ? cJSON_GetObjectItemCaseSensitive(p->summary, "absorbing") : NULL;
-            if (cJSON_IsNumber(T))
-                snprintf(res, sizeof res, ": T_ss = %.4g +- %.2g%s", T->valuedouble, cJSON_IsNumber(E) ? E->valuedouble : NAN,
-                         cJSON_IsTrue(A) ? " (absorbing)" : "");
-            char who[32] = "";
-            if (s->mpi) snprintf(who, sizeof who, " (rank %d)", s->rank);
-            fprintf(stderr, "vibro sweep%s: %ld/%ld %s%s%s [%.1f s; %ld running, ETA %s]\n", who, finished, s->nmine, d,
-                    res, p->status == 0 ? "" : " FAILED", p->wall, running, eta);
-            if (sig)
-                fprintf(stderr, "vibro sweep%s: point %ld crashed: killed by signal %d (%s)\n", who, i, sig, signal_name(sig));
-            if (p->status != 0) show_stderr_tail(s, i);
-        }
-    }
-    return killed || launch_failed ? 1 : 0;
-}
-
-#ifdef VIBRO_HAVE_MPI
-/* Append n bytes to a growing buffer; -1 when out of memory. */
-static int buf_put(char **buf, size_t *len, size_t *cap, const void *src, size_t n) {
-    if (*len + n > *cap) {
-        size_t c = *cap ? *cap : 4096;
-        while (c < *len + n) c *= 2;
-        char *b = realloc(*buf, c);
-        if (!b) return -1;
-        *buf = b;
-        *cap = c;
-    }
-    memcpy(*buf + *len, src, n);
-    *len += n;
-    return 0;
-}
-
-/* --mpi: rank 0 receives the points the other ranks finished (index, state, exit status, wall
- * time and JSON summary of each), as if it had run them. Collective; 0, or -1 when out of memory
- * or too much to send. */
-static int gather_points(sweep *s) {
-    char *buf = NULL;
-    size_t len = 0, cap = 0;
-    int bad = 0;
-    for (long i = 0; i < s->npts && !bad && s->rank != 0; i++) {
-        const point *p = &s->pts[i];
-        if (!point_is_mine(s, i) || (p->state != 2 && p->state != 3)) continue;
-        char *js = p->summary ? cJSON_PrintUnformatted(p->summary) : NULL;
-        long jl = js ? (long)strlen(js) : 0;
-        bad |= buf_put(&buf, &len, &cap, &i, sizeof i) | buf_put(&buf, &len, &cap, &p->state, sizeof p->state) |
-               buf_put(&buf, &len, &cap, &p->status, sizeof p->status) | buf_put(&buf, &len, &cap, &p->wall, sizeof p->wall) |
-               buf_put(&buf, &len, &cap, &jl, sizeof jl) | (jl ? buf_put(&buf, &len, &cap, js, (size_t)jl) : 0);
-        free(js);
-    }
-    if (len > (size_t)INT32_MAX) bad = 1;
-    int mylen = bad ? -1 : (int)len;
-    int *lens = NULL, *displs = NULL;
-    char *all = NULL;
-    if (s->rank == 0) {
-        lens = calloc((size_t)s->size, sizeof *lens);
-        displs = calloc((size_t)s->size, sizeof *displs);
-    }
-    MPI_Gather(&mylen, 1, MPI_INT, lens, 1, MPI_INT, 0, MPI_COMM_WORLD);
-    long total = 0;
-    if (s->rank == 0) {
-        for (int r = 0; r < s->size; r++) {
-            if (lens[r] < 0) bad = 1;
-            displs[r] = (int)total;
-            total += lens[r] > 0 ? lens[r] : 0;
-        }
-        if (total > INT32_MAX) bad = 1;
-        all = malloc(total > 0 ? (size_t)total : 1);
-        if (!all) bad = 1;
-        if (bad) /* nothing usable arrives: receive zero bytes from everyone */
-            for (int r = 0; r < s->size; r++) lens[r] = displs[r] = 0;
-    }
-    MPI_Gatherv(buf, bad ? 0 : (mylen > 0 ? mylen : 0), MPI_BYTE, all, lens, displs, MPI_BYTE, 0, MPI_COMM_WORLD);
-    if (s->rank == 0 && !bad) {
-        size_t q = 0;
-        while (q < (size_t)total) {
-            long i, jl;
-            int state, status;
-            double wall;
-            memcpy(&i, all + q, sizeof i), q += sizeof i;
-            memcpy(&state, all + q, sizeof state), q += sizeof state;
-            memcpy(&status, all + q, sizeof status), q += sizeof status;
-            memcpy(&wall, all + q, sizeof wall), q += sizeof wall;
-            memcpy(&jl, all + q, sizeof jl), q += sizeof jl;
-            if (i < 0 || i >= s->npts) break;
-            point *p = &s->pts[i];
-            p->state = state;
-            p->status = status;
-            p->wall = wall;
-            p->summary = jl > 0 ? cJSON_ParseWithLength(all + q, (size_t)jl) : NULL;
-            q += (size_t)jl;
-        }
-    }
-    free(buf);
-    free(all);
-    free(lens);
-    free(displs);
-    return bad ? -1 : 0;
-}
-#endif
 
 int vb_cmd_sweep(int argc, char **argv) {
     enum { O_VARY = 1000, O_SEEDS, O_JSON, O_KEEP, O_MPI };
@@ -772,12 +466,12 @@ int vb_cmd_sweep(int argc, char **argv) {
     sweep s;
     memset(&s, 0, sizeof s);
     s.seeds = 1;
-    long ncores = sysconf(_SC_NPROCESSORS_ONLN);
-    if (ncores < 1) ncores = 1;
+    int prc = vb_pool_init(&s.pool, "vibro sweep");
+    long ncores = s.pool.ncores;
     s.jobs = (int)ncores;
     s.sets = calloc((size_t)argc + 1, sizeof *s.sets);
     const char *out = NULL;
-    int bad = 0, rc = VB_ERR_INPUT, user_threads = 0, jobs_set = 0, mpi_on = 0;
+    int bad = 0, rc = VB_ERR_INPUT, user_threads = 0, jobs_set = 0, mpi = 0;
     vb_scene *base = calloc(1, sizeof *base);
     vb_scene_errors *errs = calloc(1, sizeof *errs);
     if (!s.sets || !base || !errs) {
@@ -834,7 +528,7 @@ int vb_cmd_sweep(int argc, char **argv) {
         case 'f': s.force = 1; break;
         case O_KEEP: s.keep = 1; break;
         case O_JSON: s.json = 1; break;
-        case O_MPI: s.mpi = 1; break;
+        case O_MPI: mpi = 1; break;
         case 'q': s.quiet = 1; break;
         case 'h':
             fputs(sweep_usage, stdout);
@@ -859,32 +553,18 @@ int vb_cmd_sweep(int argc, char **argv) {
     }
     if (bad) goto usage;
     s.scene_path = argv[optind];
-    s.size = 1;
-    if (s.mpi) {
-#ifdef VIBRO_HAVE_MPI
-        if (MPI_Init(&argc, &argv) != MPI_SUCCESS) {
-            fprintf(stderr, "vibro sweep: --mpi: MPI_Init failed (run under mpirun)\n");
-            rc = VB_ERR_RUNTIME;
-            goto done;
-        }
-        mpi_on = 1;
-        MPI_Comm_rank(MPI_COMM_WORLD, &s.rank);
-        MPI_Comm_size(MPI_COMM_WORLD, &s.size);
-        /* the node's cores are shared by the ranks on it */
-        MPI_Comm node;
-        int local = 1;
-        if (MPI_Comm_split_type(MPI_COMM_WORLD, MPI_COMM_TYPE_SHARED, 0, MPI_INFO_NULL, &node) == MPI_SUCCESS) {
-            MPI_Comm_size(node, &local);
-            MPI_Comm_free(&node);
-        }
-        ncores = ncores / local > 0 ? ncores / local : 1;
-        if (!jobs_set) s.jobs = (int)ncores;
-        if (s.rank != 0) s.json = 0; /* rank 0 speaks for the sweep */
-#else
-        fprintf(stderr, "vibro sweep: --mpi: this vibro was built without MPI (configure with -DVIBRO_MPI=ON; Debian "
-                        "packages libopenmpi-dev openmpi-bin); nothing was run or written\n");
+    if (prc != VB_OK) {
+        rc = prc;
         goto done;
-#endif
+    }
+    s.pool.jobs = s.jobs;
+    if (mpi) {
+        rc = vb_pool_mpi_begin(&s.pool, &argc, &argv, jobs_set);
+        if (rc != VB_OK) goto done;
+        rc = VB_ERR_INPUT;
+        ncores = s.pool.ncores;
+        s.jobs = s.pool.jobs;
+        if (s.pool.rank != 0) s.json = 0; /* rank 0 speaks for the sweep */
     }
 
     /* the base scene: file + fixed overrides; every problem reported at once */
@@ -918,7 +598,8 @@ int vb_cmd_sweep(int argc, char **argv) {
     }
     s.npts = (long)np;
     s.pts = calloc((size_t)s.npts, sizeof *s.pts);
-    if (!s.pts) {
+    s.tk = calloc((size_t)s.npts, sizeof *s.tk);
+    if (!s.pts || !s.tk) {
         fprintf(stderr, "vibro sweep: out of memory for %ld points\n", s.npts);
         rc = VB_ERR_RUNTIME;
         goto done;
@@ -951,7 +632,7 @@ int vb_cmd_sweep(int argc, char **argv) {
     vb_err_clear(&err);
     snprintf(s.runs, sizeof s.runs, "%s.runs", s.out);
     int out_ok = 1;
-    if (s.rank == 0) { /* with --mpi, rank 0 writes the table: it alone checks the paths */
+    if (s.pool.rank == 0) { /* with --mpi, rank 0 writes the table: it alone checks the paths */
         struct stat st;
         if (vb_h5_check_path(s.out, s.force, &err) != VB_OK) {
             fprintf(stderr, "vibro sweep: -o %s\n", err.msg);
@@ -959,69 +640,53 @@ int vb_cmd_sweep(int argc, char **argv) {
         } else if (stat(s.runs, &st) == 0 && !s.force) {
             fprintf(stderr, "vibro sweep: %s exists (outputs of an earlier sweep); use --force to reuse it\n", s.runs);
             out_ok = 0;
-        } else if (mkdir_one(s.runs) != 0) {
+        } else if (vb_pool_mkdir(s.runs) != 0) {
             fprintf(stderr, "vibro sweep: cannot create %s: %s\n", s.runs, strerror(errno));
             out_ok = 0;
         }
     }
-#ifdef VIBRO_HAVE_MPI
-    if (mpi_on) MPI_Bcast(&out_ok, 1, MPI_INT, 0, MPI_COMM_WORLD);
-#endif
+    vb_pool_bcast_int(&s.pool, &out_ok);
     if (!out_ok) goto done;
-    if (s.rank != 0 && mkdir_one(s.runs) != 0) { /* (a node without rank 0's file system) */
-        fprintf(stderr, "vibro sweep: rank %d: cannot create %s: %s\n", s.rank, s.runs, strerror(errno));
+    if (s.pool.rank != 0 && vb_pool_mkdir(s.runs) != 0) { /* (a node without rank 0's file system) */
+        fprintf(stderr, "vibro sweep: rank %d: cannot create %s: %s\n", s.pool.rank, s.runs, strerror(errno));
         rc = VB_ERR_RUNTIME;
-#ifdef VIBRO_HAVE_MPI
-        MPI_Abort(MPI_COMM_WORLD, VB_ERR_RUNTIME);
-#endif
+        vb_pool_abort(&s.pool, VB_ERR_RUNTIME);
         goto done;
     }
-    ssize_t n = readlink("/proc/self/exe", s.exe, sizeof s.exe - 1);
-    if (n <= 0) {
-        fprintf(stderr, "vibro sweep: cannot find the vibro executable (/proc/self/exe): %s\n", strerror(errno));
-        rc = VB_ERR_RUNTIME;
-        goto done;
-    }
-    s.exe[n] = '\0';
-
+    for (long i = 0; i < s.npts; i++) snprintf(s.tk[i].dir, sizeof s.tk[i].dir, "%s/p%05ld", s.runs, i);
+    s.pool.quiet = s.quiet;
+    s.pool.argv_of = point_argv;
+    s.pool.describe = point_describe;
+    s.pool.ctx = &s;
     vb_install_signal_handlers();
-    for (long i = 0; i < s.npts; i++) s.nmine += point_is_mine(&s, i);
-    if (!s.quiet && s.rank == 0) {
-        if (s.mpi)
+    for (long i = 0; i < s.npts; i++) s.nmine += vb_pool_mine(&s.pool, i);
+    if (!s.quiet && s.pool.rank == 0) {
+        if (s.pool.mpi)
             fprintf(stderr, "vibro sweep: %ld point%s of %s over %d MPI ranks, %d at a time on each\n", s.npts,
-                    s.npts > 1 ? "s" : "", s.scene_path, s.size, s.jobs);
+                    s.npts > 1 ? "s" : "", s.scene_path, s.pool.size, s.jobs);
         else
             fprintf(stderr, "vibro sweep: %ld point%s of %s, %d at a time\n", s.npts, s.npts > 1 ? "s" : "", s.scene_path, s.jobs);
     }
     double t0 = vb_wall_time();
-    long n_done, n_failed;
-    int interrupted = run_all(&s, &n_done, &n_failed);
-#ifdef VIBRO_HAVE_MPI
-    if (mpi_on) {
-        int any = interrupted;
-        MPI_Allreduce(&interrupted, &any, 1, MPI_INT, MPI_MAX, MPI_COMM_WORLD);
-        interrupted = any;
-        if (gather_points(&s) != 0 && s.rank == 0) {
-            fprintf(stderr, "vibro sweep: out of memory gathering the points' summaries\n");
-            interrupted = 1;
-        }
-        n_done = n_failed = 0;
-        for (long i = 0; i < s.npts; i++)
-            if (s.pts[i].state == 2) {
-                if (s.pts[i].status == 0)
-                    n_done++;
-                else
-                    n_failed++;
-            }
+    long n_done = 0, n_failed = 0, n_fin = 0;
+    int interrupted = vb_pool_run(&s.pool, s.tk, s.npts, &n_fin, s.nmine);
+    interrupted = vb_pool_any(&s.pool, interrupted);
+    if (vb_pool_gather(&s.pool, s.tk, s.npts, 0) != 0 && s.pool.rank == 0) {
+        fprintf(stderr, "vibro sweep: out of memory gathering the points' summaries\n");
+        interrupted = 1;
     }
-#endif
+    for (long i = 0; i < s.npts; i++)
+        if (s.tk[i].state == VB_TASK_DONE) {
+            if (s.tk[i].status == 0)
+                n_done++;
+            else
+                n_failed++;
+        }
     double wall = vb_wall_time() - t0;
-    if (s.rank != 0) { /* rank 0 writes the table and speaks for the sweep */
+    if (s.pool.rank != 0) { /* rank 0 writes the table and speaks for the sweep */
         if (!s.keep) remove_runs(&s);
-#ifdef VIBRO_HAVE_MPI
-        MPI_Bcast(&rc, 1, MPI_INT, 0, MPI_COMM_WORLD);
-        MPI_Barrier(MPI_COMM_WORLD);
-#endif
+        vb_pool_bcast_int(&s.pool, &rc);
+        vb_pool_barrier(&s.pool);
         goto done;
     }
     rc = write_table(&s, base, interrupted, wall, n_done, n_failed, &err);
@@ -1034,25 +699,19 @@ int vb_cmd_sweep(int argc, char **argv) {
         rc = interrupted ? VB_ERR_CANCEL : (n_failed ? VB_ERR_RUNTIME : VB_OK);
     }
     if (s.json) print_json(&s, interrupted, wall, n_done, n_failed);
-#ifdef VIBRO_HAVE_MPI
-    if (mpi_on) { /* every rank returns the sweep's status; once the others have removed their
-                   * points' outputs, rank 0 removes the rest and the runs directory */
-        MPI_Bcast(&rc, 1, MPI_INT, 0, MPI_COMM_WORLD);
-        MPI_Barrier(MPI_COMM_WORLD);
-    }
-#endif
+    /* every rank returns the sweep's status; once the others have removed their points'
+     * outputs, rank 0 removes the rest and the runs directory */
+    vb_pool_bcast_int(&s.pool, &rc);
+    vb_pool_barrier(&s.pool);
     if (!s.keep) remove_runs(&s);
     goto done;
 usage:
     fprintf(stderr, "vibro sweep: nothing was run or written (see vibro sweep --help)\n");
     rc = VB_ERR_INPUT;
 done:
-#ifdef VIBRO_HAVE_MPI
-    if (mpi_on) MPI_Finalize();
-#endif
-    (void)mpi_on;
-    (void)jobs_set;
-    for (long i = 0; i < s.npts && s.pts; i++) cJSON_Delete(s.pts[i].summary);
+    vb_pool_mpi_end(&s.pool);
+    vb_pool_tasks_free(s.tk, s.npts);
+    free(s.tk);
     free(s.pts);
     for (int k = 0; k < s.nv; k++) free_vary(&s.v[k]);
     free(s.sets);

@@ -14,6 +14,17 @@
 #define CAL_EVENTS_PER_BUCKET 1.0
 /* The bucket width is re-tuned when the measured event rate drifts by more than this factor. */
 #define CAL_RETUNE_FACTOR 2.0
+/* The width is checked after every CAL_CHECK_WORK units of calendar work (a pop, a node scanned
+ * or walked, a bitmap word skipped), so that a width gone wrong is noticed after a bounded
+ * amount of wasted work whatever the event rate, and ... */
+#define CAL_CHECK_WORK 256
+/* ... judged on at least this many pops (the rate's relative noise is 1/sqrt of it), restarting
+ * the measurement after CAL_TUNE_POPS pops so that it follows a drifting rate. */
+#define CAL_MIN_POPS 16
+#define CAL_TUNE_POPS 4096
+/* A rebuild (O(N)) is allowed once the calendar did this many work units per disk since the
+ * last one: its cost stays a bounded fraction of the work it saves. */
+#define CAL_REBUILD_WORK_PER_DISK 0.25
 /* Rebase after this many events per disk even without drag (keeps u small relative to its resolution). */
 #define RB_EVENTS_PER_DISK 64
 
@@ -134,6 +145,7 @@ static void cal_migrate(vb_cg *w) {
     while (k >= 0) {
         int32_t nx = w->q[k].next;
         int live = node_live(w, k);
+        w->cal_work++;
         if (!live || w->q[k].t * w->inv_bw < lim) {
             if (prev >= 0)
                 w->q[prev].next = nx;
@@ -180,6 +192,8 @@ static void cal_rebuild(vb_cg *w, double bw) {
     for (long i = 0; i < w->n; i++) cal_insert(w, (int32_t)i);
     w->tune_pops = 0;
     w->tune_w = w->w_now;
+    w->cal_work = 0;
+    w->cal_check = CAL_CHECK_WORK;
 }
 
 /* Bucket width from the scheduled events: their mean lead time over the number of events. */
@@ -203,8 +217,10 @@ static inline int32_t cal_peek(vb_cg *w) {
         if (w->n_cal == 0) {
             if (w->n_ovf == 0) return -1;
             double mn = INFINITY;
-            for (int32_t k = w->q_ovfh; k >= 0; k = q[k].next)
+            for (int32_t k = w->q_ovfh; k >= 0; k = q[k].next) {
                 if (node_live(w, k) && q[k].t < mn) mn = q[k].t;
+                w->cal_work++;
+            }
             double c = floor(mn * w->inv_bw);
             if (c > (double)w->cur) w->cur = (int64_t)c;
             cal_migrate(w);
@@ -218,6 +234,7 @@ static inline int32_t cal_peek(vb_cg *w) {
         while (word == 0) {
             wi = (wi + 1) & (w->nslot / 64 - 1);
             word = w->qbits[wi];
+            w->cal_work++;
         }
         uint32_t found = wi * 64 + (uint32_t)__builtin_ctzll(word);
         int64_t ahead = (int64_t)((found - sl) & w->mask);
@@ -232,6 +249,7 @@ static inline int32_t cal_peek(vb_cg *w) {
         double bt = INFINITY;
         for (int32_t k = w->qhead[found]; k >= 0;) {
             int32_t nx = q[k].next;
+            w->cal_work++;
             if (!node_live(w, k)) {
                 if (prev >= 0)
                     q[prev].next = nx;
@@ -892,23 +910,37 @@ static int collide(vb_cg *w, int32_t i, int32_t j) {
 /* ------------------------------------------------------------------------------------------ */
 /* Main loop                                                                                   */
 
+/* Width check (every CAL_CHECK_WORK units of calendar work): the width that puts
+ * CAL_EVENTS_PER_BUCKET pops in a bucket at the measured pop rate; rebuild when the width is off
+ * by more than CAL_RETUNE_FACTOR and enough work was done since the last rebuild. Counting work
+ * rather than pops makes the check independent of the state: at a collapsing rate (a cooling or
+ * near-absorbing layer, a frozen majority) the checks come as often as the waste they catch. */
 static void cal_retune(vb_cg *w) {
+    w->cal_check = w->cal_work + CAL_CHECK_WORK;
+    if (w->tune_pops < CAL_MIN_POPS || w->cal_pinned) return;
     double span = w->w_now - w->tune_w;
     if (span > 0) {
         double target = CAL_EVENTS_PER_BUCKET * span / (double)w->tune_pops;
         if (w->bw > CAL_RETUNE_FACTOR * target || w->bw * CAL_RETUNE_FACTOR < target) {
-            cal_rebuild(w, target);
+            if ((double)w->cal_work >= CAL_REBUILD_WORK_PER_DISK * (double)w->n) cal_rebuild(w, target);
             return;
         }
     }
-    w->tune_pops = 0;
-    w->tune_w = w->w_now;
+    if (w->tune_pops >= CAL_TUNE_POPS) {
+        w->tune_pops = 0;
+        w->tune_w = w->w_now;
+    }
+}
+
+void cg_calendar_pin_width(vb_cg *w, double bw) {
+    w->cal_pinned = 1;
+    cal_rebuild(w, bw);
 }
 
 /* Process events with frame time <= w_stop. */
 int cg_process_until(vb_cg *w, double w_stop) {
     for (;;) {
-        if (w->tune_pops >= 4u * w->nslot) cal_retune(w);
+        if (w->cal_work >= w->cal_check) cal_retune(w);
         int32_t i = cal_peek(w);
         if (i < 0) return CG_P_EMPTY;
         cg_event *e = &w->e[i];
@@ -921,6 +953,7 @@ int cg_process_until(vb_cg *w, double w_stop) {
         w->nev++;
         w->ev_since_rb++;
         w->tune_pops++;
+        w->cal_work++;
         switch (e->type) {
         case EV_COLL: {
             int32_t j = e->partner;
@@ -990,11 +1023,18 @@ void cg_rebase_affine(vb_cg *w) {
         if (e->w < INFINITY) e->w = (e->w - u0) / f;
         if (e->cw < INFINITY) e->cw = (e->cw - u0) / f;
     }
+    /* the new width from the pop rate measured in real time (the frame time runs at the real
+     * time's rate at a frame's start); with too few pops for a rate, the old width scaled */
+    double bw = w->cal_pinned ? w->bw : w->bw / f;
+    if (w->tune_pops >= CAL_MIN_POPS && !w->cal_pinned) {
+        double span = tn - cg_t_of_w(w, w->tune_w);
+        if (span > 0) bw = CAL_EVENTS_PER_BUCKET * span / (double)w->tune_pops;
+    }
     w->S = S;
     w->t_ref = tn;
     w->w_now = 0;
     w->w_acc = 0;
-    cal_rebuild(w, w->bw / f);
+    cal_rebuild(w, bw);
 }
 
 /* Rank of each cell along a Z-order (Morton) curve: cells close in the plane get close ranks,
@@ -1082,7 +1122,7 @@ void cg_rebuild_all(vb_cg *w) {
         w->e[i].cw = INFINITY;
         predict_full(w, (int32_t)i, -1);
     }
-    cal_rebuild(w, cal_width_estimate(w));
+    cal_rebuild(w, w->cal_pinned ? w->bw : cal_width_estimate(w));
     w->rb_events = (uint64_t)RB_EVENTS_PER_DISK * (uint64_t)n + 1000u;
 }
 

@@ -112,8 +112,11 @@ struct vb_cg {
     int64_t cur, next_migrate;
     double bw, inv_bw;      /* bucket width in frame time */
     long n_cal, n_ovf;
-    uint64_t tune_pops;     /* pops since the last width check */
-    double tune_w;          /* frame time of the last width check */
+    uint64_t tune_pops;     /* pops since the start of the rate measurement */
+    double tune_w;          /* frame time of the start of the rate measurement */
+    uint64_t cal_work;      /* calendar work since the last rebuild: pops, nodes scanned, words skipped */
+    uint64_t cal_check;     /* cal_work at the next width check */
+    int cal_pinned;         /* tests: the width stays as set by cg_calendar_pin_width */
 
     /* counters and observables */
     uint64_t ncoll, nev;    /* since t = 0 */
@@ -139,6 +142,9 @@ int cg_process_until(vb_cg *w, double w_stop);
 void cg_sync_all(vb_cg *w);
 void cg_rebase_affine(vb_cg *w);
 void cg_set_gamma(vb_cg *w, double gamma);
+/* Tests: rebuild the calendar with bucket width bw (frame time) and keep that width (no
+ * re-tuning, the same width after rebases). Any width gives the same pops in the same order. */
+void cg_calendar_pin_width(vb_cg *w, double bw);
 double cg_t_of_w(const vb_cg *w, double u);
 double cg_w_of_t(const vb_cg *w, double t);
 /* Largest overlap among the positions (x[i], y[i]) in a periodic box of side L. */

@@ -10,6 +10,8 @@
 
 #include "check.h"
 #include "vibro/cg.h"
+/* the calendar's width pin (cg_calendar_pin_width) is internal to the engine */
+#include "../../../src/engine/cg/cg_internal.h"
 
 /* Round-off budgets. One collision or coasting step costs a few ulps; chaining 1e5 collisions
  * gives a random walk of ~sqrt(1e5) ulps (3e-14 relative): 1e-11 leaves room yet catches any
@@ -522,6 +524,53 @@ static void test_same_seed(void) {
     vb_cg_destroy(c);
 }
 
+/* The event calendar does not change the dynamics: the same runs with the bucket width left to
+ * the engine, pinned so wide that every event shares one bucket (the calendar is then a linear
+ * search for the earliest event: the reference queue) and pinned so narrow that nearly every
+ * event waits in the overflow list, give bit-identical states, collision and event counts. The
+ * runs cover a layer cooling towards the absorbing state below phi_c (the event rate falls by
+ * decades: where the width used to go wrong), a dense elastic gas on neighbour lists and a
+ * synchronizing layer with tau_s = 10. */
+static void test_calendar_width_independent(void) {
+    struct {
+        double phi, T0, t_end, tau_s;
+        int elastic;
+    } sc[3] = {{0.1, 1e-2, 1500, INFINITY, 0}, {0.6, 1, 8, INFINITY, 1}, {0.19, 0.05, 600, 10, 0}};
+    const double pins[2] = {1e6, 1e-7};
+    for (int s = 0; s < 3; s++) {
+        uint64_t h[3] = {0}, nc[3] = {0}, ne[3] = {0};
+        for (int k = 0; k < 3; k++) {
+            vb_cg_params p = vb_cg_params_default();
+            p.N = 600;
+            p.phi = sc[s].phi;
+            p.T0 = sc[s].T0;
+            p.tau_s = sc[s].tau_s;
+            p.seed = 4242;
+            if (sc[s].elastic) {
+                p.alpha = 1;
+                p.delta = 0;
+                p.gamma = 0;
+            }
+            vb_err err;
+            vb_cg *w = vb_cg_create(&p, &err);
+            CHECK(w != NULL);
+            if (!w) return;
+            if (k > 0) cg_calendar_pin_width(w, pins[k - 1]);
+            for (int j = 1; j <= 10; j++) CHECK(vb_cg_run_until(w, sc[s].t_end * j / 10, &err) == VB_OK);
+            h[k] = vb_cg_state_hash(w);
+            nc[k] = vb_cg_collisions(w);
+            ne[k] = vb_cg_events(w);
+            vb_cg_destroy(w);
+        }
+        CHECK(ne[0] > 20000);
+        for (int k = 1; k < 3; k++) {
+            CHECK(h[k] == h[0]);
+            CHECK(nc[k] == nc[0]);
+            CHECK(ne[k] == ne[0]);
+        }
+    }
+}
+
 /* A checkpoint and a resume: a cell snapshotted at t = 40 and restored continues event for
  * event: at t = 120 the same state hash, collision and event counts and window averages as the
  * cell that ran on. Two cells: the active model with drag (frame rebases, kicks, tau_s) in cells
@@ -710,6 +759,7 @@ int main(int argc, char **argv) {
         {"validation", test_validation},
         {"closed_forms", test_closed_forms},
         {"memory_budget", test_memory_budget},
+        {"calendar_width_independent", test_calendar_width_independent},
     };
     return check_main(argc, argv, cases, (int)(sizeof cases / sizeof cases[0]));
 }

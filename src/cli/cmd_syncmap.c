@@ -15,7 +15,7 @@
 
 static const char *syncmap_usage =
     "usage: vibro syncmap [--A A0:A1:STEP] [--h H0:H1:STEP] [--grains N] [--periods P] [--window W]\n"
-    "                     [--average M] [--seed S] [--set dem.KEY=VALUE]... [-j THREADS]\n"
+    "                     [--average M] [--tol Z] [--seed S] [--set dem.KEY=VALUE]... [-j THREADS]\n"
     "                     [-o FILE.h5 [--force]] [--json] [--quiet]\n"
     "\n"
     "Synchronization map of isolated grains (paper Fig. 2c, DESIGN.md 3.4). In the absorbing state\n"
@@ -25,6 +25,9 @@ static const char *syncmap_usage =
     "W + M - 1 periods: s (the paper's degree of synchronization, 'vibro help' DEM phase), its\n"
     "random floor sqrt(pi/(4N)) and shuffled control, the fraction c of grains on one common\n"
     "trajectory with its period, the fraction of periodic grains, averaged over M measurements.\n"
+    "Grains coincide when their heights agree within Z at every sample of the window; the orbit's\n"
+    "jitter (its repeat error, set by the time step and the transient) is printed beside c and must\n"
+    "stay well below Z (a warning says when it does not; docs/sync.md).\n"
     "\n"
     "  --A A0:A1:STEP    drive amplitudes, sigma, in [0, 1] (default 0.02:0.2:0.01); or one value\n"
     "  --h H0:H1:STEP    plate gaps, sigma, in (1, 2) (default 1.2:1.95:0.05); or one value\n"
@@ -32,6 +35,7 @@ static const char *syncmap_usage =
     "  --periods P       transient, drive periods, in [0, 1e8] (default 200)\n"
     "  --window W        synchronization window, drive periods, in [16, 1024] (default 16)\n"
     "  --average M       measurements averaged (one per period), in [1, 1024] (default 8)\n"
+    "  --tol Z           coincidence tolerance on z, sigma, in (0, 0.5] (default 0.02)\n"
     "  --seed S          seed of the initial states, >= 0 (default 1)\n"
     "  --set dem.KEY=V   material of the DEM engine: dem.E (Pa), dem.nu, dem.e_gw, dem.f (Hz),\n"
     "                    dem.sigma (m), dem.m (kg), dem.g (m/s^2), dem.dt_per_tc, dem.v_tc (sigma f;\n"
@@ -44,7 +48,8 @@ static const char *syncmap_usage =
     "  -q, --quiet       no progress on stderr\n"
     "  -h, --help        this help\n"
     "\n"
-    "Columns: A, h (sigma); s, s_floor, s_shuffled; c, c_period (drive periods, 0 = aperiodic);\n"
+    "Columns: A, h (sigma); s, s_floor, s_shuffled; c, c_period (the largest group's period, drive\n"
+    "periods, 0 = aperiodic), jitter (that group's median repeat error, sigma);\n"
     "periodic (fraction of grains with a period <= 8); floor, ceil (impacts per grain per period).\n"
     "\n"
     "Example: vibro syncmap --A 0.02:0.2:0.01 --h 1.2:1.95:0.05 -o syncmap.h5\n"
@@ -243,6 +248,7 @@ static int write_h5(const char *path, int force, const vb_syncmap_params *p, con
         COL("c", c, "-");
         COL("c_err", c_err, "-");
         COL("c_period", c_period, "drive periods (0 = aperiodic)");
+        COL("jitter", jitter, "sigma");
         COL("groups", groups, "-");
         COL("periodic", periodic, "-");
         COL("floor_rate", floor_rate, "impacts per grain per drive period");
@@ -270,7 +276,6 @@ static int write_h5(const char *path, int force, const vb_syncmap_params *p, con
     fail |= vb_h5_attr_long(h, TA, "samples_per_period", p->samples_per_period);
     fail |= vb_h5_attr_long(h, TA, "max_period", p->max_period);
     fail |= vb_h5_attr_double(h, TA, "tol_z", p->tol_z, "sigma");
-    fail |= vb_h5_attr_double(h, TA, "tol_v", p->tol_v, "sigma f");
     fail |= vb_h5_attr_double(h, TA, "ff_tol", p->ff_tol, "sigma");
     fail |= vb_h5_attr_long(h, TA, "seed", p->dem.seed);
     for (size_t i = 0; i < sizeof set_keys / sizeof set_keys[0]; i++) {
@@ -293,12 +298,13 @@ static int write_h5(const char *path, int force, const vb_syncmap_params *p, con
 }
 
 int vb_cmd_syncmap(int argc, char **argv) {
-    enum { O_A = 1000, O_H, O_GRAINS, O_PERIODS, O_WINDOW, O_AVERAGE, O_SEED, O_SET, O_JSON };
+    enum { O_A = 1000, O_H, O_GRAINS, O_PERIODS, O_WINDOW, O_AVERAGE, O_SEED, O_SET, O_JSON, O_TOL };
     static const struct option longopts[] = {
         {"A", required_argument, 0, O_A},           {"h", required_argument, 0, O_H},
         {"grains", required_argument, 0, O_GRAINS}, {"periods", required_argument, 0, O_PERIODS},
         {"window", required_argument, 0, O_WINDOW}, {"average", required_argument, 0, O_AVERAGE},
         {"seed", required_argument, 0, O_SEED},     {"set", required_argument, 0, O_SET},
+        {"tol", required_argument, 0, O_TOL},
         {"threads", required_argument, 0, 'j'},     {"out", required_argument, 0, 'o'},
         {"force", no_argument, 0, 'f'},             {"json", no_argument, 0, O_JSON},
         {"quiet", no_argument, 0, 'q'},             {"help", no_argument, 0, 'h'},
@@ -347,6 +353,16 @@ int vb_cmd_syncmap(int argc, char **argv) {
             if (check_long("--seed", optarg, 0, 2147483647L, "seed of the initial states", &v) == 0) p.dem.seed = v;
             else bad = 1;
             break;
+        case O_TOL: {
+            double tv;
+            if (parse_num(optarg, &tv) != 0 || !(tv > 0 && tv <= 0.5)) {
+                fprintf(stderr, "vibro syncmap: --tol %s: must be a number in (0, 0.5] (sigma)\n", optarg);
+                bad = 1;
+            } else {
+                p.tol_z = tv;
+            }
+            break;
+        }
         case O_SET: bad |= apply_set(optarg, &p.dem) != 0; break;
         case 'j':
             if (check_long("-j", optarg, 0, 1024, "threads, 0 = all cores", &v) == 0) p.threads = (int)v;
@@ -422,6 +438,22 @@ int vb_cmd_syncmap(int argc, char **argv) {
     double wall = vb_wall_time() - t0;
     vb_progress_end(&pc.pr);
     const char *status = st == VB_OK ? "ok" : st == VB_ERR_CANCEL ? "interrupted" : "failed";
+    {
+        /* the measures group grains within tol_z of one orbit: say where the orbit itself moves
+         * by more than a quarter of that (a coarse step or an unfinished transient) */
+        long nj = 0, kw = -1;
+        for (long k = 0; k < done; k++)
+            if (isfinite(pt[k].jitter) && pt[k].jitter > 0.25 * p.tol_z) {
+                if (kw < 0 || pt[k].jitter > pt[kw].jitter) kw = k;
+                nj++;
+            }
+        if (nj > 0)
+            fprintf(stderr,
+                    "vibro syncmap: warning: at %ld of %ld points the largest group's jitter exceeds tol/4 = %g sigma (worst %.3g "
+                    "sigma at A = %g, h = %g): c and s there depend on the tolerance; raise --periods (transient) or "
+                    "dem.dt_per_tc (step)\n",
+                    nj, done, 0.25 * p.tol_z, pt[kw].jitter, pt[kw].A, pt[kw].h);
+    }
     if (st != VB_OK) fprintf(stderr, "vibro syncmap: %s\n", err.msg);
     int rc = st;
     if (out) {
@@ -456,6 +488,8 @@ int vb_cmd_syncmap(int argc, char **argv) {
             cJSON_AddNumberToObject(r, "s_shuffled", pt[k].s_shuffled);
             cJSON_AddNumberToObject(r, "c", pt[k].c);
             cJSON_AddNumberToObject(r, "c_period", pt[k].c_period);
+            if (isfinite(pt[k].jitter)) cJSON_AddNumberToObject(r, "jitter", pt[k].jitter);
+            else cJSON_AddNullToObject(r, "jitter");
             cJSON_AddNumberToObject(r, "periodic", pt[k].periodic);
             cJSON_AddNumberToObject(r, "floor_rate", pt[k].floor_rate);
             cJSON_AddNumberToObject(r, "ceil_rate", pt[k].ceil_rate);
@@ -467,11 +501,12 @@ int vb_cmd_syncmap(int argc, char **argv) {
         printf("# vibro syncmap: %ld grains, %ld transient periods, window %d, %d measurements, seed %ld, dem.E = %g Pa, "
                "dem.e_gw = %g; %ld of %ld points in %.2f s\n",
                p.grains, p.periods, p.window, p.average, p.dem.seed, p.dem.E, p.dem.e_gw, done, total, wall);
-        printf("%-7s %-6s %-8s %-8s %-10s %-7s %-8s %-8s %-6s %-6s\n", "A", "h", "s", "s_floor", "s_shuffled", "c", "c_period",
-               "periodic", "floor", "ceil");
+        printf("%-7s %-6s %-8s %-8s %-10s %-7s %-8s %-8s %-8s %-6s %-6s\n", "A", "h", "s", "s_floor", "s_shuffled", "c", "c_period",
+               "jitter", "periodic", "floor", "ceil");
         for (long k = 0; k < done; k++)
-            printf("%-7.4g %-6.4g %-8.4f %-8.4f %-10.4f %-7.4f %-8d %-8.4f %-6.3f %-6.3f\n", pt[k].A, pt[k].h, pt[k].s, pt[k].s_floor,
-                   pt[k].s_shuffled, pt[k].c, pt[k].c_period, pt[k].periodic, pt[k].floor_rate, pt[k].ceil_rate);
+            printf("%-7.4g %-6.4g %-8.4f %-8.4f %-10.4f %-7.4f %-8d %-8.2g %-8.4f %-6.3f %-6.3f\n", pt[k].A, pt[k].h, pt[k].s,
+                   pt[k].s_floor, pt[k].s_shuffled, pt[k].c, pt[k].c_period, pt[k].jitter, pt[k].periodic, pt[k].floor_rate,
+                   pt[k].ceil_rate);
     }
     free(pt);
     free(Av);

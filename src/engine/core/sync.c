@@ -10,7 +10,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-/* Sort key of the grouping: the sum of z at KEY_SAMPLES samples spread over the window.
+/* Sort key of the candidate search: the sum of z at KEY_SAMPLES samples spread over the window.
  * Coinciding grains have keys within KEY_SAMPLES tol_z, and a single sample would not do: at
  * some drive phases every grain can sit at the same height (e.g. on the floor). */
 enum { KEY_SAMPLES = 8 };
@@ -22,6 +22,21 @@ static int by_key(const void *a, const void *b) {
     return (x->i > y->i) - (x->i < y->i);
 }
 
+/* Leader order: periodic grains first, by their repeat error at their own period (the grain
+ * closest to its orbit leads), then aperiodic grains by index. */
+typedef struct { double err; size_t i; } ranked;
+static int by_rank(const void *a, const void *b) {
+    const ranked *x = a, *y = b;
+    if (x->err < y->err) return -1;
+    if (x->err > y->err) return 1;
+    return (x->i > y->i) - (x->i < y->i);
+}
+
+static int by_double(const void *a, const void *b) {
+    double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
+}
+
 struct vb_sync {
     vb_sync_params p;
     size_t n;
@@ -31,7 +46,11 @@ struct vb_sync {
     int *period;     /* last measurement: period per grain */
     double *phase;   /* last measurement: phase per grain */
     int *group;      /* scratch: group id per grain */
-    void *order;     /* scratch: grains sorted by a key (keyed[]) */
+    int *gperiod;    /* scratch: period of each group */
+    double *rep;     /* scratch: repeat error per grain and lag [n][max_period] */
+    void *order;     /* scratch: grains sorted by key (keyed[]) */
+    void *rank;      /* scratch: grains in leader order (ranked[]) */
+    double *tmp;     /* scratch: n doubles */
     uint64_t rng;
 };
 
@@ -40,8 +59,7 @@ vb_sync_params vb_sync_params_default(void) {
     p.samples_per_period = 32;
     p.window = 16;
     p.max_period = 8;
-    p.tol_z = 1e-3;
-    p.tol_v = 1e-2;
+    p.tol_z = 0.02;
     p.seed = 1;
     return p;
 }
@@ -65,8 +83,8 @@ vb_sync *vb_sync_create(size_t n, const vb_sync_params *p, vb_err *err) {
                    2 * p->max_period);
         return NULL;
     }
-    if (!(p->tol_z > 0) || !(p->tol_v > 0)) {
-        vb_err_set(err, VB_ERR_INPUT, "sync.tol_z = %g, sync.tol_v = %g: both must be > 0", p->tol_z, p->tol_v);
+    if (!(p->tol_z > 0 && p->tol_z <= 1)) {
+        vb_err_set(err, VB_ERR_INPUT, "sync.tol_z = %g: must be in (0, 1] (length unit)", p->tol_z);
         return NULL;
     }
     vb_sync *s = calloc(1, sizeof *s);
@@ -79,8 +97,13 @@ vb_sync *vb_sync_create(size_t n, const vb_sync_params *p, vb_err *err) {
     s->period = calloc(n, sizeof(int));
     s->phase = calloc(n, sizeof(double));
     s->group = malloc(n * sizeof(int));
+    s->gperiod = malloc(n * sizeof(int));
+    s->rep = malloc(n * (size_t)p->max_period * sizeof(double));
     s->order = malloc(n * sizeof(keyed));
-    if (!s->z || !s->vz || !s->period || !s->phase || !s->group || !s->order) goto oom;
+    s->rank = malloc(n * sizeof(ranked));
+    s->tmp = malloc(n * sizeof(double));
+    if (!s->z || !s->vz || !s->period || !s->phase || !s->group || !s->gperiod || !s->rep || !s->order || !s->rank || !s->tmp)
+        goto oom;
     s->rng = p->seed * 0x9E3779B97F4A7C15ULL + 0x632BE59BD9B4E019ULL;
     return s;
 oom:
@@ -118,7 +141,11 @@ void vb_sync_destroy(vb_sync *s) {
     free(s->period);
     free(s->phase);
     free(s->group);
+    free(s->gperiod);
+    free(s->rep);
     free(s->order);
+    free(s->rank);
+    free(s->tmp);
     free(s);
 }
 
@@ -138,21 +165,23 @@ const double *vb_sync_phases(const vb_sync *s) { return s->phase; }
 static inline double zs(const vb_sync *s, long g, size_t i) { return s->z[(size_t)(g % s->m) * s->n + i]; }
 static inline double vs(const vb_sync *s, long g, size_t i) { return s->vz[(size_t)(g % s->m) * s->n + i]; }
 
-/* Smallest n <= max_period with z, vz repeating after n periods at every sample of the window. */
-static int grain_period(const vb_sync *s, size_t i) {
+/* Repeat errors of grain i: rep[n - 1] = max over the window of |z(t) - z(t - n)| (lag n drive
+ * periods), n = 1 .. max_period; returns the period, the smallest n with rep[n - 1] <= tol_z,
+ * or 0 (aperiodic). */
+static int grain_period(const vb_sync *s, size_t i, double *rep) {
     const long S = s->p.samples_per_period, g0 = s->count - s->m, g1 = s->count;
+    int per = 0;
     for (int n = 1; n <= s->p.max_period; n++) {
         long lag = n * S;
-        int ok = 1;
+        double e = 0;
         for (long g = g1 - 1; g >= g0 + lag; g--) {
-            if (fabs(zs(s, g, i) - zs(s, g - lag, i)) > s->p.tol_z || fabs(vs(s, g, i) - vs(s, g - lag, i)) > s->p.tol_v) {
-                ok = 0;
-                break;
-            }
+            double d = fabs(zs(s, g, i) - zs(s, g - lag, i));
+            if (d > e) e = d;
         }
-        if (ok) return n;
+        rep[n - 1] = e;
+        if (!per && e <= s->p.tol_z) per = n;
     }
-    return 0;
+    return per;
 }
 
 /* Phase of z_i at frequency 1 / (P S) per sample over the last P S samples (absolute time). */
@@ -175,11 +204,14 @@ static uint64_t next_rand(uint64_t *x) {
     return z ^ (z >> 31);
 }
 
-/* Do grains i and j coincide at every sample of the window? (Every sample, not only the
- * stroboscopic ones: grains can share z and vz at one drive phase and differ elsewhere.) */
+/* Do grains i and j coincide in z at every sample of the window? (Every sample, not only the
+ * stroboscopic ones: grains can share z at one drive phase and differ elsewhere. z alone: v_z
+ * jumps at an impact, and grains on one orbit whose impacts differ by the step's timing jitter
+ * differ in v_z by the whole jump at a sample that falls between them, in z by v_z times the
+ * jitter. Heights that agree at 32 samples per period agree in v_z between the impacts.) */
 static int coincide(const vb_sync *s, size_t i, size_t j) {
     for (long g = s->count - 1; g >= s->count - s->m; g--)
-        if (fabs(zs(s, g, i) - zs(s, g, j)) > s->p.tol_z || fabs(vs(s, g, i) - vs(s, g, j)) > s->p.tol_v) return 0;
+        if (fabs(zs(s, g, i) - zs(s, g, j)) > s->p.tol_z) return 0;
     return 1;
 }
 
@@ -187,17 +219,92 @@ int vb_sync_measure(vb_sync *s, vb_sync_result *r) {
     memset(r, 0, sizeof *r);
     if (!vb_sync_ready(s)) return VB_ERR_RUNTIME;
     const size_t n = s->n;
+    const int MP = s->p.max_period;
     const long S = s->p.samples_per_period;
-    double re = 0, im = 0, rs = 0, is = 0;
     size_t periodic = 0;
+    keyed *ord = s->order;
+    ranked *rk = s->rank;
     for (size_t i = 0; i < n; i++) {
-        int per = grain_period(s, i);
-        int P = per ? per : s->p.window;
-        double th = grain_phase(s, i, P);
+        int per = grain_period(s, i, s->rep + i * (size_t)MP);
         s->period[i] = per;
-        s->phase[i] = th < 0 ? th + 2 * M_PI : th;
         if (per) periodic++;
         r->period_count[per]++;
+        double key = 0;
+        for (int k = 0; k < KEY_SAMPLES; k++) key += zs(s, s->count - 1 - (long)k * (s->m / KEY_SAMPLES), i);
+        ord[i].key = key;
+        ord[i].i = i;
+        rk[i].err = per ? s->rep[i * (size_t)MP + (size_t)(per - 1)] : INFINITY;
+        rk[i].i = i;
+        s->group[i] = -1;
+    }
+    r->s_floor = sqrt(M_PI / (4.0 * (double)n));
+    r->periodic = (double)periodic / (double)n;
+
+    /* groups: each leader, in leader order, takes every ungrouped grain that coincides with it.
+     * The candidates lie within KEY_SAMPLES tol_z of the leader's key in key order. */
+    qsort(ord, n, sizeof *ord, by_key);
+    qsort(rk, n, sizeof *rk, by_rank);
+    const double key_tol = KEY_SAMPLES * s->p.tol_z;
+    int groups = 0, best_group = -1;
+    size_t best = 0;
+    int count[17]; /* members per period 0 .. max_period (<= 16) */
+    for (size_t a = 0; a < n; a++) {
+        size_t i = rk[a].i;
+        if (s->group[i] >= 0) continue;
+        s->group[i] = groups;
+        /* first key >= key_i - key_tol */
+        double ki = 0;
+        for (int k = 0; k < KEY_SAMPLES; k++) ki += zs(s, s->count - 1 - (long)k * (s->m / KEY_SAMPLES), i);
+        size_t lo = 0, hi = n;
+        while (lo < hi) {
+            size_t mid = lo + (hi - lo) / 2;
+            if (ord[mid].key < ki - key_tol) lo = mid + 1;
+            else hi = mid;
+        }
+        size_t members = 1;
+        memset(count, 0, sizeof count);
+        count[s->period[i]]++;
+        for (size_t b = lo; b < n && ord[b].key <= ki + key_tol; b++) {
+            size_t j = ord[b].i;
+            if (s->group[j] < 0 && coincide(s, i, j)) {
+                s->group[j] = groups;
+                count[s->period[j]]++;
+                members++;
+            }
+        }
+        /* the group's period: the most common among its members (ties: the shorter; aperiodic
+         * only when no member has a period) */
+        int gp = 0;
+        for (int k = 1; k <= MP; k++)
+            if (count[k] > count[gp] || (gp == 0 && count[k] > 0)) gp = k;
+        s->gperiod[groups] = gp;
+        if (members > best) {
+            best = members;
+            best_group = groups;
+        }
+        groups++;
+    }
+    r->groups = groups;
+    r->c = (double)best / (double)n;
+    r->c_period = best_group >= 0 ? s->gperiod[best_group] : 0;
+
+    /* jitter of the largest group: the median of its members' repeat errors at its period */
+    r->jitter = NAN;
+    if (r->c_period > 0) {
+        size_t m = 0;
+        for (size_t i = 0; i < n; i++)
+            if (s->group[i] == best_group) s->tmp[m++] = s->rep[i * (size_t)MP + (size_t)(r->c_period - 1)];
+        qsort(s->tmp, m, sizeof *s->tmp, by_double);
+        r->jitter = m % 2 ? s->tmp[m / 2] : 0.5 * (s->tmp[m / 2 - 1] + s->tmp[m / 2]);
+    }
+
+    /* phases at the period of each grain's group (members of one orbit share the frequency) */
+    double re = 0, im = 0, rs = 0, is = 0;
+    for (size_t i = 0; i < n; i++) {
+        int per = s->gperiod[s->group[i]];
+        int P = per ? per : s->p.window;
+        double th = grain_phase(s, i, P);
+        s->phase[i] = th < 0 ? th + 2 * M_PI : th;
         re += cos(th);
         im += sin(th);
         /* shuffled control: history shifted by o samples rotates the phase by -2 pi o / (P S) */
@@ -208,43 +315,5 @@ int vb_sync_measure(vb_sync *s, vb_sync_result *r) {
     }
     r->s = hypot(re, im) / (double)n;
     r->s_shuffled = hypot(rs, is) / (double)n;
-    r->s_floor = sqrt(M_PI / (4.0 * (double)n));
-    r->periodic = (double)periodic / (double)n;
-
-    /* groups of coinciding trajectories, leaders in key order */
-    keyed *ord = s->order;
-    for (size_t i = 0; i < n; i++) {
-        double key = 0;
-        for (int k = 0; k < KEY_SAMPLES; k++) key += zs(s, s->count - 1 - (long)k * (s->m / KEY_SAMPLES), i);
-        ord[i].key = key;
-        ord[i].i = i;
-        s->group[i] = -1;
-    }
-    qsort(ord, n, sizeof *ord, by_key);
-    const double key_tol = KEY_SAMPLES * s->p.tol_z;
-    int groups = 0;
-    size_t best = 0;
-    int best_period = 0;
-    for (size_t a = 0; a < n; a++) {
-        size_t i = ord[a].i;
-        if (s->group[i] >= 0) continue;
-        s->group[i] = groups;
-        size_t members = 1;
-        for (size_t b = a + 1; b < n && ord[b].key - ord[a].key <= key_tol; b++) {
-            size_t j = ord[b].i;
-            if (s->group[j] < 0 && coincide(s, i, j)) {
-                s->group[j] = groups;
-                members++;
-            }
-        }
-        if (members > best) {
-            best = members;
-            best_period = s->period[i];
-        }
-        groups++;
-    }
-    r->groups = groups;
-    r->c = (double)best / (double)n;
-    r->c_period = best_period;
     return VB_OK;
 }

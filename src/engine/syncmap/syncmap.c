@@ -15,7 +15,7 @@
  * Fast-forward: a grain on a stable periodic orbit contracts onto it; once its state at whole
  * periods repeats after n periods within ff_tol at two consecutive periods, the rest of its
  * trajectory is the copy of its last n periods. The copy differs from the integration by about
- * ff_tol (1e-9 by default), six orders below the coincidence tolerance tol_z of the measures;
+ * ff_tol (1e-9 by default), seven orders below the coincidence tolerance tol_z of the measures;
  * aperiodic grains never repeat that closely and are integrated to the end. */
 #include "vibro/syncmap.h"
 
@@ -40,8 +40,7 @@ vb_syncmap_params vb_syncmap_params_default(void) {
     p.average = 8;
     p.samples_per_period = 32;
     p.max_period = 8;
-    p.tol_z = 1e-3;
-    p.tol_v = 1e-2;
+    p.tol_z = 0.02;
     p.ff_tol = 1e-9;
     p.threads = 0;
     return p;
@@ -64,10 +63,8 @@ int vb_syncmap_params_validate(const vb_syncmap_params *p, double A, double h, v
         return vb_err_set(err, VB_ERR_INPUT, "syncmap.average = %d: must be in [1, 1024] (measurements, one per period)", p->average);
     if (!(p->samples_per_period >= 4 && p->samples_per_period <= 4096))
         return vb_err_set(err, VB_ERR_INPUT, "syncmap.samples_per_period = %d: must be in [4, 4096]", p->samples_per_period);
-    if (!(p->tol_z > 0 && p->tol_z <= 1))
-        return vb_err_set(err, VB_ERR_INPUT, "syncmap.tol_z = %g: must be in (0, 1] (sigma)", p->tol_z);
-    if (!(p->tol_v > 0 && p->tol_v <= 10))
-        return vb_err_set(err, VB_ERR_INPUT, "syncmap.tol_v = %g: must be in (0, 10] (sigma f)", p->tol_v);
+    if (!(p->tol_z > 0 && p->tol_z <= 0.5))
+        return vb_err_set(err, VB_ERR_INPUT, "syncmap.tol_z = %g: must be in (0, 0.5] (sigma)", p->tol_z);
     if (!(p->ff_tol >= 0 && p->ff_tol <= 1e-4))
         return vb_err_set(err, VB_ERR_INPUT, "syncmap.ff_tol = %g: must be in [0, 1e-4] (sigma; 0 = no fast-forward)", p->ff_tol);
     if (!(p->threads >= 0 && p->threads <= 1024))
@@ -238,7 +235,6 @@ int vb_syncmap_measure(const vb_syncmap_params *p, size_t n, const double *z, co
     sp.window = p->window;
     sp.max_period = p->max_period;
     sp.tol_z = p->tol_z;
-    sp.tol_v = p->tol_v;
     sp.seed = (uint64_t)p->dem.seed;
     vb_sync *sy = vb_sync_create(n, &sp, err);
     if (!sy) return err ? err->code : VB_ERR_RUNTIME;
@@ -266,6 +262,7 @@ int vb_syncmap_measure(const vb_syncmap_params *p, size_t n, const double *z, co
     r->periodic = per_sum / nm;
     r->s_floor = res.s_floor;
     r->c_period = res.c_period;
+    r->jitter = res.jitter;
     r->groups = res.groups;
     for (int k = 0; k <= VB_SYNCMAP_MAX_PERIOD; k++) r->period_count[k] = res.period_count[k];
     r->c_err = sqrt(r->c * (1.0 - r->c) / (double)n);

@@ -523,13 +523,48 @@ static void dem_validation_sync(void) {
     CHECK(rm.s > 0.8 && rm.c > 0.8);
 }
 
+/* (0.105, 1.88), a point the paper calls asynchronized: isolated grains settle on one period-2
+ * orbit in its two slots (c ~ 0.57 in the larger, s ~ 0.14 from the imbalance), in the map and
+ * in the DEM alike. (The former 1e-3 sigma tolerance split that orbit at t_c/30 and reported
+ * c < 0.05 here.) */
 static void dem_validation_async(void) {
     vb_syncmap_point rd, rm;
     long coll = 0;
     double T = 0;
     dem_against_map(0.105, 1.88, 2.385e9, 256, 150, &rd, &rm, &coll, &T);
-    report_and_check("asynchronized", &rd, &rm, coll, T);
-    CHECK(rm.s < 3 * rm.s_floor && rm.c < 0.05);
+    report_and_check("period-2", &rd, &rm, coll, T);
+    CHECK(rm.c_period == 2 && rd.c_period == 2);
+    CHECK(rm.c > 0.4 && rm.c < 0.75 && rm.s < 0.4);
+}
+
+/* c and s converge with the time step: at three map points with different orbits (period 1
+ * beside minority period-2 attractors, one period-2 orbit in two slots, one period-4 orbit in
+ * four slots) they agree within 0.05 at t_c/30 (the default) and t_c/120, with the same
+ * c_period. 1024 grains: the binomial error of c is <= 0.016, so 0.05 is >= 2.2 combined
+ * errors of a difference (a deterministic run, but not a tolerance that hides a trend: at
+ * t_c/30 the former grouping gave c = 0.19 and 0.008 at the first two points, against 0.84 and
+ * 0.59 at t_c/120).
+ * The orbits' jitter falls with the step (~dt^2) and stays below tol_z / 4 at both steps. */
+static void dt_convergence(void) {
+    static const struct { double A, h; int period; } pts[] = {{0.095, 1.5, 1}, {0.105, 1.88, 2}, {0.121, 1.88, 4}};
+    for (size_t k = 0; k < sizeof pts / sizeof pts[0]; k++) {
+        vb_syncmap_point r[2];
+        const double steps[2] = {30, 120};
+        for (int d = 0; d < 2; d++) {
+            vb_syncmap_params sp = vb_syncmap_params_default();
+            sp.grains = 1024;
+            sp.dem.dt_per_tc = steps[d];
+            vb_err err;
+            CHECK(vb_syncmap_point_run(&sp, pts[k].A, pts[k].h, &r[d], &err) == VB_OK);
+            CHECK(r[d].c_period == pts[k].period);
+            CHECK(r[d].jitter < 0.25 * sp.tol_z);
+        }
+        fprintf(stderr, "  A = %g h = %g: t_c/30 c = %.4f s = %.4f (period %d, jitter %.2g); t_c/120 c = %.4f s = %.4f (period %d, jitter %.2g)\n",
+                pts[k].A, pts[k].h, r[0].c, r[0].s, r[0].c_period, r[0].jitter, r[1].c, r[1].s, r[1].c_period, r[1].jitter);
+        CHECK_NEAR(r[0].c, r[1].c, 0.05);
+        CHECK_NEAR(r[0].s, r[1].s, 0.05);
+        CHECK(r[1].jitter < 0.2 * r[0].jitter);
+    }
 }
 
 int main(int argc, char **argv) {
@@ -546,6 +581,7 @@ int main(int argc, char **argv) {
         {"validation_errors", validation_errors},
         {"dem_validation_sync", dem_validation_sync},
         {"dem_validation_async", dem_validation_async},
+        {"dt_convergence", dt_convergence},
     };
     return check_main(argc, argv, cases, (int)(sizeof cases / sizeof cases[0]));
 }

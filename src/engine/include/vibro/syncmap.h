@@ -95,8 +95,7 @@ typedef struct vb_syncmap_params {
     int average;            ///< measurements averaged, one at the end of each of the last periods, >= 1; default 8
     int samples_per_period; ///< samples of z, vz per drive period, in [4, 4096]; default 32
     int max_period;         ///< longest orbit period detected, drive periods, in [1, 16]; default 8
-    double tol_z;           ///< coincidence tolerance on z, sigma; default 1e-3
-    double tol_v;           ///< coincidence tolerance on vz, sigma f; default 1e-2
+    double tol_z;           ///< coincidence tolerance on z, sigma, in (0, 0.5]; default 0.02 (vibro/sync.h)
     double ff_tol;          ///< fast-forward tolerance: a grain whose state at whole periods repeats after
                             ///< n <= max_period periods within ff_tol (sigma, and sigma f for vh) at two
                             ///< consecutive periods is on its periodic orbit and its last n periods are
@@ -122,6 +121,7 @@ typedef struct vb_syncmap_point {
     double c;               ///< largest group of coinciding trajectories / N
     double c_err;           ///< binomial error sqrt(c (1 - c) / N)
     int c_period;           ///< orbit period of that group at the last measurement, drive periods (0 = aperiodic)
+    double jitter;          ///< that group's median repeat error at c_period, last measurement, sigma (NAN if aperiodic)
     int groups;             ///< coinciding groups at the last measurement
     double periodic;        ///< fraction of grains with a detected period
     int period_count[VB_SYNCMAP_MAX_PERIOD + 1]; ///< grains per period 0 (aperiodic) .. 16, last measurement

@@ -77,6 +77,9 @@ void vb_progress_update(vb_progress *p, double done, const char *rate_label, dou
 void vb_progress_end(vb_progress *p);
 
 /* Join out_dir and name into buf (name absolute: used as is). */
+/* An existing frame of the PNG sequence prefix ("dir/run" -> dir/run_NNNNNN.png, any NNNNNN):
+ * 1 with its path in found, else 0. A run's sequence must not mix with another's. */
+int vb_png_sequence_exists(const char *prefix, char *found, size_t len);
 void vb_join_path(char *buf, size_t len, const char *dir, const char *name);
 /* Print the JSON object to stdout (one line). */
 void vb_json_print(cJSON *obj);

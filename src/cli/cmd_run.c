@@ -103,12 +103,12 @@ int vb_check_outputs(const vb_scene *sc, const vb_run_opts *o, vb_err *err) {
         if (bad) return err->code ? err->code : vb_err_set(err, VB_ERR_RUNTIME, "out of memory");
     }
     if (sc->output.png[0]) {
-        char first[700];
-        snprintf(first, sizeof first, "%s_000000.png", sc->output.png);
-        vb_join_path(p, sizeof p, o->out_dir, first);
-        /* the sequence's directory is created when missing: only an existing first frame counts */
-        if (!o->force && stat(p, &st) == 0)
-            return vb_err_set(err, VB_ERR_INPUT, "%s: output exists; use --force to overwrite it", p);
+        /* any existing frame of the sequence (not only the first): the frames would mix */
+        char found[1300];
+        vb_join_path(p, sizeof p, o->out_dir, sc->output.png);
+        if (!o->force && vb_png_sequence_exists(p, found, sizeof found))
+            return vb_err_set(err, VB_ERR_INPUT, "output.png = \"%s\": %s exists; use --force to overwrite the sequence",
+                              sc->output.png, found);
     }
     return VB_OK;
 }
@@ -171,10 +171,8 @@ int vb_run_scene(const vb_scene *sc, const vb_run_opts *o, cJSON **summary) {
     double wall = vb_wall_time() - t0;
     const char *status = rc == VB_OK ? "ok" : rc == VB_ERR_CANCEL ? "interrupted" : "failed";
     if (!cJSON_GetObjectItem(ctx.summary, "wall_s")) cJSON_AddNumberToObject(ctx.summary, "wall_s", wall);
-    cJSON_AddStringToObject(ctx.summary, "status", status);
     if (rc != VB_OK && rc != VB_ERR_CANCEL) {
         if (!ctx.err.msg[0]) snprintf(ctx.err.msg, sizeof ctx.err.msg, "run failed");
-        cJSON_AddStringToObject(ctx.summary, "error", ctx.err.msg);
         fprintf(stderr, "vibro: %s\n", ctx.err.msg);
     } else if (rc == VB_ERR_CANCEL) {
         fprintf(stderr, "vibro: interrupted; saving what was produced\n");
@@ -186,8 +184,12 @@ int vb_run_scene(const vb_scene *sc, const vb_run_opts *o, cJSON **summary) {
         vb_err e2;
         vb_err_clear(&e2);
         if (vb_h5_commit(ctx.h5, &e2) != VB_OK) {
+            /* the results are not where they belong: a failed run, whatever the engine did */
             fprintf(stderr, "vibro: %s\n", e2.msg);
-            if (rc == VB_OK) rc = VB_ERR_RUNTIME;
+            if (rc == VB_OK || rc == VB_ERR_CANCEL) {
+                rc = VB_ERR_RUNTIME;
+                ctx.err = e2;
+            }
         } else {
             cJSON_AddStringToObject(ctx.summary, "hdf5", h5path);
             /* the results file now holds what the periodic checkpoint file held (and /checkpoint
@@ -197,6 +199,10 @@ int vb_run_scene(const vb_scene *sc, const vb_run_opts *o, cJSON **summary) {
                 remove(ck);
         }
     }
+    /* the status after the commit: "ok" only when the results are in place */
+    status = rc == VB_OK ? "ok" : rc == VB_ERR_CANCEL ? "interrupted" : "failed";
+    cJSON_AddStringToObject(ctx.summary, "status", status);
+    if (rc != VB_OK && rc != VB_ERR_CANCEL) cJSON_AddStringToObject(ctx.summary, "error", ctx.err.msg);
     if (o->json) vb_json_print(ctx.summary);
     if (summary)
         *summary = ctx.summary;

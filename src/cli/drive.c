@@ -213,7 +213,8 @@ static int drive_lanes(const vb_scene *movie, lane *ln, int n, vb_run_ctx *ctx) 
         vb_err e2;
         vb_err_clear(&e2);
         int src = vb_sink_close(sink, &e2);
-        if (src != VB_OK && rc == VB_OK) {
+        /* also after Ctrl-C: a movie that could not be put in place is a failure to report */
+        if (src != VB_OK && (rc == VB_OK || rc == VB_ERR_CANCEL)) {
             ctx->err = e2;
             rc = src;
         }

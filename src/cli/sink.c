@@ -4,6 +4,7 @@
  * memory stays fixed. Outputs are written under temporary names and renamed when complete. */
 #include "sink.h"
 
+#include <dirent.h>
 #include <errno.h>
 #include <math.h>
 #include <pthread.h>
@@ -14,6 +15,35 @@
 #include <unistd.h>
 
 #include "cli.h"
+
+int vb_png_sequence_exists(const char *prefix, char *found, size_t len) {
+    char dir[1024];
+    snprintf(dir, sizeof dir, "%s", prefix);
+    char *slash = strrchr(dir, '/');
+    const char *base = slash ? prefix + (slash - dir) + 1 : prefix;
+    if (slash)
+        *slash = slash == dir ? (slash[1] = 0, '/') : 0;
+    else
+        snprintf(dir, sizeof dir, ".");
+    DIR *d = opendir(dir);
+    if (!d) return 0;
+    size_t nb = strlen(base);
+    struct dirent *e;
+    int hit = 0;
+    while (!hit && (e = readdir(d))) {
+        const char *n = e->d_name;
+        if (strncmp(n, base, nb) != 0 || n[nb] != '_') continue;
+        int k = 0;
+        while (k < 6 && n[nb + 1 + k] >= '0' && n[nb + 1 + k] <= '9') k++;
+        if (k == 6 && !strcmp(n + nb + 7, ".png")) {
+            hit = 1;
+            snprintf(found, len, "%s%s%s", slash ? dir : "", slash && strcmp(dir, "/") ? "/" : "", n);
+        }
+    }
+    closedir(d);
+    return hit;
+}
+
 
 #if defined(__has_include)
 #if __has_include("vibro/render.h")
@@ -54,6 +84,7 @@ struct vb_sink {
     long frames;
     vb_err err;         /* first failure of the render thread (or the writer, seen by it) */
     char still[1024];   /* PNG still path ("" = none) */
+    int force;          /* outputs may replace existing files (--force) */
     double still_t;     /* its time; < 0 = the last frame */
     char *scene_text;   /* stored in the still */
     pthread_mutex_t mu;
@@ -127,7 +158,7 @@ static void *render_main(void *arg) {
                     have_still = 1;
                 } else if (set[0]->t >= s->still_t * (1 - 1e-12)) {
                     vb_png_text txt = {"vibro-scene", s->scene_text ? s->scene_text : ""};
-                    rc = vb_png_write(s->still, img, &txt, 1, 6, &e);
+                    rc = vb_png_write_commit(s->still, img, &txt, 1, 6, s->force, &e);
                     still_done = 1;
                 }
             }
@@ -144,7 +175,7 @@ static void *render_main(void *arg) {
     if (have_still && !still_done) {
         vb_png_text txt = {"vibro-scene", s->scene_text ? s->scene_text : ""};
         vb_err_clear(&e);
-        if (vb_png_write(s->still, still, &txt, 1, 6, &e) != VB_OK && !s->failed) {
+        if (vb_png_write_commit(s->still, still, &txt, 1, 6, s->force, &e) != VB_OK && !s->failed) {
             s->failed = 1;
             s->err = e;
         }
@@ -195,22 +226,29 @@ vb_sink *vb_sink_open(const vb_scene *sc, const char *out_dir, int force, vb_err
     vb_err_clear(err);
     const vb_scene_output *o = &sc->output;
     if (!o->mp4[0] && !o->png[0] && !o->still[0]) return NULL;
-    char mp4[1024] = "", png[1024] = "", first[1100], still[1024] = "";
+    char mp4[1024] = "", png[1024] = "", first[1100], still[1024] = "", found[1300];
+    struct stat pst;
     if (o->still[0]) vb_join_path(still, sizeof still, out_dir, o->still);
+    if (o->mp4[0]) vb_join_path(mp4, sizeof mp4, out_dir, o->mp4);
+    const char *paths[2] = {still, mp4};
+    for (int k = 0; k < 2; k++)
+        if (paths[k][0] && stat(paths[k], &pst) == 0 && S_ISDIR(pst.st_mode)) {
+            vb_err_set(err, VB_ERR_INPUT, "%s: is a directory; an output must be a file name (also with --force)", paths[k]);
+            return NULL;
+        }
     if (!force && still[0] && access(still, F_OK) == 0) {
         vb_err_set(err, VB_ERR_INPUT, "output.still = \"%s\": %s exists; use --force to overwrite", o->still, still);
         return NULL;
     }
     if (still[0] && make_parent(still, err)) return NULL;
-    if (o->mp4[0]) vb_join_path(mp4, sizeof mp4, out_dir, o->mp4);
     if (o->png[0]) vb_join_path(png, sizeof png, out_dir, o->png);
     snprintf(first, sizeof first, "%s_000000.png", png);
     if (!force && mp4[0] && access(mp4, F_OK) == 0) {
         vb_err_set(err, VB_ERR_INPUT, "output.mp4 = \"%s\": %s exists; use --force to overwrite", o->mp4, mp4);
         return NULL;
     }
-    if (!force && png[0] && access(first, F_OK) == 0) {
-        vb_err_set(err, VB_ERR_INPUT, "output.png = \"%s\": %s exists; use --force to overwrite", o->png, first);
+    if (!force && png[0] && vb_png_sequence_exists(png, found, sizeof found)) {
+        vb_err_set(err, VB_ERR_INPUT, "output.png = \"%s\": %s exists; use --force to overwrite the sequence", o->png, found);
         return NULL;
     }
     if ((mp4[0] && make_parent(mp4, err)) || (png[0] && make_parent(first, err))) return NULL;
@@ -243,6 +281,7 @@ vb_sink *vb_sink_open(const vb_scene *sc, const char *out_dir, int force, vb_err
     s->rp = rp;
 
     snprintf(s->still, sizeof s->still, "%s", still);
+    s->force = force;
     s->still_t = o->still_t;
     s->scene_text = vb_scene_to_string(sc);
     if (mp4[0] || png[0]) {
@@ -253,6 +292,8 @@ vb_sink *vb_sink_open(const vb_scene *sc, const char *out_dir, int force, vb_err
         wp.mp4.fps = o->fps;
         wp.mp4.crf = o->crf;
         wp.mp4.preset = o->preset;
+        wp.mp4.replace = force;
+        wp.png_replace = force;
         s->writer = vb_writer_open(&wp, rp.width, rp.height, err);
         if (!s->writer) {
             free_sink(s);

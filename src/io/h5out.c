@@ -14,6 +14,7 @@ struct vb_h5 {
     hid_t file;
     char final_path[1024];
     char tmp_path[1100];
+    int replace;   /* the commit may replace an existing file (--force) */
     /* H5MD trajectory state */
     int traj_open;
     int traj_dim;
@@ -25,6 +26,11 @@ struct vb_h5 {
 
 enum { TRAJ_POS, TRAJ_VEL, TRAJ_SINCE, TRAJ_PHASE, TRAJ_ZFLOOR, TRAJ_T };
 
+/* HDF5 (1.10) crashes in its exit handler (H5F__close_cb, from H5_term_library) on a file whose
+ * H5Fclose failed, e.g. on a full disk: the library gets no exit handler (every file is closed
+ * explicitly; the memory goes with the process). Before any other HDF5 call, hence a constructor. */
+__attribute__((constructor)) static void hdf5_no_exit_handler(void) { H5dont_atexit(); }
+
 static void silence_hdf5(void) {
     static int done = 0;
     if (!done) {
@@ -35,6 +41,8 @@ static void silence_hdf5(void) {
 
 int vb_h5_check_path(const char *path, int force, vb_err *err) {
     struct stat st;
+    if (stat(path, &st) == 0 && S_ISDIR(st.st_mode))
+        return vb_err_set(err, VB_ERR_INPUT, "%s: is a directory; an output must be a file name (also with --force)", path);
     if (stat(path, &st) == 0 && !force)
         return vb_err_set(err, VB_ERR_INPUT, "%s: output exists; use --force to overwrite it", path);
     char dir[1024];
@@ -166,6 +174,7 @@ vb_h5 *vb_h5_create(const char *path, int force, const vb_scene *scene, vb_err *
     }
     snprintf(h->final_path, sizeof h->final_path, "%s", path);
     snprintf(h->tmp_path, sizeof h->tmp_path, "%s.tmp-%ld", path, (long)getpid());
+    h->replace = force;
     h->file = H5Fcreate(h->tmp_path, H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT);
     if (h->file < 0) {
         vb_err_set(err, VB_ERR_RUNTIME, "%s: cannot create HDF5 file", h->tmp_path);
@@ -499,12 +508,16 @@ int vb_h5_commit(vb_h5 *h, vb_err *err) {
     if (!h) return VB_OK;
     traj_close(h);
     int rc = VB_OK;
-    if (H5Fclose(h->file) < 0) {
-        rc = vb_err_set(err, VB_ERR_RUNTIME, "%s: error closing HDF5 file", h->tmp_path);
-        unlink(h->tmp_path);
-    } else if (rename(h->tmp_path, h->final_path) != 0) {
-        rc = vb_err_set(err, VB_ERR_RUNTIME, "%s: cannot rename into place: %s", h->final_path, strerror(errno));
-        unlink(h->tmp_path);
+    /* on any failure the temporary file stays: it holds what the run produced */
+    int bad = H5Fflush(h->file, H5F_SCOPE_GLOBAL) < 0;
+    bad |= H5Fclose(h->file) < 0;
+    if (bad) {
+        rc = vb_err_set(err, VB_ERR_RUNTIME,
+                        "%s: error writing the HDF5 file (disk full? file size limit?); not moved into place, the "
+                        "temporary file %s is kept (it may be incomplete)",
+                        h->final_path, h->tmp_path);
+    } else if (vb_commit_file(h->tmp_path, h->final_path, h->replace) != 0) {
+        rc = vb_err_commit(err, "results file", h->final_path, h->tmp_path, errno);
     }
     free(h);
     return rc;
@@ -527,13 +540,9 @@ FILE *vb_atomic_open(const char *path, char *tmp_path, size_t tmp_len, vb_err *e
 
 int vb_atomic_commit(FILE *f, const char *tmp_path, const char *path, vb_err *err) {
     int bad = ferror(f);
-    if (fclose(f) != 0 || bad) {
-        unlink(tmp_path);
-        return vb_err_set(err, VB_ERR_RUNTIME, "%s: write error", path);
-    }
-    if (rename(tmp_path, path) != 0) {
-        unlink(tmp_path);
-        return vb_err_set(err, VB_ERR_RUNTIME, "%s: cannot rename into place: %s", path, strerror(errno));
-    }
+    if (fclose(f) != 0 || bad)
+        return vb_err_set(err, VB_ERR_RUNTIME, "%s: write error; the temporary file %s is kept (it may be incomplete)",
+                          path, tmp_path);
+    if (rename(tmp_path, path) != 0) return vb_err_commit(err, "file", path, tmp_path, errno);
     return VB_OK;
 }

@@ -19,6 +19,7 @@
 
 struct vb_mp4 {
     char path[1024], part[1040];
+    int replace;
     AVFormatContext *fmt;
     AVCodecContext *enc;
     AVStream *st;
@@ -53,6 +54,7 @@ vb_mp4_params vb_mp4_params_default(void) {
     p.crf = 20;
     p.preset = "veryfast";
     p.threads = 0;
+    p.replace = 1;
     return p;
 }
 
@@ -113,6 +115,7 @@ vb_mp4 *vb_mp4_open(const vb_mp4_params *p, vb_err *err) {
     }
     snprintf(m->path, sizeof m->path, "%s", p->path);
     snprintf(m->part, sizeof m->part, "%s.part", p->path);
+    m->replace = p->replace;
     m->width = p->width;
     m->height = p->height;
     int e;
@@ -250,11 +253,14 @@ int vb_mp4_close(vb_mp4 *m, int abandon, vb_err *err) {
         int a = avio_closep(&m->fmt->pb);
         if (a < 0 && rc == VB_OK && !abandon) rc = av_fail(e, "closing the file", m->path, a);
     }
-    if (abandon || rc != VB_OK) {
+    if (abandon) {
         unlink(m->part);
-    } else if (rename(m->part, m->path) != 0) {
-        rc = vb_err_set(e, VB_ERR_RUNTIME, "mp4 %s: cannot rename from %s: %s", m->path, m->part, strerror(errno));
-        unlink(m->part);
+    } else if (rc != VB_OK) {
+        /* the frames encoded are in the partial file: it stays, and the message says where */
+        size_t n = strlen(e->msg);
+        snprintf(e->msg + n, sizeof e->msg - n, "; the partial movie %s is kept", m->part);
+    } else if (vb_commit_file(m->part, m->path, m->replace) != 0) {
+        rc = vb_err_commit(e, "mp4", m->path, m->part, errno);
     }
     free_all(m);
     return rc;

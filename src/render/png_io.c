@@ -78,12 +78,16 @@ static int png_encode(FILE *fp, const vb_image *img, const vb_png_text *text, in
 }
 
 int vb_png_write(const char *path, const vb_image *img, const vb_png_text *text, int ntext, int level, vb_err *err) {
+    return vb_png_write_commit(path, img, text, ntext, level, 1, err);
+}
+
+int vb_png_write_commit(const char *path, const vb_image *img, const vb_png_text *text, int ntext, int level, int replace,
+                        vb_err *err) {
     if (level < 0 || level > 9) return vb_err_set(err, VB_ERR_INPUT, "png level = %d: must be in [0, 9]", level);
     size_t n = strlen(path);
-    char *tmp = malloc(n + 8);
+    char *tmp = malloc(n + 32);
     if (!tmp) return vb_err_set(err, VB_ERR_RUNTIME, "png %s: out of memory", path);
-    memcpy(tmp, path, n);
-    memcpy(tmp + n, ".tmp", 5);
+    snprintf(tmp, n + 32, "%s.tmp-%ld", path, (long)getpid());
     FILE *fp = fopen(tmp, "wb");
     if (!fp) {
         vb_err_set(err, VB_ERR_RUNTIME, "png %s: cannot create: %s", tmp, strerror(errno));
@@ -95,14 +99,14 @@ int vb_png_write(const char *path, const vb_image *img, const vb_png_text *text,
     int werr = ferror(fp);
     if (fclose(fp) != 0) werr = 1;
     if (rc != 0 || werr) {
+        /* an image that could not be written whole holds nothing: it goes */
         unlink(tmp);
         vb_err_set(err, VB_ERR_RUNTIME, "png %s: write failed: %s", path, rc ? eb.msg : strerror(errno));
         free(tmp);
         return VB_ERR_RUNTIME;
     }
-    if (rename(tmp, path) != 0) {
-        vb_err_set(err, VB_ERR_RUNTIME, "png %s: cannot rename from %s: %s", path, tmp, strerror(errno));
-        unlink(tmp);
+    if (vb_commit_file(tmp, path, replace) != 0) {
+        vb_err_commit(err, "png", path, tmp, errno);
         free(tmp);
         return VB_ERR_RUNTIME;
     }

@@ -32,6 +32,7 @@ vb_writer_params vb_writer_params_default(void) {
     p.png_level = 1;
     p.mp4 = vb_mp4_params_default();
     p.queue = 4;
+    p.png_replace = 1;
     return p;
 }
 
@@ -40,7 +41,8 @@ static int write_one(vb_writer *w, const vb_image *img, long index, vb_err *err)
         char path[1100];
         snprintf(path, sizeof path, "%s_%06ld.png", w->png_prefix, index);
         vb_png_text t = {"vibro-scene", w->png_text};
-        if (vb_png_write(path, img, &t, w->png_text ? 1 : 0, w->p.png_level, err)) return err->code;
+        if (vb_png_write_commit(path, img, &t, w->png_text ? 1 : 0, w->p.png_level, w->p.png_replace, err))
+            return err->code;
     }
     if (w->mp4 && vb_mp4_write(w->mp4, img, err)) return err->code;
     return VB_OK;

@@ -346,6 +346,96 @@ CFG
     expect_err "point 0 crashed: killed by signal 11 (SIGSEGV)"
     expect_err "0 ok, 1 failed, interrupted, of 1 points"
     ;;
+  full_disk)
+    # the results file cannot be written whole (a file size limit: writes fail with EFBIG, as on
+    # a full disk): exit 1, status "failed" in the JSON, no crash, and the temporary file kept and named
+    printf 'engine = "cg";\nrun = { duration = 4000.0; sample_dt = 1.0; seed = 1; };\ncg = { N = 300; phi = 0.3; };\noutput = { hdf5 = "r.h5"; };\n' > in.cfg
+    (trap '' XFSZ; ulimit -f 64; exec "$vibro" run in.cfg --quiet --json) > out.txt 2> err.txt
+    st=$?
+    [ $st -eq 1 ] || { echo "FAIL: exit status $st on a full disk, expected 1"; cat err.txt; fail=1; }
+    expect_out '"status":"failed"'
+    expect_err "r.h5: error writing the HDF5 file (disk full? file size limit?); not moved into place, the temporary file r.h5.tmp-"
+    tmp=$(sed -n 's/.*the temporary file \(r\.h5\.tmp-[0-9]*\) is kept.*/\1/p' err.txt | head -1)
+    [ -n "$tmp" ] && [ -s "$tmp" ] || { echo "FAIL: the temporary file '$tmp' named is not there"; ls -l; fail=1; }
+    [ -e r.h5 ] && { echo "FAIL: r.h5 in place after a failed write"; fail=1; }
+    ;;
+  concurrent)
+    # two runs on one output, both started before either wrote it: the one that ends second does
+    # not replace the other's results; it fails (exit 1), keeps its temporary file and names it
+    printf 'engine = "cg";\nrun = { duration = 1e6; sample_dt = 1.0; seed = 1; };\ncg = { N = 300; phi = 0.3; };\noutput = { hdf5 = "r.h5"; };\n' > in.cfg
+    "$vibro" run in.cfg --quiet > outA.txt 2> errA.txt &
+    a=$!
+    while kill -0 $a 2> /dev/null && ! ls r.h5.tmp-$a > /dev/null 2>&1; do sleep 0.02; done
+    expect_status 0 "$vibro" run in.cfg --quiet --set run.duration=20
+    kill -INT $a; wait $a; st=$?
+    [ $st -eq 1 ] || { echo "FAIL: the second run to end exited $st, expected 1"; cat errA.txt; fail=1; }
+    grep -qF "results file r.h5: a file of that name appeared during the run (another run?) and was not replaced (--force replaces it); this run's output is kept in r.h5.tmp-$a" errA.txt \
+      || { echo "FAIL: no message naming the kept file"; cat errA.txt; fail=1; }
+    [ -s r.h5.tmp-$a ] || { echo "FAIL: r.h5.tmp-$a not kept"; ls; fail=1; }
+    h5dump -a /results/t_end r.h5 | grep -q '(0): 20$' || { echo "FAIL: r.h5 is not the first run's (t_end 20)"; fail=1; }
+    # the same for a movie: the .part file stays
+    printf 'engine = "cg";\nrun = { duration = 1e5; sample_dt = 1.0; seed = 1; };\ncg = { N = 200; phi = 0.3; };\noutput = { hdf5 = "none"; mp4 = "m.mp4"; frame_dt = 0.5; };\nrender = { width = 160; height = 120; };\n' > mv.cfg
+    "$vibro" run mv.cfg --quiet > outA.txt 2> errA.txt &
+    a=$!
+    while kill -0 $a 2> /dev/null && ! [ -s m.mp4.part ]; do sleep 0.02; done
+    mv m.mp4.part m.mp4.partA  # the other run below writes its own m.mp4.part
+    expect_status 0 "$vibro" run mv.cfg --quiet --set run.duration=2
+    before=$(md5sum < m.mp4)
+    mv m.mp4.partA m.mp4.part
+    kill -INT $a; wait $a; st=$?
+    [ $st -eq 1 ] || { echo "FAIL: the second movie to end exited $st, expected 1"; cat errA.txt; fail=1; }
+    expect_status 0 true
+    grep -qF "mp4 m.mp4: a file of that name appeared during the run (another run?) and was not replaced (--force replaces it); this run's output is kept in m.mp4.part" errA.txt \
+      || { echo "FAIL: no message naming the kept movie"; cat errA.txt; fail=1; }
+    [ -s m.mp4.part ] || { echo "FAIL: m.mp4.part not kept"; ls; fail=1; }
+    [ "$(md5sum < m.mp4)" = "$before" ] || { echo "FAIL: m.mp4 was replaced"; fail=1; }
+    ;;
+  png_sequence)
+    # any existing frame of a PNG sequence blocks the run (not only frame 0), before anything runs
+    printf 'engine = "cg";\nrun = { duration = 5.0; sample_dt = 1.0; seed = 1; };\ncg = { N = 200; phi = 0.3; };\noutput = { hdf5 = "none"; png = "f/r"; frame_dt = 0.5; };\nrender = { width = 160; height = 120; };\n' > p.cfg
+    mkdir f; echo other > f/r_000005.png
+    expect_status 2 "$vibro" run p.cfg --quiet
+    expect_err 'output.png = "f/r": f/r_000005.png exists; use --force to overwrite the sequence'
+    [ "$(ls f)" = r_000005.png ] || { echo "FAIL: frames written by a refused run"; ls f; fail=1; }
+    # a frame that appears during the run is not replaced: the run fails naming the kept frame
+    rm f/r_000005.png
+    "$vibro" run p.cfg --quiet --set run.duration=1e5 > outA.txt 2> errA.txt &
+    a=$!
+    while kill -0 $a 2> /dev/null && ! [ -e f/r_000000.png ]; do sleep 0.02; done
+    (set -o noclobber; for i in $(seq -f %06g 0 2000); do echo other 2> /dev/null > f/r_$i.png; done) 2> /dev/null
+    wait $a; st=$?
+    [ $st -eq 1 ] || { echo "FAIL: exit status $st, expected 1"; cat errA.txt; fail=1; }
+    grep -q "png f/r_[0-9]*\.png: a file of that name appeared during the run (another run?) and was not replaced (--force replaces it); this run's output is kept in f/r_[0-9]*\.png\.tmp-$a" errA.txt \
+      || { echo "FAIL: no message naming the kept frame"; cat errA.txt; fail=1; }
+    k=$(sed -n "s/.*kept in \(f\/r_[0-9]*\.png\.tmp-$a\).*/\1/p" errA.txt | head -1)
+    [ -n "$k" ] && [ -s "$k" ] || { echo "FAIL: the kept frame '$k' is not there"; fail=1; }
+    n_other=$(grep -l '^other$' f/r_*.png | wc -l)
+    [ "$n_other" -ge 1 ] || { echo "FAIL: the other writer's frames were replaced"; fail=1; }
+    ;;
+  output_dir)
+    # an output path that is a directory is refused before running, also with --force (exit 2)
+    printf 'engine = "cg";\nrun = { duration = 5.0; sample_dt = 1.0; seed = 1; };\ncg = { N = 200; phi = 0.3; };\noutput = { hdf5 = "r.h5"; };\n' > in.cfg
+    mkdir r.h5
+    expect_status 2 "$vibro" run in.cfg --quiet --force
+    expect_err "r.h5: is a directory; an output must be a file name (also with --force)"
+    [ -z "$(ls r.h5)" ] && ! ls | grep -q tmp- || { echo "FAIL: files written by a refused run"; ls -R; fail=1; }
+    rmdir r.h5
+    printf 'engine = "cg";\nrun = { duration = 5.0; sample_dt = 1.0; seed = 1; };\ncg = { N = 200; phi = 0.3; };\noutput = { hdf5 = "none"; mp4 = "m.mp4"; frame_dt = 1.0; };\nrender = { width = 160; height = 120; };\n' > mv.cfg
+    mkdir m.mp4
+    expect_status 2 "$vibro" run mv.cfg --quiet --force
+    expect_err "m.mp4: is a directory; an output must be a file name (also with --force)"
+    rmdir m.mp4
+    # a directory that appears at the output path during a --force run: the results stay in the
+    # temporary file, which the error names (exit 1)
+    "$vibro" run in.cfg --quiet --force --set run.duration=1e6 > outA.txt 2> errA.txt &
+    a=$!
+    while kill -0 $a 2> /dev/null && ! ls r.h5.tmp-$a > /dev/null 2>&1; do sleep 0.02; done
+    mkdir r.h5
+    kill -INT $a; wait $a; st=$?
+    [ $st -eq 1 ] || { echo "FAIL: exit status $st, expected 1"; cat errA.txt; fail=1; }
+    grep -qF "results file r.h5: is a directory, not replaced; this run's output is kept in r.h5.tmp-$a" errA.txt || { echo "FAIL: message"; cat errA.txt; fail=1; }
+    h5dump -a /results/status r.h5.tmp-$a | grep -q '"interrupted"' || { echo "FAIL: r.h5.tmp-$a does not hold the results"; fail=1; }
+    ;;
   *) echo "unknown case $case_name"; exit 2 ;;
 esac
 exit $fail

@@ -1,11 +1,15 @@
-/* vibro engine core: errors, logging, cancellation, clock, hashing. */
+/* vibro engine core: errors, logging, cancellation, clock, hashing, output commits. */
+#define _GNU_SOURCE /* renameat2 */
 #include "vibro/common.h"
 
+#include <errno.h>
+#include <fcntl.h>
 #include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
+#include <unistd.h>
 
 int vb_err_set(vb_err *err, int code, const char *fmt, ...) {
     if (err) {
@@ -115,4 +119,27 @@ vb_bytes vb_bytes_view(const void *data, size_t n) {
 void vb_bytes_free(vb_bytes *b) {
     free(b->p);
     memset(b, 0, sizeof *b);
+}
+
+int vb_commit_file(const char *tmp, const char *path, int replace) {
+    if (replace) return rename(tmp, path);
+    if (renameat2(AT_FDCWD, tmp, AT_FDCWD, path, RENAME_NOREPLACE) == 0) return 0;
+    if (errno != EINVAL && errno != ENOSYS && errno != ENOTSUP) return -1;
+    /* a filesystem without RENAME_NOREPLACE: a hard link fails on an existing path too */
+    if (link(tmp, path) != 0) return -1;
+    unlink(tmp);
+    return 0;
+}
+
+int vb_err_commit(vb_err *err, const char *what, const char *path, const char *tmp, int errnum) {
+    if (errnum == EEXIST)
+        return vb_err_set(err, VB_ERR_RUNTIME,
+                          "%s %s: a file of that name appeared during the run (another run?) and was not replaced "
+                          "(--force replaces it); this run's output is kept in %s",
+                          what, path, tmp);
+    if (errnum == EISDIR)
+        return vb_err_set(err, VB_ERR_RUNTIME, "%s %s: is a directory, not replaced; this run's output is kept in %s",
+                          what, path, tmp);
+    return vb_err_set(err, VB_ERR_RUNTIME, "%s %s: cannot move the output into place: %s; it is kept in %s", what, path,
+                      strerror(errnum), tmp);
 }

@@ -46,6 +46,15 @@ void vb_cancel_request(void);
 int vb_cancel_requested(void);
 void vb_cancel_reset(void);
 
+/// Output commits: move the complete temporary file tmp to its final name path. Without
+/// replace, an existing path (a file this run did not create, e.g. another run's results
+/// written meanwhile) is never replaced: -1 with errno EEXIST. Returns 0, or -1 with errno
+/// (tmp is then left where it is, untouched).
+int vb_commit_file(const char *tmp, const char *path, int replace);
+/// The error of a failed commit (errnum: its errno): names path, why, and the temporary file
+/// tmp that keeps the results. Returns VB_ERR_RUNTIME.
+int vb_err_commit(vb_err *err, const char *what, const char *path, const char *tmp, int errnum);
+
 /// Monotonic wall clock in seconds.
 double vb_wall_time(void);
 

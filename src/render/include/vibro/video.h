@@ -18,9 +18,13 @@ typedef struct vb_png_text {
     const char *text; ///< UTF-8 text
 } vb_png_text;
 
-/// Write img to path atomically (path.tmp, then rename). level: zlib level 0-9 (default choice 1:
+/// Write img to path atomically (path.tmp-PID, then rename). level: zlib level 0-9 (default choice 1:
 /// fast; sub filter only, which is cheap and compresses flat backgrounds well).
 int vb_png_write(const char *path, const vb_image *img, const vb_png_text *text, int ntext, int level, vb_err *err);
+/// Same; with replace == 0 an existing path is never replaced (see vb_commit_file): the error
+/// names the temporary file, which is kept.
+int vb_png_write_commit(const char *path, const vb_image *img, const vb_png_text *text, int ntext, int level, int replace,
+                        vb_err *err);
 /// Read an 8-bit RGB or RGBA PNG (alpha dropped) into a new image.
 vb_image *vb_png_read(const char *path, vb_err *err);
 /// Read the text chunk named key of a PNG into a malloc'd string (NULL if absent or on error).
@@ -34,6 +38,8 @@ typedef struct vb_mp4_params {
     int crf;             ///< x264 constant rate factor, 0-51, lower is better; default 20
     const char *preset;  ///< x264 preset, ultrafast ... veryslow; default "veryfast"
     int threads;         ///< encoder threads; 0 = libx264's choice (default)
+    int replace;         ///< 1 (default): the final rename may replace an existing path; 0: never
+                         ///< (the close fails, keeping path.part, and says so)
 } vb_mp4_params;
 
 vb_mp4_params vb_mp4_params_default(void);
@@ -45,7 +51,8 @@ vb_mp4 *vb_mp4_open(const vb_mp4_params *p, vb_err *err);
 /// Encode one frame (RGB8, the movie's size); frame i gets pts i in a time base of 1/fps.
 int vb_mp4_write(vb_mp4 *m, const vb_image *img, vb_err *err);
 /// Flush the encoder, write the trailer, rename into place, free m. With abandon != 0 (after a
-/// failure) the partial file is removed instead. Returns the first error met.
+/// failure) the partial file is removed instead. When the trailer, the close or the rename
+/// fails, path.part is kept and the error names it. Returns the first error met.
 int vb_mp4_close(vb_mp4 *m, int abandon, vb_err *err);
 /// Frames encoded so far.
 long vb_mp4_frames(const vb_mp4 *m);
@@ -58,6 +65,7 @@ typedef struct vb_writer_params {
     const char *mp4_path;    ///< movie path; NULL or "" = no movie (default)
     vb_mp4_params mp4;       ///< movie settings (path, width, height taken from here and the images)
     int queue;               ///< images waiting in the queue at most, >= 1; default 4
+    int png_replace;         ///< 1 (default): a PNG may replace an existing file; 0: never
 } vb_writer_params;
 
 vb_writer_params vb_writer_params_default(void);

@@ -25,8 +25,9 @@ static const char *run_usage =
     "was killed outright). The scene is the one stored in RUN.h5; only run.duration,\n"
     "run.transient, run.threads, run.label, run.checkpoint_every, output.hdf5 and\n"
     "output.checkpoint may be changed. The new results file holds the whole run from t = 0: the\n"
-    "same time series and results, sample for sample, as a run that was never stopped. It\n"
-    "replaces RUN.h5 when it has the same path (other existing files need --force).\n"
+    "same time series and results, sample for sample, as a run that was never stopped. Without\n"
+    "-o it is written beside RUN.h5 (for X.checkpoint.h5: as X), replacing the file it continues\n"
+    "(other existing files need --force).\n"
     "Trajectories and images are not continued: scenes that write them cannot be resumed.\n"
     "\n"
     "  -s, --set KEY=VALUE  override a scene key, e.g. --set cg.phi=0.35 (repeatable)\n"
@@ -259,7 +260,28 @@ static void remove_stale_tmp(const char *path) {
 
 /* vibro run --resume FILE: the scene and the checkpoint from FILE, the allowed overrides, then
  * the run from the checkpoint on. Everything is read before any output is created. */
-static int run_resume(const char *path, const char **sets, int nsets, vb_run_opts *o, int print_scene) {
+/* Without -o, the directory that puts the continuation of the run resumed from path where that
+ * run's results file is: path itself, or X for the periodic checkpoint file X.checkpoint.h5
+ * (out gets the directory; a results file renamed since keeps its directory, not its name). */
+static void resume_out_dir(const vb_scene *sc, const char *path, char *out, size_t len) {
+    char target[1200], rel[1200];
+    snprintf(target, sizeof target, "%s", path);
+    size_t nt = strlen(target);
+    const char *ck = ".checkpoint.h5";
+    if (nt > strlen(ck) && !strcmp(target + nt - strlen(ck), ck)) target[nt -= strlen(ck)] = '\0';
+    snprintf(out, len, ".");
+    if (!vb_scene_h5_path(sc, ".", rel, sizeof rel) || rel[0] == '/') return;
+    size_t nr = strlen(rel);
+    if (nt > nr && target[nt - nr - 1] == '/' && !strcmp(target + nt - nr, rel)) {
+        snprintf(out, len, "%.*s", (int)(nt - nr - 1), target);
+        if (!out[0]) snprintf(out, len, "/");
+        return;
+    }
+    char *slash = strrchr(target, '/');
+    if (slash) snprintf(out, len, "%.*s", slash == target ? 1 : (int)(slash - target), target);
+}
+
+static int run_resume(const char *path, const char **sets, int nsets, vb_run_opts *o, int print_scene, int out_given) {
     struct stat sst;
     if (stat(path, &sst) != 0) {
         fprintf(stderr, "vibro run: --resume %s: %s\n", path, strerror(errno));
@@ -335,8 +357,13 @@ static int run_resume(const char *path, const char **sets, int nsets, vb_run_opt
     free(text);
     if (rc == VB_OK && print_scene) vb_scene_write(&sc, stdout);
     if (rc == VB_OK && !print_scene) {
-        /* the continuation replaces the file it continues; other existing files need --force */
-        char out[1200], a[PATH_MAX], b[PATH_MAX];
+        /* the continuation goes where the run's results are (unless -o says otherwise) and
+         * replaces the file it continues; other existing files need --force */
+        char out[1200], a[PATH_MAX], b[PATH_MAX], dir[1200];
+        if (!out_given) {
+            resume_out_dir(&sc, path, dir, sizeof dir);
+            o->out_dir = dir;
+        }
         if (vb_scene_h5_path(&sc, o->out_dir, out, sizeof out)) {
             if (realpath(path, a) && realpath(out, b) && !strcmp(a, b)) o->force = 1;
             remove_stale_tmp(out);
@@ -360,7 +387,7 @@ int vb_cmd_run(int argc, char **argv) {
                                              {0, 0, 0, 0}};
     vb_run_opts o = {".", 0, 0, 0, NULL, NULL, NULL};
     const char *resume = NULL;
-    int print_scene = 0;
+    int print_scene = 0, out_given = 0;
     const char **sets = calloc((size_t)argc + 1, sizeof *sets);
     int nsets = 0, usage_errors = 0;
     optind = 1;
@@ -369,7 +396,10 @@ int vb_cmd_run(int argc, char **argv) {
     while ((c = getopt_long(argc, argv, "s:o:fqh", longopts, NULL)) != -1) {
         switch (c) {
         case 's': sets[nsets++] = optarg; break;
-        case 'o': o.out_dir = optarg; break;
+        case 'o':
+            o.out_dir = optarg;
+            out_given = 1;
+            break;
         case 'j': o.json = 1; break;
         case 'f': o.force = 1; break;
         case 'q': o.quiet = 1; break;
@@ -401,7 +431,7 @@ int vb_cmd_run(int argc, char **argv) {
         return VB_ERR_INPUT;
     }
     if (resume) {
-        int rc = run_resume(resume, sets, nsets, &o, print_scene);
+        int rc = run_resume(resume, sets, nsets, &o, print_scene, out_given);
         free(sets);
         return rc;
     }

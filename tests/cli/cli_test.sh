@@ -436,6 +436,23 @@ CFG
     grep -qF "results file r.h5: is a directory, not replaced; this run's output is kept in r.h5.tmp-$a" errA.txt || { echo "FAIL: message"; cat errA.txt; fail=1; }
     h5dump -a /results/status r.h5.tmp-$a | grep -q '"interrupted"' || { echo "FAIL: r.h5.tmp-$a does not hold the results"; fail=1; }
     ;;
+  resume_beside)
+    # --resume odir/s.h5 without -o: the continuation replaces odir/s.h5 (not ./s.h5), and the
+    # temporary files killed runs left in odir go
+    printf 'engine = "cg";\nrun = { duration = 20.0; sample_dt = 1.0; seed = 2; label = "s"; };\ncg = { N = 300; phi = 0.3; };\noutput = { checkpoint = true; };\n' > s.cfg
+    expect_status 0 "$vibro" run s.cfg --quiet -o odir
+    dead=999999; while kill -0 $dead 2> /dev/null; do dead=$((dead + 1)); done
+    echo stale > odir/s.h5.tmp-$dead
+    expect_status 0 "$vibro" run --resume odir/s.h5 --set run.duration=40 --quiet
+    [ -e s.h5 ] && { echo "FAIL: the continuation was written to ./s.h5"; fail=1; }
+    h5dump -a /results/t_end odir/s.h5 | grep -q '(0): 40$' || { echo "FAIL: odir/s.h5 is not the continuation (t_end 40)"; fail=1; }
+    [ -e odir/s.h5.tmp-$dead ] && { echo "FAIL: the stale temporary file in odir is left"; fail=1; }
+    # the periodic checkpoint file X.checkpoint.h5 continues into X, beside it
+    cp odir/s.h5 odir/s.h5.checkpoint.h5
+    expect_status 0 "$vibro" run --resume odir/s.h5.checkpoint.h5 --set run.duration=60 --quiet --force
+    h5dump -a /results/t_end odir/s.h5 | grep -q '(0): 60$' || { echo "FAIL: odir/s.h5 is not the continuation of the checkpoint file (t_end 60)"; fail=1; }
+    [ -e s.h5 ] && { echo "FAIL: the continuation was written to ./s.h5"; fail=1; }
+    ;;
   *) echo "unknown case $case_name"; exit 2 ;;
 esac
 exit $fail

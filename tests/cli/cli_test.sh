@@ -33,15 +33,6 @@ signal_when() { # signal_when SIG CONDITION CMD...: run CMD, send SIG once the s
   wait $pid 2> /dev/null
   st=$?
 }
-signal_after() { # signal_after SIG SECONDS CMD...: run CMD, send SIG after SECONDS; its status in st
-  local sig=$1 secs=$2; shift 2
-  "$@" > out.txt 2> err.txt &
-  local pid=$!
-  sleep "$secs"
-  kill -"$sig" $pid
-  wait $pid 2> /dev/null
-  st=$?
-}
 expect_no_files() { # nothing but our own files in the directory
   local extra
   extra=$(ls -A | grep -vE '^(out.txt|err.txt|.*\.cfg)$' || true)
@@ -125,11 +116,11 @@ CFG
     printf 'engine = "theory";\ntheory = { phi_min = 0.1; phi_max = 0.3; phi_step = 0.1; };\noutput = { hdf5 = "th.h5"; };\n' > th.cfg
     expect_status 0 "$vibro" run th.cfg --quiet
     [ -f th.h5 ] || { echo "FAIL: th.h5 not written"; fail=1; }
-    before=$(stat -c %Y.%s th.h5)
-    sleep 1
+    # the same inode and the same bytes: neither replaced nor rewritten (no clock involved)
+    before="$(stat -c %i th.h5) $(md5sum < th.h5)"
     expect_status 2 "$vibro" run th.cfg --quiet
     expect_err "th.h5: output exists; use --force to overwrite it"
-    [ "$(stat -c %Y.%s th.h5)" = "$before" ] || { echo "FAIL: th.h5 changed without --force"; fail=1; }
+    [ "$(stat -c %i th.h5) $(md5sum < th.h5)" = "$before" ] || { echo "FAIL: th.h5 changed without --force"; fail=1; }
     expect_status 0 "$vibro" run th.cfg --quiet --force
     ls | grep -q 'tmp-' && { echo "FAIL: temporary file left behind"; fail=1; }
     ;;
@@ -145,11 +136,12 @@ CFG
     cat > long.cfg <<'CFG'
 engine = "cg";
 run = { duration = 1e5; sample_dt = 1.0; label = "long"; };
-cg = { N = 3000; phi = 0.3; T0 = 0.05; };
+cg = { N = 1000; phi = 0.3; T0 = 0.05; };
 output = { mp4 = "long.mp4"; frame_dt = 0.5; fps = 25.0; };
 render = { width = 320; height = 240; };
 CFG
-    signal_after INT 3 "$vibro" run long.cfg
+    # SIGINT once the movie is being written (frame 0 is pushed before the engine first advances)
+    signal_when INT '[ -e long.mp4.part ]' "$vibro" run long.cfg
     [ $st -eq 130 ] || { echo "FAIL: exit status $st after SIGINT, expected 130"; cat err.txt; fail=1; }
     expect_err "interrupted; saving what was produced"
     [ -f long.mp4 ] || { echo "FAIL: long.mp4 missing after SIGINT"; fail=1; }
@@ -220,19 +212,32 @@ CFG
     ;;
   resume)
     # Ctrl-C, then --resume: the resumed run's file holds the same time series, results and
-    # final state, bit for bit (h5diff without tolerance), as a run that was never stopped
+    # final state, bit for bit (h5diff without tolerance), as a run that was never stopped.
+    # The signals follow the runs' progress: each is sent once the run has written a periodic
+    # checkpoint file (run.checkpoint_every), in a run far longer than it will last; the resumed
+    # and the straight runs then end at one duration D past both checkpoints (the engine's
+    # trajectory does not depend on where a run is stopped or how it is chunked)
     cat > long.cfg <<'CFG'
 engine = "cg";
-run = { duration = 3000.0; sample_dt = 1.0; seed = 5; label = "long"; };
-cg = { N = 20000; phi = 0.3; alpha = 0.95; delta = 0.025; gamma = 0.01; tau_s = 3.7; T0 = 0.02; };
+run = { duration = 1e5; sample_dt = 1.0; seed = 5; label = "long"; checkpoint_every = 0.05; };
+cg = { N = 2000; phi = 0.3; alpha = 0.95; delta = 0.025; gamma = 0.01; tau_s = 3.7; T0 = 0.02; };
 CFG
-    signal_after INT 2 "$vibro" run long.cfg --quiet -o stopped
-    [ $st -eq 130 ] || { echo "FAIL: exit status $st after SIGINT, expected 130 (the run ended before the signal?)"; cat err.txt; fail=1; }
+    ck_t() { h5dump -m '%.17g' -a /checkpoint/t "$1" | sed -n 's/.*(0): \([0-9.e+]*\).*/\1/p'; }
+    signal_when INT '[ -e stopped/long.h5.checkpoint.h5 ]' "$vibro" run long.cfg --quiet -o stopped
+    [ $st -eq 130 ] || { echo "FAIL: exit status $st after SIGINT, expected 130"; cat err.txt; fail=1; }
     h5dump -a /checkpoint/at stopped/long.h5 | grep -q '"interruption"' || { echo "FAIL: no /checkpoint after SIGINT"; fail=1; }
-    expect_status 0 "$vibro" run --resume stopped/long.h5 -o stopped --quiet --json
+    t1=$(ck_t stopped/long.h5)
+    # killed outright (SIGKILL: no handler runs): the periodic checkpoint file resumes it, and
+    # the run that ends removes it
+    signal_when KILL '[ -e killed/long.h5.checkpoint.h5 ]' "$vibro" run long.cfg --quiet -o killed
+    [ -f killed/long.h5.checkpoint.h5 ] || { echo "FAIL: no periodic checkpoint file"; ls killed; fail=1; }
+    t2=$(ck_t killed/long.h5.checkpoint.h5)
+    D=$(awk -v a="$t1" -v b="$t2" 'BEGIN { m = a > b ? a : b; printf "%d", m + 100 }')
+    [ -n "$t1" ] && [ -n "$t2" ] || { echo "FAIL: checkpoint times '$t1' '$t2'"; fail=1; }
+    expect_status 0 "$vibro" run --resume stopped/long.h5 -o stopped --quiet --json --set run.duration=$D
     expect_out '"resumed_from":"stopped/long.h5"'
     expect_out '"status":"ok"'
-    expect_status 0 "$vibro" run long.cfg --quiet -o straight
+    expect_status 0 "$vibro" run long.cfg --quiet -o straight --set run.duration=$D
     for obj in /timeseries/t /timeseries/T /timeseries/sync_fraction /timeseries/collisions /state/x /state/vy /state/since; do
       h5diff stopped/long.h5 straight/long.h5 $obj $obj > /dev/null || { echo "FAIL: $obj differs between the resumed and the straight run"; fail=1; }
     done
@@ -240,11 +245,7 @@ CFG
       x=$(h5dump -m '%.17g' -a /results/$a stopped/long.h5 | grep -A1 'DATA' | tail -1); y=$(h5dump -m '%.17g' -a /results/$a straight/long.h5 | grep -A1 'DATA' | tail -1)
       [ -n "$x" ] && [ "$x" = "$y" ] || { echo "FAIL: /results/$a: resumed '$x', straight '$y'"; fail=1; }
     done
-    # killed outright (SIGKILL: no handler runs): the periodic checkpoint file resumes it, and
-    # the run that ends removes it
-    signal_after KILL 3 "$vibro" run long.cfg --quiet -o killed --set run.checkpoint_every=1
-    [ -f killed/long.h5.checkpoint.h5 ] || { echo "FAIL: no periodic checkpoint file after 3 s"; ls killed; fail=1; }
-    expect_status 0 "$vibro" run --resume killed/long.h5.checkpoint.h5 -o killed --quiet
+    expect_status 0 "$vibro" run --resume killed/long.h5.checkpoint.h5 -o killed --quiet --set run.duration=$D
     [ -f killed/long.h5.checkpoint.h5 ] && { echo "FAIL: the checkpoint file is left after the run ended"; fail=1; }
     ls killed | grep -q 'tmp-' && { echo "FAIL: the killed run's temporary file is left after the resumed run"; ls killed; fail=1; }
     for obj in /timeseries/T /timeseries/collisions /state/x; do

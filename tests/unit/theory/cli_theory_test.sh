@@ -97,8 +97,8 @@ sweep_interrupt)
   printf 'engine = "theory";\ntheory = { phi_min = 0.01; phi_max = 0.85; tau_s = 10.0; };\n' > slow.cfg
   "$vibro" sweep slow.cfg --vary theory.phi_step=0.01,0.000002,0.000003 -j 1 -o sw.h5 >out.txt 2>err.txt &
   pid=$!
-  for _ in $(seq 100); do grep -q "1/3" err.txt 2>/dev/null && break; sleep 0.1; done
-  sleep 0.5
+  # the signal once the first point is reported done (the sweep's own progress, not a delay)
+  while kill -0 $pid 2>/dev/null && ! grep -q "1/3" err.txt 2>/dev/null; do sleep 0.02; done
   kill -INT $pid
   wait $pid
   st=$?

@@ -332,6 +332,8 @@ engine = "cg";
 run = { label = "swc"; duration = 1e6; sample_dt = 1.0; };
 cg = { N = 400; phi = 0.3; };
 CFG
+    # (a sanitizer build would catch the SIGSEGV and exit or abort instead of dying of it)
+    export ASAN_OPTIONS="${ASAN_OPTIONS:+$ASAN_OPTIONS:}handle_segv=0"
     "$vibro" sweep sw.cfg --vary cg.phi=0.3 -o sw.h5 > out.txt 2> err.txt &
     spid=$!
     child=""

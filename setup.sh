@@ -15,7 +15,7 @@ mode=${1:-demo}
 [ $# -gt 0 ] && shift
 
 packages=(build-essential cmake pkg-config clang libclang-rt-14-dev libomp-14-dev
-          libgsl-dev libconfig-dev libcjson-dev libhdf5-dev hdf5-tools
+          libgsl-dev libconfig-dev libcjson-dev zlib1g-dev libhdf5-dev hdf5-tools
           libosmesa6-dev libpng-dev libavcodec-dev libavformat-dev libavutil-dev libswscale-dev
           libfreetype-dev fonts-dejavu-core ffmpeg python3 python3-matplotlib python3-h5py python3-numpy
           libopenmpi-dev openmpi-bin)

@@ -15,6 +15,7 @@ endmacro()
 vibro_require_pkg(GSL gsl libgsl-dev)
 vibro_require_pkg(LIBCONFIG libconfig libconfig-dev)
 vibro_require_pkg(CJSON libcjson libcjson-dev)
+vibro_require_pkg(ZLIB zlib zlib1g-dev)
 
 set(HDF5_PREFER_PARALLEL OFF)
 find_package(HDF5 COMPONENTS C QUIET)

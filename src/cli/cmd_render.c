@@ -9,6 +9,7 @@
 #include <string.h>
 
 #include "cli.h"
+#include "vibro/h5read.h"
 #include "sink.h"
 
 static const char *render_usage =
@@ -30,73 +31,6 @@ static const char *render_usage =
     "Example: vibro render run.h5 --set output.mp4=side.mp4 --set render.view=side\n"
     "Exit status: 0 success, 1 runtime failure, 2 bad option or file, 130 interrupted (the movie\n"
     "holds the frames drawn so far).\n";
-
-/* A trajectory element: its value dataset, dims and rank. */
-typedef struct element {
-    hid_t ds;
-    int rank;
-    hsize_t dims[3];
-} element;
-
-static int open_element(hid_t file, const char *path, element *e) {
-    memset(e, 0, sizeof *e);
-    e->ds = -1;
-    if (H5Lexists(file, path, H5P_DEFAULT) <= 0) return -1;
-    char full[256];
-    snprintf(full, sizeof full, "%s/value", path);
-    if (H5Lexists(file, full, H5P_DEFAULT) <= 0) return -1;
-    e->ds = H5Dopen2(file, full, H5P_DEFAULT);
-    if (e->ds < 0) return -1;
-    hid_t s = H5Dget_space(e->ds);
-    e->rank = H5Sget_simple_extent_ndims(s);
-    if (e->rank < 1 || e->rank > 3) {
-        H5Sclose(s);
-        H5Dclose(e->ds);
-        e->ds = -1;
-        return -1;
-    }
-    H5Sget_simple_extent_dims(s, e->dims, NULL);
-    H5Sclose(s);
-    return 0;
-}
-
-/* Read frame k of an element into buf (product of the inner dims doubles). */
-static int read_frame(const element *e, hsize_t k, double *buf) {
-    hsize_t start[3] = {k, 0, 0}, count[3] = {1, 1, 1};
-    hsize_t per = 1;
-    for (int i = 1; i < e->rank; i++) {
-        count[i] = e->dims[i];
-        per *= e->dims[i];
-    }
-    hid_t fs = H5Dget_space(e->ds);
-    H5Sselect_hyperslab(fs, H5S_SELECT_SET, start, NULL, count, NULL);
-    hid_t ms = H5Screate_simple(1, &per, NULL);
-    herr_t r = H5Dread(e->ds, H5T_NATIVE_DOUBLE, ms, fs, H5P_DEFAULT, buf);
-    H5Sclose(ms);
-    H5Sclose(fs);
-    return r < 0 ? -1 : 0;
-}
-
-static int read_scalar_1d(hid_t file, const char *path, hsize_t k, double *v) {
-    element e;
-    if (open_element(file, path, &e) != 0) return -1;
-    int r = (e.rank == 1 && k < e.dims[0]) ? read_frame(&e, k, v) : -1;
-    H5Dclose(e.ds);
-    return r;
-}
-
-static int read_times(hid_t file, hsize_t n, double *t) {
-    if (H5Lexists(file, "/particles/all/position/time", H5P_DEFAULT) <= 0) return -1;
-    hid_t d = H5Dopen2(file, "/particles/all/position/time", H5P_DEFAULT);
-    if (d < 0) return -1;
-    hid_t s = H5Dget_space(d);
-    hsize_t dims[1] = {0};
-    H5Sget_simple_extent_dims(s, dims, NULL);
-    H5Sclose(s);
-    herr_t r = dims[0] == n ? H5Dread(d, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, t) : -1;
-    H5Dclose(d);
-    return r < 0 ? -1 : 0;
-}
 
 int vb_cmd_render(int argc, char **argv) {
     const char *out_dir = ".";
@@ -138,25 +72,33 @@ int vb_cmd_render(int argc, char **argv) {
         return VB_ERR_INPUT;
     }
     int rc = VB_OK;
-    char *text = H5Lexists(file, "/scene", H5P_DEFAULT) > 0 ? vb_h5_read_string(file, "/scene/text") : NULL;
-    element pos, vel, since, phase;
-    int have_pos = open_element(file, "/particles/all/position", &pos) == 0;
-    int have_vel = open_element(file, "/particles/all/velocity", &vel) == 0;
-    int have_since = open_element(file, "/particles/all/time_since_collision", &since) == 0;
-    int have_phase = open_element(file, "/particles/all/phase", &phase) == 0;
+    /* everything in the file is checked before use: it may come from anywhere */
+    char *text = NULL;
+    vb_traj traj;
+    vb_err rerr;
+    vb_err_clear(&rerr);
+    int tr = vb_h5r_string(file, "/scene/text", &text, &rerr);
+    int have_traj = 0;
     vb_scene sc;
-    if (!text) {
-        fprintf(stderr, "vibro render: %s: no /scene/text (not a vibro results file)\n", path);
+    if (tr != 0) {
+        if (tr > 0) fprintf(stderr, "vibro render: %s: no /scene/text (not a vibro results file)\n", path);
+        else fprintf(stderr, "vibro render: %s: %s\n", path, rerr.msg);
         rc = VB_ERR_INPUT;
-    } else if (!have_pos || !have_vel || pos.rank != 3 || vel.rank != 3 || pos.dims[0] != vel.dims[0] ||
-               pos.dims[1] != vel.dims[1]) {
-        fprintf(stderr, "vibro render: %s: no H5MD trajectory in /particles/all (run with output.trajectory = true)\n",
-                path);
-        rc = VB_ERR_INPUT;
+    } else if ((rc = vb_traj_open(file, &traj, &rerr)) != VB_OK) {
+        fprintf(stderr, "vibro render: %s: %s\n", path, rerr.msg);
     } else {
+        have_traj = 1;
         if (vb_scene_load_string(&sc, text, path, &errs) == 0)
             for (int i = 0; i < nsets; i++) vb_scene_set(&sc, sets[i], &errs);
         if (errs.n == 0) vb_scene_validate(&sc, &errs);
+        /* the trajectory must be the one the scene describes (the scene sets the colours) */
+        long want_n = sc.engine == VB_ENGINE_CG ? sc.cg.N : sc.engine == VB_ENGINE_DEM ? sc.dem.N : -1;
+        size_t want_dim = sc.engine == VB_ENGINE_CG ? 2 : 3;
+        if (errs.n == 0 && (want_n < 0 || (size_t)want_n != traj.n || want_dim != traj.dim))
+            snprintf(errs.msg[errs.n++], sizeof errs.msg[0],
+                     "/particles/all/position/value holds %zu grains in %zu dimensions; the scene in /scene/text is "
+                     "engine = \"%s\" with N = %ld (expected %zu dimensions): the file's parts do not belong together",
+                     traj.n, traj.dim, vb_engine_name(sc.engine), want_n, want_dim);
         if (errs.n == 0 && !sc.output.mp4[0] && !sc.output.png[0])
             snprintf(errs.msg[errs.n++], sizeof errs.msg[0],
                      "output.mp4 and output.png are empty: set at least one, e.g. --set output.mp4=movie.mp4");
@@ -169,29 +111,20 @@ int vb_cmd_render(int argc, char **argv) {
     if (rc != VB_OK) goto done;
 
     {
-        const hsize_t nframes = pos.dims[0], n = pos.dims[1], dim = pos.dims[2];
-        double edges[3] = {0, 0, 0};
-        if (H5Lexists(file, "/particles/all/box", H5P_DEFAULT) > 0 &&
-            H5Lexists(file, "/particles/all/box/edges", H5P_DEFAULT) > 0) {
-            hid_t d = H5Dopen2(file, "/particles/all/box/edges", H5P_DEFAULT);
-            hid_t s = H5Dget_space(d);
-            hsize_t ne = 0;
-            H5Sget_simple_extent_dims(s, &ne, NULL);
-            H5Sclose(s);
-            if (ne == dim) H5Dread(d, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, edges);
-            H5Dclose(d);
-        }
-        double *times = calloc(nframes ? nframes : 1, sizeof *times);
-        double *buf = malloc((size_t)(n * dim + 1) * sizeof *buf);
-        vb_frame *f = vb_frame_create((size_t)n);
+        const size_t nframes = traj.frames, n = traj.n;
+        vb_frame *f = vb_frame_create(n);
         vb_err err;
         vb_err_clear(&err);
-        if (!times || !buf || !f) {
-            fprintf(stderr, "vibro render: out of memory for %llu grains\n", (unsigned long long)n);
+        if (!f) {
+            fprintf(stderr, "vibro render: out of memory for %zu grains\n", n);
             rc = VB_ERR_RUNTIME;
-        } else if (!(edges[0] > 0 && edges[1] > 0) || read_times(file, nframes, times) != 0) {
-            fprintf(stderr, "vibro render: %s: trajectory box or times missing or malformed\n", path);
-            rc = VB_ERR_INPUT;
+        }
+        /* every frame is checked before the outputs are created: a bad file leaves nothing behind */
+        for (size_t k = 0; rc == VB_OK && k < nframes; k++) {
+            if (vb_traj_read_frame(&traj, k, f, &err) != VB_OK) {
+                fprintf(stderr, "vibro render: %s: %s\n", path, err.msg);
+                rc = err.code;
+            }
         }
         vb_sink *sink = NULL;
         if (rc == VB_OK) {
@@ -203,44 +136,26 @@ int vb_cmd_render(int argc, char **argv) {
         }
         if (rc == VB_OK) {
             vb_install_signal_handlers();
-            f->kind = dim == 3 ? VB_FRAME_DEM : VB_FRAME_CG;
-            f->n = (size_t)n;
-            f->lx = edges[0];
-            f->ly = edges[1];
-            f->h = dim == 3 ? edges[2] : 0.0;
             f->sigma = 1.0;
-            f->phi = M_PI * (double)n / (4.0 * f->lx * f->ly); /* 2D packing fraction, sigma = 1 */
+            f->phi = M_PI * (double)n / (4.0 * traj.edges[0] * traj.edges[1]); /* 2D packing fraction, sigma = 1 */
             f->tau_s = sc.engine == VB_ENGINE_CG ? sc.cg.tau_s : 0.0;
-            f->has_since = have_since && since.rank == 2 && since.dims[1] == n;
-            f->has_phase = have_phase && phase.rank == 2 && phase.dims[1] == n;
             snprintf(f->label, sizeof f->label, "%s", sc.run.label);
             vb_progress prog;
             vb_progress_begin(&prog, "render", (double)nframes, quiet);
             double t0 = vb_wall_time();
-            hsize_t k = 0;
+            size_t k = 0;
             for (; k < nframes && rc == VB_OK; k++) {
                 if (vb_cancel_requested()) {
                     rc = VB_ERR_CANCEL;
                     break;
                 }
-                double *pc[3] = {f->x, f->y, f->z}, *vc[3] = {f->vx, f->vy, f->vz};
-                if (read_frame(&pos, k, buf) != 0) rc = VB_ERR_RUNTIME;
-                for (hsize_t i = 0; rc == VB_OK && i < n; i++)
-                    for (hsize_t d = 0; d < dim; d++) pc[d][i] = buf[i * dim + d];
-                if (rc == VB_OK && read_frame(&vel, k, buf) != 0) rc = VB_ERR_RUNTIME;
-                for (hsize_t i = 0; rc == VB_OK && i < n; i++)
-                    for (hsize_t d = 0; d < dim; d++) vc[d][i] = buf[i * dim + d];
-                if (rc == VB_OK && f->has_since && read_frame(&since, k, f->since) != 0) rc = VB_ERR_RUNTIME;
-                if (rc == VB_OK && f->has_phase && read_frame(&phase, k, f->phase) != 0) rc = VB_ERR_RUNTIME;
-                if (rc != VB_OK) {
-                    fprintf(stderr, "vibro render: %s: cannot read frame %llu\n", path, (unsigned long long)k);
+                if (vb_traj_read_frame(&traj, k, f, &err) != VB_OK) {
+                    fprintf(stderr, "vibro render: %s: %s\n", path, err.msg);
+                    rc = err.code;
                     break;
                 }
-                f->t = times[k];
-                if (f->kind == VB_FRAME_DEM && read_scalar_1d(file, "/observables/z_floor", k, &f->z_floor) != 0)
-                    f->z_floor = 0.0;
                 double sum = 0.0;
-                for (hsize_t i = 0; i < n; i++) sum += f->vx[i] * f->vx[i] + f->vy[i] * f->vy[i];
+                for (size_t i = 0; i < n; i++) sum += f->vx[i] * f->vx[i] + f->vy[i] * f->vy[i];
                 f->T = n ? 0.5 * sum / (double)n : 0.0; /* T = (m/2)<vx^2 + vy^2>, m = 1 (paper eq. 1) */
                 if (vb_sink_push(sink, f, &err) != VB_OK) {
                     fprintf(stderr, "vibro render: %s\n", err.msg);
@@ -269,14 +184,9 @@ int vb_cmd_render(int argc, char **argv) {
             }
         }
         vb_frame_destroy(f);
-        free(buf);
-        free(times);
     }
 done:
-    if (have_pos) H5Dclose(pos.ds);
-    if (have_vel) H5Dclose(vel.ds);
-    if (have_since) H5Dclose(since.ds);
-    if (have_phase) H5Dclose(phase.ds);
+    if (have_traj) vb_traj_close(&traj);
     H5Fclose(file);
     free(sets);
     return rc;

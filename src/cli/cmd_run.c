@@ -11,6 +11,7 @@
 #include <unistd.h>
 
 #include "runner.h"
+#include "vibro/h5read.h"
 
 static const char *run_usage =
     "usage: vibro run SCENE [--set KEY=VALUE]... [-o DIR] [--json] [--force] [--quiet] [--print-scene]\n"
@@ -293,29 +294,15 @@ static int run_resume(const char *path, const char **sets, int nsets, vb_run_opt
         fprintf(stderr, "vibro run: --resume %s: cannot open as HDF5\n", path);
         return VB_ERR_INPUT;
     }
-    char *text = vb_h5_read_string(file, "/scene/text");
-    vb_bytes eng = {0}, rec = {0};
-    double t_ck = 0;
-    int have_ck = H5Lexists(file, "/checkpoint", H5P_DEFAULT) > 0 &&
-                  vb_h5_read_bytes(file, "/checkpoint/engine", &eng) == 0 &&
-                  vb_h5_read_bytes(file, "/checkpoint/record", &rec) == 0;
-    if (have_ck && H5Aexists_by_name(file, "/checkpoint", "t", H5P_DEFAULT) > 0) {
-        hid_t a = H5Aopen_by_name(file, "/checkpoint", "t", H5P_DEFAULT, H5P_DEFAULT);
-        if (a < 0 || H5Aread(a, H5T_NATIVE_DOUBLE, &t_ck) < 0) have_ck = 0;
-        if (a >= 0) H5Aclose(a);
-    }
+    /* the scene, the snapshot, the record, t and at, verified against their checksum */
+    vb_checkpoint ck;
+    vb_err rerr;
+    vb_err_clear(&rerr);
+    int rc = vb_ck_read(file, &ck, &rerr);
     H5Fclose(file);
-    int rc = VB_OK;
-    if (!text) {
-        fprintf(stderr, "vibro run: --resume %s: no /scene/text (not a vibro results file)\n", path);
-        rc = VB_ERR_INPUT;
-    } else if (!have_ck) {
-        fprintf(stderr,
-                "vibro run: --resume %s: no /checkpoint in it (a run writes one when it is interrupted, or at its end "
-                "with output.checkpoint = true)\n",
-                path);
-        rc = VB_ERR_INPUT;
-    }
+    if (rc != VB_OK) fprintf(stderr, "vibro run: --resume %s: %s\n", path, rerr.msg);
+    char *text = ck.text;
+    double t_ck = ck.t;
     vb_scene sc;
     vb_scene_defaults(&sc, VB_ENGINE_CG);
     vb_scene_errors *errs = calloc(1, sizeof *errs);
@@ -354,7 +341,18 @@ static int run_resume(const char *path, const char **sets, int nsets, vb_run_opt
         }
     }
     free(errs);
-    free(text);
+    /* the snapshot must be the one the scene describes, checked before any output exists */
+    if (rc == VB_OK) {
+        const vb_runner_ops *ops = vb_runner_for(sc.engine);
+        if (!ops) {
+            fprintf(stderr, "vibro run: --resume %s: engine \"%s\" (in /scene/text) has no checkpoints in this build\n", path,
+                    vb_engine_name(sc.engine));
+            rc = VB_ERR_INPUT;
+        } else if (ops->check(&sc, &ck.eng, &rerr) != VB_OK) {
+            fprintf(stderr, "vibro run: --resume %s: %s\n", path, rerr.msg);
+            rc = VB_ERR_INPUT;
+        }
+    }
     if (rc == VB_OK && print_scene) vb_scene_write(&sc, stdout);
     if (rc == VB_OK && !print_scene) {
         /* the continuation goes where the run's results are (unless -o says otherwise) and
@@ -368,14 +366,13 @@ static int run_resume(const char *path, const char **sets, int nsets, vb_run_opt
             if (realpath(path, a) && realpath(out, b) && !strcmp(a, b)) o->force = 1;
             remove_stale_tmp(out);
         }
-        o->resume_eng = &eng;
-        o->resume_rec = &rec;
+        o->resume_eng = &ck.eng;
+        o->resume_rec = &ck.rec;
         o->resume_from = path;
         vb_install_signal_handlers();
         rc = vb_run_scene(&sc, o, NULL);
     }
-    vb_bytes_free(&eng);
-    vb_bytes_free(&rec);
+    vb_ck_free(&ck);
     return rc;
 }
 

@@ -6,6 +6,7 @@
 #include <string.h>
 
 #include "runner.h"
+#include "vibro/h5read.h"
 #ifdef VIBRO_HAVE_SINK
 #include "sink.h"
 #endif
@@ -49,6 +50,19 @@ static int emit(lane *l, vb_err *err) {
     return VB_OK;
 }
 
+/* /checkpoint/crc32: the CRC-32 over everything --resume trusts, the scene as this file holds it
+ * included (vb_ck_read verifies it before anything is used). */
+static int write_checksum(vb_h5 *h, const vb_bytes *eng, const vb_bytes *rec, double t, const char *at) {
+    char *text = vb_h5_read_string(vb_h5_file(h), "/scene/text");
+    if (!text) return -1;
+    uint32_t crc = vb_ck_crc32(eng, rec, text, t, at);
+    free(text);
+    int fail = vb_h5_attr_long(h, "/checkpoint", "crc32", (long)crc);
+    fail |= vb_h5_attr_string(h, "/checkpoint", "checksum",
+                              "crc32 (zlib) over /scene/text, /checkpoint/engine, /checkpoint/record, t and at");
+    return fail;
+}
+
 /* /checkpoint: the engine's snapshot and the runner's record, from which `vibro run --resume`
  * goes on as the run would have (see cmd_run.c). */
 static int write_checkpoint(lane *l, const char *at, vb_err *err) {
@@ -61,6 +75,7 @@ static int write_checkpoint(lane *l, const char *at, vb_err *err) {
         fail |= vb_h5_attr_double(l->h5, "/checkpoint", "t", t, "engine time");
         fail |= vb_h5_attr_string(l->h5, "/checkpoint", "at", at);
         fail |= vb_h5_attr_string(l->h5, "/checkpoint", "vibro_version", VB_VERSION_STRING);
+        fail |= write_checksum(l->h5, &eng, &rec, t, at);
         if (fail) rc = vb_err_set(err, VB_ERR_RUNTIME, "%s: cannot write /checkpoint to the HDF5 file", l->sc->run.label);
     }
     vb_bytes_free(&eng);

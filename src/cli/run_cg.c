@@ -324,7 +324,45 @@ static int cg_resume(const vb_scene *sc, vb_bytes *eng, vb_bytes *rec, void **st
     return VB_OK;
 }
 
-const vb_runner_ops vb_runner_cg = {"cg",      cg_open,  cg_advance, cg_frame, cg_rate,
-                                    cg_finish, cg_close, cg_save,    cg_resume};
+/* The snapshot's own parameters against the scene's: a scene edited after the checkpoint (or a
+ * snapshot from another run) would resume physics that /scene no longer describes. */
+static int cg_check(const vb_scene *sc, const vb_bytes *eng, vb_err *err) {
+    vb_cg_params s, want = params_of(sc);
+    if (vb_cg_snapshot_params(eng, &s, err) != VB_OK)
+        return vb_err_set(err, VB_ERR_INPUT,
+                          "/checkpoint/engine is not a cg snapshot of this build of vibro %s, but the scene in /scene/text "
+                          "has engine = \"cg\"",
+                          VB_VERSION_STRING);
+    static const char *tail = "the scene in /scene/text does not describe the snapshot (edited after the checkpoint?)";
+    if (s.N != want.N)
+        return vb_err_set(err, VB_ERR_INPUT, "/checkpoint/engine holds N = %ld disks, /scene/text has cg.N = %ld: %s", s.N,
+                          want.N, tail);
+    if (s.phi != want.phi)
+        return vb_err_set(err, VB_ERR_INPUT,
+                          "/checkpoint/engine holds a box of side %.17g sigma (cg.phi = %.17g), /scene/text gives %.17g "
+                          "sigma (cg.phi = %.17g): %s",
+                          sqrt(M_PI * (double)s.N / (4.0 * s.phi)), s.phi, sqrt(M_PI * (double)want.N / (4.0 * want.phi)),
+                          want.phi, tail);
+    const struct {
+        const char *key;
+        double a, b;
+    } d[] = {{"cg.alpha", s.alpha, want.alpha}, {"cg.delta", s.delta, want.delta},          {"cg.gamma", s.gamma, want.gamma},
+             {"cg.tau_s", s.tau_s, want.tau_s}, {"cg.T0", s.T0, want.T0},                   {"cg.last_coll", s.last_coll, want.last_coll},
+             {"cg.tc", s.tc, want.tc},          {"(melt collisions per disk)", s.melt, want.melt}};
+    for (size_t k = 0; k < sizeof d / sizeof d[0]; k++)
+        if (!(d[k].a == d[k].b))
+            return vb_err_set(err, VB_ERR_INPUT, "/checkpoint/engine was made with %s = %.17g, /scene/text has %.17g: %s",
+                              d[k].key, d[k].a, d[k].b, tail);
+    if (s.seed != want.seed)
+        return vb_err_set(err, VB_ERR_INPUT, "/checkpoint/engine was made with run.seed = %lu, /scene/text has %lu: %s",
+                          s.seed, want.seed, tail);
+    if (s.neighbour != want.neighbour || s.fast_forward != want.fast_forward)
+        return vb_err_set(err, VB_ERR_INPUT, "/checkpoint/engine was made with another %s: %s",
+                          s.neighbour != want.neighbour ? "cg.neighbour" : "fast-forward setting", tail);
+    return VB_OK;
+}
+
+const vb_runner_ops vb_runner_cg = {"cg",      cg_open,  cg_advance, cg_frame,  cg_rate,
+                                    cg_finish, cg_close, cg_save,    cg_resume, cg_check};
 
 int vb_run_cg(const vb_scene *sc, vb_run_ctx *ctx) { return vb_drive(sc, ctx); }

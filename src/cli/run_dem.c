@@ -269,7 +269,64 @@ static void dem_close(void *state) {
     free(r);
 }
 
-const vb_runner_ops vb_runner_dem = {"dem",       dem_open,  dem_advance, dem_frame, dem_rate,
-                                     dem_finish,  dem_close, dem_save,    dem_resume};
+/* The snapshot's own parameters against the scene's (all but the thread count, which a resumed
+ * run may change): see cg_check. */
+static int dem_check(const vb_scene *sc, const vb_bytes *eng, vb_err *err) {
+    vb_dem_params s, want = params_of(sc);
+    if (vb_dem_snapshot_params(eng, &s, err) != VB_OK)
+        return vb_err_set(err, VB_ERR_INPUT,
+                          "/checkpoint/engine is not a DEM snapshot of vibro %s, but the scene in /scene/text has engine = "
+                          "\"dem\"",
+                          VB_VERSION_STRING);
+    static const char *tail = "the scene in /scene/text does not describe the snapshot (edited after the checkpoint?)";
+    if (s.N != want.N)
+        return vb_err_set(err, VB_ERR_INPUT, "/checkpoint/engine holds N = %ld grains, /scene/text has dem.N = %ld: %s", s.N,
+                          want.N, tail);
+    if (s.phi != want.phi)
+        return vb_err_set(err, VB_ERR_INPUT,
+                          "/checkpoint/engine holds a box of side %.17g sigma (dem.phi = %.17g), /scene/text gives %.17g "
+                          "sigma (dem.phi = %.17g): %s",
+                          sqrt(M_PI * (double)s.N / (4.0 * s.phi)), s.phi, sqrt(M_PI * (double)want.N / (4.0 * want.phi)),
+                          want.phi, tail);
+    if (s.h != want.h)
+        return vb_err_set(err, VB_ERR_INPUT, "/checkpoint/engine holds a plate gap of %.17g sigma, /scene/text has dem.h = %.17g: %s",
+                          s.h, want.h, tail);
+    const struct {
+        const char *key;
+        double a, b;
+    } d[] = {{"dem.A", s.A, want.A},
+             {"dem.f", s.f, want.f},
+             {"dem.sigma", s.sigma, want.sigma},
+             {"dem.m", s.m, want.m},
+             {"dem.E", s.E, want.E},
+             {"dem.nu", s.nu, want.nu},
+             {"dem.e_gg", s.e_gg, want.e_gg},
+             {"dem.e_gw", s.e_gw, want.e_gw},
+             {"dem.mu_gg", s.mu_gg, want.mu_gg},
+             {"dem.mu_gw", s.mu_gw, want.mu_gw},
+             {"dem.g", s.g, want.g},
+             {"dem.dt_per_tc", s.dt_per_tc, want.dt_per_tc},
+             {"(time step)", s.dt, want.dt},
+             {"(contact-time speed)", s.v_tc, want.v_tc},
+             {"dem.v0", s.v0, want.v0},
+             {"dem.skin", s.skin, want.skin},
+             {"dem.max_overlap", s.max_overlap, want.max_overlap},
+             {"dem.T_absorb", s.T_absorb, want.T_absorb}};
+    for (size_t k = 0; k < sizeof d / sizeof d[0]; k++)
+        if (!(d[k].a == d[k].b))
+            return vb_err_set(err, VB_ERR_INPUT, "/checkpoint/engine was made with %s = %.17g, /scene/text has %.17g: %s",
+                              d[k].key, d[k].a, d[k].b, tail);
+    if (s.seed != want.seed)
+        return vb_err_set(err, VB_ERR_INPUT, "/checkpoint/engine was made with run.seed = %ld, /scene/text has %ld: %s",
+                          s.seed, want.seed, tail);
+    if (s.phase != want.phase || s.sort != want.sort)
+        return vb_err_set(err, VB_ERR_INPUT, "/checkpoint/engine was made with dem.%s = %d, /scene/text has %d: %s",
+                          s.phase != want.phase ? "phase" : "sort", s.phase != want.phase ? s.phase : s.sort,
+                          s.phase != want.phase ? want.phase : want.sort, tail);
+    return VB_OK;
+}
+
+const vb_runner_ops vb_runner_dem = {"dem",      dem_open,  dem_advance, dem_frame,  dem_rate,
+                                     dem_finish, dem_close, dem_save,    dem_resume, dem_check};
 
 int vb_run_dem(const vb_scene *sc, vb_run_ctx *ctx) { return vb_drive(sc, ctx); }

@@ -31,6 +31,9 @@ typedef struct vb_runner_ops {
     /* Like open, from a checkpoint of a run of the same scene (eng, rec as save wrote them);
      * *t gets the time the run continues from. */
     int (*resume)(const vb_scene *sc, vb_bytes *eng, vb_bytes *rec, void **state, double *t, vb_err *err);
+    /* Before anything is created for a resume: does the snapshot eng belong to the scene sc (its
+     * engine, N, box and every parameter that shapes the dynamics)? VB_OK or VB_ERR_INPUT. */
+    int (*check)(const vb_scene *sc, const vb_bytes *eng, vb_err *err);
 } vb_runner_ops;
 
 extern const vb_runner_ops vb_runner_cg;

@@ -566,6 +566,60 @@ int vb_cg_snapshot(const vb_cg *w, vb_bytes *b, vb_err *err) {
     return b->fail ? vb_err_set(err, VB_ERR_RUNTIME, "cg snapshot: out of memory") : VB_OK;
 }
 
+/* The indices a restored state holds are in range (disks, cells, cell slots, partners, calendar
+ * nodes and lists), so that a snapshot that passed its checksum but was made up cannot send the
+ * engine outside its arrays. */
+static int cg_indices_ok(const vb_cg *w) {
+    const int32_t n = (int32_t)w->n, nc = w->nc;
+    if (w->q_free < -1 || w->q_free >= w->q_cap || w->q_ovfh < -1 || w->q_ovfh >= w->q_cap) return 0;
+    if (w->nslot == 0 || (w->nslot & (w->nslot - 1)) || w->mask != w->nslot - 1) return 0;
+    for (int32_t i = 0; i < n; i++) {
+        const cg_disk *d = &w->d[i];
+        const cg_event *e = &w->e[i];
+        if (d->id < 0 || d->id >= n || d->cx < 0 || d->cx >= nc || d->cy < 0 || d->cy >= nc || d->cslot < 0 ||
+            d->cslot >= w->ccap)
+            return 0;
+        if (e->partner < -1 || e->partner >= (n > 4 ? n : 4) || e->cpartner < -1 || e->cpartner >= n || e->qnode < -1 ||
+            e->qnode >= w->q_cap || e->qslot < -2 || e->qslot >= (int32_t)w->nslot)
+            return 0;
+    }
+    const size_t ncell = (size_t)nc * (size_t)nc;
+    for (size_t c = 0; c < ncell; c++) {
+        if (w->cn[c] < 0 || w->cn[c] > w->ccap) return 0;
+        for (int32_t k = 0; k < w->cn[c]; k++) {
+            int32_t j = w->ce[c * (size_t)w->ccap + (size_t)k];
+            if (j < 0 || j >= n) return 0;
+        }
+    }
+    /* calendar: every link in range, the lists (buckets and overflow) end within q_cap steps in
+     * all (no cycle), and their nodes name a disk or are dead (-1); free nodes hold no disk */
+    for (int32_t k = 0; k < w->q_cap; k++)
+        if (w->q[k].next < -1 || w->q[k].next >= w->q_cap) return 0;
+    int64_t steps = 0;
+    for (uint32_t k = 0; k <= w->nslot; k++) {
+        int32_t j = k < w->nslot ? w->qhead[k] : w->q_ovfh;
+        if (j < -1 || j >= w->q_cap) return 0;
+        for (; j >= 0; j = w->q[j].next) {
+            if (++steps > w->q_cap || w->q[j].disk < -1 || w->q[j].disk >= n) return 0;
+        }
+    }
+    if (w->mode == VB_CG_NEIGHBOUR_NLIST)
+        for (int32_t i = 0; i < n; i++)
+            if (w->nl_n[i] < 0 || w->nl_n[i] > w->nl_cap) return 0;
+    return 1;
+}
+
+int vb_cg_snapshot_params(const vb_bytes *b, vb_cg_params *p, vb_err *err) {
+    vb_bytes v = vb_bytes_view(b->p, b->n);
+    char tag[64];
+    uint64_t hdr[4];
+    if (vb_bytes_get(&v, tag, sizeof tag) || memcmp(tag, CG_SNAP_TAG, sizeof CG_SNAP_TAG) != 0 ||
+        vb_bytes_get(&v, hdr, sizeof hdr) || hdr[0] != sizeof *p || hdr[1] != sizeof(vb_cg) ||
+        hdr[2] != sizeof(cg_disk) || hdr[3] != sizeof(cg_event) || vb_bytes_get(&v, p, sizeof *p))
+        return vb_err_set(err, VB_ERR_INPUT, "cg restore: not a cg snapshot of this build of vibro %s", VB_VERSION_STRING);
+    return VB_OK;
+}
+
 vb_cg *vb_cg_restore(vb_bytes *b, vb_err *err) {
     vb_err_clear(err);
     char tag[64];
@@ -586,6 +640,18 @@ vb_cg *vb_cg_restore(vb_bytes *b, vb_err *err) {
     vb_cg saved;
     int bad = vb_bytes_get(b, &saved, sizeof saved) || saved.n != w->n || saved.nc != w->nc ||
               saved.nslot != w->nslot || saved.mode != w->mode;
+    /* the capacities come from the snapshot: positive, and the arrays they size must be in the
+     * snapshot (a damaged one could otherwise ask for any amount of memory) */
+    if (!bad) {
+        const size_t n = (size_t)w->n, ncell = (size_t)w->nc * (size_t)w->nc;
+        bad = saved.ccap < 4 || saved.ccap > (int32_t)(n + 4) || saved.q_cap < 1 ||
+              (saved.mode == VB_CG_NEIGHBOUR_NLIST && (saved.nl_cap < 1 || (size_t)saved.nl_cap > n + 2));
+        if (!bad) {
+            double need = (double)ncell * (double)saved.ccap * sizeof(int32_t) + (double)saved.q_cap * sizeof(cg_qnode);
+            if (saved.mode == VB_CG_NEIGHBOUR_NLIST) need += (double)n * (double)saved.nl_cap * sizeof(uint32_t);
+            bad = need > (double)(b->n - b->pos);
+        }
+    }
     if (!bad) {
         vb_cg keep = *w;
         *w = saved;
@@ -641,6 +707,7 @@ vb_cg *vb_cg_restore(vb_bytes *b, vb_err *err) {
         uint64_t rs = 0;
         bad = bad || vb_bytes_get(b, &rs, sizeof rs) || rs != gsl_rng_size(w->rng) ||
               vb_bytes_get(b, gsl_rng_state(w->rng), (size_t)rs);
+        bad = bad || !cg_indices_ok(w);
     }
     if (bad) {
         vb_cg_destroy(w);

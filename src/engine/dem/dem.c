@@ -2119,6 +2119,16 @@ int vb_dem_snapshot(const vb_dem *w, vb_bytes *b, vb_err *err) {
     return b->fail ? vb_err_set(err, VB_ERR_RUNTIME, "DEM snapshot: out of memory") : VB_OK;
 }
 
+int vb_dem_snapshot_params(const vb_bytes *b, vb_dem_params *p, vb_err *err) {
+    vb_bytes v = vb_bytes_view(b->p, b->n);
+    char tag[64];
+    uint64_t hdr[3];
+    if (vb_bytes_get(&v, tag, sizeof tag) || memcmp(tag, DEM_SNAP_TAG, sizeof DEM_SNAP_TAG) != 0 ||
+        vb_bytes_get(&v, hdr, sizeof hdr) || hdr[0] != sizeof *p || vb_bytes_get(&v, p, sizeof *p))
+        return vb_err_set(err, VB_ERR_INPUT, "DEM restore: not a DEM snapshot of vibro %s", VB_VERSION_STRING);
+    return VB_OK;
+}
+
 vb_dem *vb_dem_restore(vb_bytes *b, int threads, vb_err *err) {
     vb_err_clear(err);
     char tag[64];
@@ -2162,7 +2172,21 @@ vb_dem *vb_dem_restore(vb_bytes *b, int threads, vb_err *err) {
     w->nimp_ceil = v[3];
     w->rebuilds = v[4];
     w->rb.last_sort = v[5];
-    for (size_t q = 0; q < w->n; q++) w->slot[w->id[q]] = (int)q;
+    /* the grain ids must be a permutation of 0..n-1 and the pairs' grains in range: a snapshot
+     * that passed its checksum but was made up must not send the engine outside its arrays */
+    for (size_t q = 0; q < w->n; q++) w->slot[q] = -1;
+    for (size_t q = 0; q < w->n && !bad; q++) {
+        int id = w->id[q];
+        bad = id < 0 || (size_t)id >= w->n || w->slot[id] != -1;
+        if (!bad) w->slot[id] = (int)q;
+    }
+    for (size_t k = 0; k < P->n && !bad; k++)
+        bad = P->i[k] < 0 || (size_t)P->i[k] >= w->n || P->j[k] < 0 || (size_t)P->j[k] >= w->n;
+    if (bad || w->step < 0) {
+        vb_dem_destroy(w);
+        vb_err_set(err, VB_ERR_INPUT, "DEM restore: the snapshot's grain indices are out of range or repeated");
+        return NULL;
+    }
     memset(w->busy, 0, w->n);
     if (slots_reserve(w) != 0) {
         vb_dem_destroy(w);

@@ -138,6 +138,10 @@ int vb_cg_snapshot(const vb_cg *w, vb_bytes *b, vb_err *err);
 /// VB_ERR_INPUT when b holds no cg snapshot of this version and build, VB_ERR_RUNTIME when out
 /// of memory.
 vb_cg *vb_cg_restore(vb_bytes *b, vb_err *err);
+/// The parameters a snapshot (from vb_cg_snapshot, read from its start) was made with, without
+/// restoring it: to check them against a scene first. VB_OK, or VB_ERR_INPUT when b is not a cg
+/// snapshot of this build.
+int vb_cg_snapshot_params(const vb_bytes *b, vb_cg_params *p, vb_err *err);
 
 /* ---- The model's closed-form pieces (pure functions, also used by the engine's tests). ---- */
 

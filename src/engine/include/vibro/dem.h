@@ -166,6 +166,10 @@ int vb_dem_snapshot(const vb_dem *w, vb_bytes *b, vb_err *err);
 /// (as vb_dem_params.threads: 0 = automatic). NULL with VB_ERR_INPUT when b holds no DEM
 /// snapshot of this version, VB_ERR_RUNTIME when out of memory.
 vb_dem *vb_dem_restore(vb_bytes *b, int threads, vb_err *err);
+/// The parameters a snapshot (from vb_dem_snapshot, read from its start) was made with, without
+/// restoring it: to check them against a scene first. VB_OK, or VB_ERR_INPUT when b is not a
+/// DEM snapshot of this version.
+int vb_dem_snapshot_params(const vb_bytes *b, vb_dem_params *p, vb_err *err);
 
 /// Hertz contact time of two bodies (no damping) at impact speed v: 2.943 (5 m* v^2/(4 K))^(2/5) / v
 /// with K = (4/3) E* sqrt(R*). SI in, s out.

@@ -60,6 +60,7 @@ int vb_cmd_theory(int argc, char **argv);
 int vb_cmd_demo(int argc, char **argv);
 int vb_cmd_help(int argc, char **argv);
 int vb_cmd_sweep(int argc, char **argv);
+int vb_cmd_transition(int argc, char **argv);
 int vb_cmd_render(int argc, char **argv);
 int vb_cmd_syncmap(int argc, char **argv);
 

@@ -12,6 +12,7 @@ static const char *usage =
     "  run SCENE      run one scene file (engines: cg, dem, theory)\n"
     "  theory         kinetic theory of the coarse-grained model: T_ss(phi), branches, phi_c\n"
     "  sweep SCENE    run a scene over a grid of key values in parallel, collect one HDF5 table\n"
+    "  transition SCENE  locate the absorbing transition along one key and classify its order\n"
     "  syncmap        synchronization map s(A, h) of isolated grains between the vibrating plates\n"
     "  render TRAJ.h5 re-render a saved H5MD trajectory to PNG / MP4\n"
     "  demo           run the built-in demonstration scenes and summarise them\n"
@@ -51,6 +52,9 @@ int main(int argc, char **argv) {
 #endif
 #ifdef VIBRO_HAVE_CMD_SWEEP
     if (!strcmp(cmd, "sweep")) return vb_cmd_sweep(argc - 1, argv + 1);
+#endif
+#ifdef VIBRO_HAVE_CMD_TRANSITION
+    if (!strcmp(cmd, "transition")) return vb_cmd_transition(argc - 1, argv + 1);
 #endif
 #ifdef VIBRO_HAVE_CMD_SYNCMAP
     if (!strcmp(cmd, "syncmap")) return vb_cmd_syncmap(argc - 1, argv + 1);

@@ -7,7 +7,7 @@
  *
  * HDF5: /timeseries/{t, T, sync_fraction, collisions, collision_rate}, /results attributes.
  * JSON summary keys (besides those of every engine): T_ss, T_ss_err, T_ss_t_start, T_final,
- * absorbing, t_absorbing (null if not absorbing), collisions, events, collisions_per_s,
+ * T_ss_err_converged, T_ss_drift, absorbing, t_absorbing (null if not absorbing), collisions, events, collisions_per_s,
  * collision_rate, enskog_rate, enskog_ratio, pressure, Z, henderson_Z, sync_fraction,
  * neighbour, bytes_per_disk, box, frames. */
 #include <math.h>
@@ -227,6 +227,9 @@ static int cg_finish(void *state, int status, vb_h5 *h5, cJSON *summary, vb_err 
         fail |= vb_h5_attr_double(h5, "/results", "T_ss", T_ss, "m sigma^2/tau-hat^2");
         fail |= vb_h5_attr_double(h5, "/results", "T_ss_err", T_ss_err, "m sigma^2/tau-hat^2");
         fail |= vb_h5_attr_double(h5, "/results", "T_ss_t_start", st.t_start, "tau-hat");
+        fail |= vb_h5_attr_double(h5, "/results", "T_ss_drift", absorbing ? 0.0 : st.drift, "sigma");
+        /* converged: absorbing, or an error over >= 50 correlation times and halves that agree */
+        fail |= vb_h5_attr_long(h5, "/results", "T_ss_converged", absorbing || (st.converged && fabs(st.drift) < 3.0));
         fail |= vb_h5_attr_double(h5, "/results", "T_final", vb_cg_temperature(w), "m sigma^2/tau-hat^2");
         fail |= vb_h5_attr_long(h5, "/results", "absorbing", absorbing);
         fail |= vb_h5_attr_double(h5, "/results", "t_absorbing", absorbing ? ta : NAN, "tau-hat");
@@ -251,6 +254,7 @@ static int cg_finish(void *state, int status, vb_h5 *h5, cJSON *summary, vb_err 
          * a lower bound (use a longer run or seeds) */
         cJSON_AddBoolToObject(s, "T_ss_err_converged", absorbing || st.converged);
         cJSON_AddNumberToObject(s, "T_tau_int", st.tau_int * r->sc->run.sample_dt);
+        cJSON_AddNumberToObject(s, "T_ss_drift", absorbing ? 0.0 : st.drift);
         cJSON_AddNumberToObject(s, "T_final", vb_cg_temperature(w));
         cJSON_AddBoolToObject(s, "absorbing", absorbing);
         if (absorbing)

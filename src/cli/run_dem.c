@@ -8,7 +8,7 @@
  *
  * HDF5: /timeseries/{t, T, period_t, floor_frac, ceil_frac, coll_rate[, sync_t, s, c]},
  * /results attributes. JSON summary keys (besides those of every engine): T_ss, T_ss_err,
- * T_ss_t_start, T_final, absorbing, t_absorbing (null if not absorbing), s, s_floor,
+ * T_ss_t_start, T_ss_drift, T_final, absorbing, t_absorbing (null if not absorbing), s, s_floor,
  * s_shuffled, c, c_period (null without dem.phase), floor_frac, ceil_frac, coll_rate,
  * grain_steps_per_s, steps, steps_per_period, dt_s, threads, e_gg_meas, e_gw_meas, box, wall_s. */
 #include <math.h>
@@ -171,6 +171,8 @@ static int dem_finish(void *state, int status, vb_h5 *h5, cJSON *summary, vb_err
         fail |= vb_h5_attr_double(h5, R, "T_ss", res.T.mean, E);
         fail |= vb_h5_attr_double(h5, R, "T_ss_err", res.T.err, E);
         fail |= vb_h5_attr_double(h5, R, "T_ss_t_start", res.T.t_start, "drive periods");
+        fail |= vb_h5_attr_double(h5, R, "T_ss_drift", res.absorbing ? 0.0 : res.T.drift, "sigma");
+        fail |= vb_h5_attr_long(h5, R, "T_ss_converged", res.absorbing || (res.T.converged && fabs(res.T.drift) < 3.0));
         fail |= vb_h5_attr_double(h5, R, "T_final", res.T_final, E);
         fail |= vb_h5_attr_long(h5, R, "absorbing", res.absorbing);
         fail |= vb_h5_attr_double(h5, R, "t_absorbing", res.t_absorbing, "drive periods");
@@ -203,6 +205,7 @@ static int dem_finish(void *state, int status, vb_h5 *h5, cJSON *summary, vb_err
         add_number_or_null(s, "T_ss_t_start", res.T.t_start);
         /* false: fewer than 50 correlation times after the transient; T_ss_err is a lower bound */
         cJSON_AddBoolToObject(s, "T_ss_err_converged", res.absorbing || res.T.converged);
+        add_number_or_null(s, "T_ss_drift", res.absorbing ? 0.0 : res.T.drift);
         add_number_or_null(s, "T_final", res.T_final);
         cJSON_AddBoolToObject(s, "absorbing", res.absorbing);
         if (res.absorbing)

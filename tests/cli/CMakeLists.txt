@@ -4,6 +4,12 @@ foreach(c version usage help_topics bad_scene bad_set syntax_error print_scene n
   set_tests_properties(cli.${c} PROPERTIES LABELS "cli;unit" TIMEOUT 300)
 endforeach()
 
+# vibro transition: bad input, the protocol on small cg cases, continuing an interrupted scan
+foreach(c transition_bad transition_continuous transition_discontinuous transition_resume)
+  add_test(NAME cli.${c} COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/transition_test.sh $<TARGET_FILE:vibro> ${c})
+  set_tests_properties(cli.${c} PROPERTIES LABELS "cli" TIMEOUT 600)
+endforeach()
+
 # the MPI sweep, when vibro is built with MPI and mpirun is there
 find_program(VIBRO_MPIRUN mpirun)
 if(VIBRO_MPI AND VIBRO_MPIRUN)

@@ -183,6 +183,29 @@ void vb_steady_state(const double *t, const double *y, size_t n, double t_transi
     double err_acf = sqrt(2.0 * tau * var / (double)m);
     out->tau_int = tau;
     out->converged = (double)m >= CONVERGED_TAUS * tau;
+    /* drift: the slope of a straight line through the window in units of its error, from the
+     * residuals' variance and their own correlation time (a stationary run gives a standard
+     * normal; a decay gives a large negative value, whereas the window's own error estimate is
+     * inflated by the trend) */
+    {
+        double tm = 0, Stt = 0, Sty = 0;
+        for (size_t i = i0; i < n; i++) tm += t[i];
+        tm /= (double)m;
+        for (size_t i = i0; i < n; i++) Stt += (t[i] - tm) * (t[i] - tm), Sty += (t[i] - tm) * (y[i] - mean);
+        double *res = Stt > 0 ? malloc(m * sizeof *res) : NULL;
+        if (res) {
+            double slope = Sty / Stt, vr = 0;
+            for (size_t i = 0; i < m; i++) {
+                res[i] = y[i0 + i] - mean - slope * (t[i0 + i] - tm);
+                vr += res[i] * res[i];
+            }
+            vr /= (double)m;
+            double tr = tau_int_sokal(res, m, 0.0, vr);
+            double es = sqrt(2.0 * tr * vr / Stt);
+            out->drift = es > 0 ? slope / es : (slope == 0 ? 0.0 : copysign(INFINITY, slope));
+            free(res);
+        }
+    }
     out->err = err_acf > err_best ? err_acf : err_best;
     out->block_len = len_best;
 }

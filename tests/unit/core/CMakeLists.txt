@@ -1,6 +1,6 @@
 vibro_test_exe(test_core test_core.c)
 target_link_libraries(test_core PRIVATE vb_core)
-vibro_add_cases(test_core unit steady_ar1_error steady_short_run_error steady_transient series_grows frame_copy errors_and_hash)
+vibro_add_cases(test_core unit steady_ar1_error steady_short_run_error steady_transient steady_drift series_grows frame_copy errors_and_hash)
 vibro_test_exe(test_sync test_sync.c)
 target_link_libraries(test_sync PRIVATE vb_core)
 vibro_add_cases(test_sync unit sync_shared_orbit sync_slots sync_aperiodic sync_continuous_offsets sync_jittered_orbit

@@ -116,6 +116,44 @@ static void steady_transient(void) {
     free(y);
 }
 
+/* The drift statistic: stationary AR(1) runs (a = 0.9, 4000 samples) stay within 3 sigma in
+ * all but a few of 100 (a standard normal exceeds 3 in 0.3 % of cases; the errors are estimates,
+ * so allow 5); a layer dying slowly, T = 1e-3 e^{-t/4000} (by 1/e over the window, what a hot
+ * start just below phi_c looks like) with 5 % correlated noise, drifts beyond 3 sigma in every
+ * one of 20 runs. (A decay by many e-folds within the window is no straight line: its residuals
+ * are correlated over the window and the statistic stays small; such a run ends absorbed.) */
+static void steady_drift(void) {
+    const size_t n = 4000;
+    double *t = malloc(n * sizeof *t), *y = malloc(n * sizeof *y);
+    int over = 0, under = 0;
+    for (int r = 0; r < 100; r++) {
+        double x = grand() / sqrt(1 - 0.81);
+        for (size_t i = 0; i < n; i++) {
+            t[i] = (double)i;
+            y[i] = 5 + x;
+            x = 0.9 * x + grand();
+        }
+        vb_steady st;
+        vb_steady_state(t, y, n, 0.0, &st);
+        over += fabs(st.drift) > 3;
+    }
+    CHECK(over <= 5);
+    for (int r = 0; r < 20; r++) {
+        double x = grand() / sqrt(1 - 0.81);
+        for (size_t i = 0; i < n; i++) {
+            t[i] = (double)i;
+            y[i] = 1e-3 * exp(-t[i] / 4000) * (1 + 0.05 * x / sqrt(1 / (1 - 0.81)));
+            x = 0.9 * x + grand();
+        }
+        vb_steady st;
+        vb_steady_state(t, y, n, 0.0, &st);
+        under += st.drift < -3;
+    }
+    CHECK(under == 20);
+    free(t);
+    free(y);
+}
+
 static void series_grows(void) {
     vb_series s = {0};
     for (int i = 0; i < 10000; i++) CHECK(vb_series_push(&s, i * 0.5, -i) == 0);
@@ -162,7 +200,7 @@ static void errors_and_hash(void) {
 int main(int argc, char **argv) {
     static const check_case cases[] = {
         {"steady_ar1_error", steady_ar1_error}, {"steady_short_run_error", steady_short_run_error},
-        {"steady_transient", steady_transient}, {"series_grows", series_grows},
+        {"steady_transient", steady_transient}, {"steady_drift", steady_drift}, {"series_grows", series_grows},
         {"frame_copy", frame_copy},             {"errors_and_hash", errors_and_hash},
     };
     return check_main(argc, argv, cases, (int)(sizeof cases / sizeof cases[0]));

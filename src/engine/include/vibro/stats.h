@@ -35,6 +35,8 @@ typedef struct vb_steady {
     double tau_int;    ///< integrated autocorrelation time of the samples, in samples (Sokal window)
     int converged;     ///< 1 if the run spans at least 50 tau_int: the error estimate is reliable
     int ok;            ///< 1 if at least 8 samples remained after the transient
+    double drift;      ///< slope of a line fitted through the window, in units of its error (from
+                       ///< the residuals and their correlation time); |drift| > 3: still drifting
 } vb_steady;
 
 /// Steady-state mean of uniformly sampled y(t).

@@ -1,0 +1,111 @@
+#!/usr/bin/env bash
+# Command-line tests of vibro transition (label cli): bad input, the protocol on small cg cases
+# with a known answer, and the continuation of an interrupted scan.
+# usage: transition_test.sh VIBRO CASE
+set -u
+vibro=$1
+case_name=$2
+work=$(mktemp -d /tmp/vibro-tr-XXXXXX)
+trap 'rm -rf "$work"' EXIT
+cd "$work"
+fail=0
+PY=/usr/bin/python3
+expect_status() { # expect_status WANT CMD...
+  local want=$1; shift
+  "$@" >out.txt 2>err.txt
+  local got=$?
+  if [ "$got" -ne "$want" ]; then echo "FAIL: '$*' exited $got, expected $want"; tail -n 30 err.txt; fail=1; fi
+}
+expect_err() { grep -qF -- "$1" err.txt || { echo "FAIL: stderr lacks: $1"; tail -n 20 err.txt; fail=1; }; }
+# json KEY: a value of the JSON object on the last line of out.txt
+json() { "$PY" -c "import json,sys; d=json.loads(open('out.txt').read().strip().splitlines()[-1]); print(d['$1'])"; }
+# in_range X LO HI
+in_range() { "$PY" -c "import sys; x=float('$1'); sys.exit(0 if $2 <= x <= $3 else 1)"; }
+
+# A small cg layer at the paper's Fig. 3 parameters (Delta = 0.025, gamma = 0.01, alpha = 0.95):
+# N = 1000 has no finite-size effect on T(phi) (README, Accuracy), 300 tau-hat runs extended
+# twice at most.
+cat > cg.cfg <<'CFG'
+engine = "cg";
+run = { label = "tr"; duration = 300.0; sample_dt = 1.0; transient = -1.0; seed = 1; };
+cg = { N = 1000; phi = 0.2; alpha = 0.95; delta = 0.025; gamma = 0.01; tau_s = "inf"; T0 = 0.01; };
+CFG
+
+case "$case_name" in
+transition_bad)
+  expect_status 2 "$vibro" transition cg.cfg -o t.h5
+  expect_err "--vary KEY=A:B is required"
+  expect_status 2 "$vibro" transition cg.cfg --vary cg.phi=0.3:0.1 -o t.h5
+  expect_err "need two finite numbers A < B"
+  expect_status 2 "$vibro" transition cg.cfg --vary cg.phii=0.1:0.3 -o t.h5
+  expect_err "cg.phii"
+  expect_status 2 "$vibro" transition cg.cfg --vary cg.phi=0.1:0.95 -o t.h5
+  expect_err "cg.phi"
+  expect_status 2 "$vibro" transition cg.cfg --vary cg.phi=0.1:0.3 --tol 0.2 -o t.h5
+  expect_err "--tol 0.2: must be below half the range"
+  expect_status 2 "$vibro" transition cg.cfg --vary cg.phi=0.1:0.3 --seeds 0 --coarse 2 -j 0 -o t.h5
+  expect_err "--seeds 0: must be an integer in [1, 64]"
+  expect_err "--coarse 2: must be an integer in [3, 1000]"
+  expect_err "-j 0: must be an integer"
+  expect_status 2 "$vibro" transition cg.cfg --vary cg.phi=0.1:0.3 --cold cg.T0=-1 -o t.h5
+  expect_err "cold start"
+  [ -z "$(ls | grep -v '^\(out.txt\|err.txt\|cg.cfg\)$')" ] || { echo "FAIL: files were written:"; ls; fail=1; }
+  expect_status 0 "$vibro" transition --help
+  grep -q "Fisher's exact test" out.txt || { echo "FAIL: --help lacks the protocol"; fail=1; }
+  ;;
+transition_continuous)
+  # tau_s = inf: a continuous transition at the mean-free-path phi_c = 0.0949 (README Fig. 3);
+  # the small, short runs put the hot bracket within 0.02 of it (finite N and run length
+  # shift it: below phi_c a small system reaches the absorbing state by fluctuation)
+  expect_status 0 "$vibro" transition cg.cfg --vary cg.phi=0.05:0.25 --tol 0.01 --coarse 5 --max-extend 2 -o t.h5 --json --quiet
+  order=$(json order); pc=$(json phi_c); pe=$(json phi_c_err)
+  [ "$order" = "continuous" ] || { echo "FAIL: order '$order', expected continuous"; cat out.txt; fail=1; }
+  in_range "$pc" 0.075 0.115 || { echo "FAIL: phi_c = $pc, expected 0.0949 +- 0.02"; fail=1; }
+  in_range "$pe" 0 0.01 || { echo "FAIL: phi_c_err = $pe above the tolerance 0.01"; fail=1; }
+  in_range "$(json fisher_p)" 0.05 1 || { echo "FAIL: bistability found (p = $(json fisher_p)) in a continuous transition"; fail=1; }
+  # the table: a row per run, the convergence of each, and the run's own /results says it too
+  n=$(json n_runs)
+  h5dump -H -d /tables/transition/converged t.h5 | grep -q "( $n )" || { echo "FAIL: /tables/transition/converged has not $n rows"; fail=1; }
+  f=$(ls -d t.h5.runs/hot_0.25_s1)
+  h5dump -a /results/T_ss_converged "$f/run.h5" > /dev/null || { echo "FAIL: no /results/T_ss_converged in a run's file"; fail=1; }
+  "$PY" "$(dirname "$0")/../../tools/transition_plot.py" t.h5 -o t.png || { echo "FAIL: the plot"; fail=1; }
+  [ -s t.png ] || { echo "FAIL: no t.png"; fail=1; }
+  ;;
+transition_discontinuous)
+  # tau_s = 10: the active branch ends at a finite T (saddle-node phi* = 0.1885) while T = 0
+  # stays linearly stable: hot starts live where cold starts (T0 = 1e-6, last_coll = inf) die
+  expect_status 0 "$vibro" transition cg.cfg --set cg.tau_s=10 --vary cg.phi=0.1:0.3 --tol 0.01 --coarse 5 --max-extend 2 -o t.h5 --json --quiet
+  order=$(json order)
+  [ "$order" = "discontinuous (hysteresis)" ] || { echo "FAIL: order '$order', expected discontinuous (hysteresis)"; cat out.txt; fail=1; }
+  in_range "$(json fisher_p)" 0 0.05 || { echo "FAIL: Fisher p = $(json fisher_p)"; fail=1; }
+  ;;
+transition_resume)
+  # interrupted once the first runs are done (from its progress lines), the same command
+  # continues: it reuses the finished runs and ends with the answer of a scan never stopped
+  args=(transition cg.cfg --vary cg.phi=0.05:0.25 --tol 0.02 --coarse 3 --seeds 2 --max-extend 0 -j 2)
+  expect_status 0 "$vibro" "${args[@]}" -o straight.h5 --json
+  cp out.txt straight.json
+  "$vibro" "${args[@]}" -o t.h5 --json > out.txt 2> err.txt &
+  pid=$!
+  while kill -0 $pid 2> /dev/null && ! grep -q "transition: 2/" err.txt; do sleep 0.02; done
+  kill -INT $pid
+  wait $pid
+  st=$?
+  [ $st -eq 130 ] || { echo "FAIL: exit status $st after SIGINT, expected 130"; tail err.txt; fail=1; }
+  [ -s t.h5 ] || { echo "FAIL: no t.h5 after the interruption"; fail=1; }
+  h5dump -a /results/status t.h5 | grep -q interrupted || { echo "FAIL: t.h5 does not say interrupted"; fail=1; }
+  expect_status 0 "$vibro" "${args[@]}" -o t.h5 --json
+  expect_err "continuing the scan"
+  expect_err "from an earlier invocation"
+  for k in order phi_c phi_c_err phi_c_cold n_runs T_above; do
+    a=$(json "$k"); b=$("$PY" -c "import json; print(json.loads(open('straight.json').read().strip().splitlines()[-1])['$k'])")
+    [ "$a" = "$b" ] || { echo "FAIL: $k = $a after the continuation, $b straight"; fail=1; }
+  done
+  now=$(json n_runs_now); all=$(json n_runs)
+  [ "$now" -lt "$all" ] || { echo "FAIL: the continuation ran $now of $all runs again"; fail=1; }
+  # another scan into the same file is refused without --force
+  expect_status 2 "$vibro" "${args[@]}" --seeds 3 -o t.h5
+  ;;
+*) echo "unknown case $case_name"; exit 2 ;;
+esac
+exit $fail

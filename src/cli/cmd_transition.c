@@ -595,12 +595,12 @@ int vb_cmd_transition(int argc, char **argv) {
         int runs_exist = stat(c.runs, &st) == 0;
         continuing = old && fp && !strcmp(old, fp) && !c.force;
         free(old);
-        if (!continuing && vb_h5_check_path(c.out, c.force, &err) != VB_OK) {
-            fprintf(stderr, "vibro transition: -o %s\n", err.msg);
-            out_ok = 0;
-        } else if (runs_exist && !continuing && !c.force) {
-            fprintf(stderr, "vibro transition: %s exists and holds another scan (other scene, key, seeds or cold start); use --force to start afresh\n",
+        if (runs_exist && !continuing && !c.force) {
+            fprintf(stderr, "vibro transition: %s exists and holds another scan (another scene, key, cold start or run length); use --force to start afresh\n",
                     c.runs);
+            out_ok = 0;
+        } else if (!continuing && vb_h5_check_path(c.out, c.force, &err) != VB_OK) {
+            fprintf(stderr, "vibro transition: -o %s\n", err.msg);
             out_ok = 0;
         } else {
             if (runs_exist && !continuing) vb_pool_remove_tree(c.runs);

@@ -7,7 +7,8 @@ endforeach()
 # vibro transition: bad input, the protocol on small cg cases, continuing an interrupted scan
 foreach(c transition_bad transition_continuous transition_discontinuous transition_resume)
   add_test(NAME cli.${c} COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/transition_test.sh $<TARGET_FILE:vibro> ${c})
-  set_tests_properties(cli.${c} PROPERTIES LABELS "cli" TIMEOUT 600)
+  # (transition_continuous / _discontinuous: about 50 CPU-seconds each, runs of up to 8000 tau-hat)
+  set_tests_properties(cli.${c} PROPERTIES LABELS "cli" TIMEOUT 1500)
 endforeach()
 
 # the MPI sweep, when vibro is built with MPI and mpirun is there

@@ -23,11 +23,11 @@ json() { "$PY" -c "import json,sys; d=json.loads(open('out.txt').read().strip().
 in_range() { "$PY" -c "import sys; x=float('$1'); sys.exit(0 if $2 <= x <= $3 else 1)"; }
 
 # A small cg layer at the paper's Fig. 3 parameters (Delta = 0.025, gamma = 0.01, alpha = 0.95):
-# N = 1000 has no finite-size effect on T(phi) (README, Accuracy), 300 tau-hat runs extended
-# twice at most.
+# N = 1000 has no finite-size effect on T(phi) (README, Accuracy); runs of 1000 tau-hat, extended
+# up to 8000 where they have not converged (near phi_c the approach takes thousands).
 cat > cg.cfg <<'CFG'
 engine = "cg";
-run = { label = "tr"; duration = 300.0; sample_dt = 1.0; transient = -1.0; seed = 1; };
+run = { label = "tr"; duration = 1000.0; sample_dt = 1.0; transient = -1.0; seed = 1; };
 cg = { N = 1000; phi = 0.2; alpha = 0.95; delta = 0.025; gamma = 0.01; tau_s = "inf"; T0 = 0.01; };
 CFG
 
@@ -57,7 +57,7 @@ transition_continuous)
   # tau_s = inf: a continuous transition at the mean-free-path phi_c = 0.0949 (README Fig. 3);
   # the small, short runs put the hot bracket within 0.02 of it (finite N and run length
   # shift it: below phi_c a small system reaches the absorbing state by fluctuation)
-  expect_status 0 "$vibro" transition cg.cfg --vary cg.phi=0.05:0.25 --tol 0.01 --coarse 5 --max-extend 2 -o t.h5 --json --quiet
+  expect_status 0 "$vibro" transition cg.cfg --vary cg.phi=0.05:0.25 --tol 0.01 --coarse 5 --max-extend 3 -o t.h5 --json --quiet
   order=$(json order); pc=$(json phi_c); pe=$(json phi_c_err)
   [ "$order" = "continuous" ] || { echo "FAIL: order '$order', expected continuous"; cat out.txt; fail=1; }
   in_range "$pc" 0.075 0.115 || { echo "FAIL: phi_c = $pc, expected 0.0949 +- 0.02"; fail=1; }
@@ -68,21 +68,23 @@ transition_continuous)
   h5dump -H -d /tables/transition/converged t.h5 | grep -q "( $n )" || { echo "FAIL: /tables/transition/converged has not $n rows"; fail=1; }
   f=$(ls -d t.h5.runs/hot_0.25_s1)
   h5dump -a /results/T_ss_converged "$f/run.h5" > /dev/null || { echo "FAIL: no /results/T_ss_converged in a run's file"; fail=1; }
+  cat out.txt
   "$PY" "$(dirname "$0")/../../tools/transition_plot.py" t.h5 -o t.png || { echo "FAIL: the plot"; fail=1; }
   [ -s t.png ] || { echo "FAIL: no t.png"; fail=1; }
   ;;
 transition_discontinuous)
   # tau_s = 10: the active branch ends at a finite T (saddle-node phi* = 0.1885) while T = 0
   # stays linearly stable: hot starts live where cold starts (T0 = 1e-6, last_coll = inf) die
-  expect_status 0 "$vibro" transition cg.cfg --set cg.tau_s=10 --vary cg.phi=0.1:0.3 --tol 0.01 --coarse 5 --max-extend 2 -o t.h5 --json --quiet
+  expect_status 0 "$vibro" transition cg.cfg --set cg.tau_s=10 --vary cg.phi=0.1:0.3 --tol 0.01 --coarse 5 --max-extend 3 -o t.h5 --json --quiet
   order=$(json order)
   [ "$order" = "discontinuous (hysteresis)" ] || { echo "FAIL: order '$order', expected discontinuous (hysteresis)"; cat out.txt; fail=1; }
   in_range "$(json fisher_p)" 0 0.05 || { echo "FAIL: Fisher p = $(json fisher_p)"; fail=1; }
+  cat out.txt
   ;;
 transition_resume)
   # interrupted once the first runs are done (from its progress lines), the same command
   # continues: it reuses the finished runs and ends with the answer of a scan never stopped
-  args=(transition cg.cfg --vary cg.phi=0.05:0.25 --tol 0.02 --coarse 3 --seeds 2 --max-extend 0 -j 2)
+  args=(transition cg.cfg --set run.duration=300 --vary cg.phi=0.05:0.25 --tol 0.02 --coarse 3 --seeds 2 --max-extend 0 -j 2)
   expect_status 0 "$vibro" "${args[@]}" -o straight.h5 --json
   cp out.txt straight.json
   "$vibro" "${args[@]}" -o t.h5 --json > out.txt 2> err.txt &
@@ -103,8 +105,10 @@ transition_resume)
   done
   now=$(json n_runs_now); all=$(json n_runs)
   [ "$now" -lt "$all" ] || { echo "FAIL: the continuation ran $now of $all runs again"; fail=1; }
-  # another scan into the same file is refused without --force
-  expect_status 2 "$vibro" "${args[@]}" --seeds 3 -o t.h5
+  # a scan of another scene into the same file is refused without --force (more seeds, a
+  # finer tolerance or another coarse pass of the same scene reuse the runs)
+  expect_status 2 "$vibro" "${args[@]}" --set cg.alpha=0.9 -o t.h5
+  expect_err "holds another scan"
   ;;
 *) echo "unknown case $case_name"; exit 2 ;;
 esac

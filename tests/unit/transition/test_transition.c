@@ -171,6 +171,7 @@ static void test_random_and_none(void) {
     long runs = search(&s, &none, &v, 8);
     CHECK(!strcmp(v.order, "none"));
     CHECK(runs == 2 * 4 * 9); /* the coarse pass only */
+    vb_tr_free(&s);
     CHECK(vb_tr_init(&s, 0.3, 0.2, 0.01, 4, 9) != 0);
     CHECK(vb_tr_init(&s, 0.2, 0.3, 0.01, VB_TR_MAX_SEEDS + 1, 9) != 0);
 }

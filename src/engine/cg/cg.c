@@ -104,6 +104,10 @@ static inline void cal_insert(vb_cg *w, int32_t i) {
         e->qnode = -1;
         return;
     }
+    if (e->apos < 0) {
+        e->apos = (int32_t)w->n_aset;
+        w->aset[w->n_aset++] = i;
+    }
     int32_t k = node_alloc(w);
     cg_qnode *nd = &w->q[k];
     nd->t = e->w;
@@ -177,7 +181,9 @@ static void cal_clear(vb_cg *w) {
     for (long i = 0; i < w->n; i++) {
         w->e[i].qslot = -1;
         w->e[i].qnode = -1;
+        w->e[i].apos = -1;
     }
+    w->n_aset = 0;
 }
 
 /* (Re)build the calendar with bucket width bw around the current frame time. */
@@ -190,6 +196,58 @@ static void cal_rebuild(vb_cg *w, double bw) {
     w->cur = c > 0 ? (int64_t)c : 0;
     w->next_migrate = w->cur + (int64_t)(w->nslot / 2);
     for (long i = 0; i < w->n; i++) cal_insert(w, (int32_t)i);
+    w->tune_pops = 0;
+    w->tune_w = w->w_now;
+    w->cal_work = 0;
+    w->cal_check = CAL_CHECK_WORK;
+}
+
+/* The same for the disks of the list aset only (the others have no event), in time proportional
+ * to them and to the nslot / 64 bitmap words: every node is freed (buckets marked in the bitmap,
+ * the overflow list), the list loses the disks without an event and the others are inserted. */
+static void cal_rebuild_active(vb_cg *w, double bw) {
+    if (!(bw > 0) || !isfinite(bw)) bw = 1.0;
+    w->bw = bw;
+    w->inv_bw = 1.0 / bw;
+    for (uint32_t wi = 0; wi < w->nslot / 64; wi++) {
+        uint64_t word = w->qbits[wi];
+        while (word) {
+            uint32_t sl = wi * 64 + (uint32_t)__builtin_ctzll(word);
+            word &= word - 1;
+            for (int32_t k = w->qhead[sl]; k >= 0;) {
+                int32_t nx = w->q[k].next;
+                node_free(w, k);
+                k = nx;
+            }
+            w->qhead[sl] = -1;
+        }
+        w->qbits[wi] = 0;
+    }
+    for (int32_t k = w->q_ovfh; k >= 0;) {
+        int32_t nx = w->q[k].next;
+        node_free(w, k);
+        k = nx;
+    }
+    w->q_ovfh = -1;
+    w->n_cal = w->n_ovf = 0;
+    double c = floor(w->w_now * w->inv_bw);
+    w->cur = c > 0 ? (int64_t)c : 0;
+    w->next_migrate = w->cur + (int64_t)(w->nslot / 2);
+    long m = 0;
+    for (long k = 0; k < w->n_aset; k++) {
+        int32_t i = w->aset[k];
+        cg_event *e = &w->e[i];
+        e->qslot = -1;
+        e->qnode = -1;
+        if (e->w < INFINITY) {
+            e->apos = (int32_t)m;
+            w->aset[m++] = i;
+        } else {
+            e->apos = -1;
+        }
+    }
+    w->n_aset = m;
+    for (long k = 0; k < m; k++) cal_insert(w, w->aset[k]);
     w->tune_pops = 0;
     w->tune_w = w->w_now;
     w->cal_work = 0;
@@ -530,8 +588,10 @@ static inline int block_cells(const vb_cg *w, int32_t cx, int32_t cy, int32_t cs
 /* Pairs of disk i (updated to now) with the m gathered disks; image shifts by cell number when
  * sx is given, none otherwise. Disk i itself (own cell, no shift) has dr = dv = 0, so b = 0
  * rejects it without a test. */
-static inline void scan_gathered(const vb_cg *w, const cg_disk *di, int m, const double *sx, const double *sy,
+static inline void scan_gathered(vb_cg *w, const cg_disk *di, int m, const double *sx, const double *sy,
                                  int32_t skip, double *best, int32_t *bp) {
+    if (w->n_stale)
+        for (int t = 0; t < m; t++) cg_disk_catch_up(w, &w->d[w->gj[t]]);
     const double xi = di->x, yi = di->y, vxi = di->vx, vyi = di->vy, wn = w->w_now;
     const cg_disk *d = w->d;
     const int32_t *gj = w->gj;
@@ -574,6 +634,8 @@ static inline void scan_block(vb_cg *w, const cg_disk *di, int32_t skip, double 
          * next crossing, not only the nearest one now (L can be as small as 2 sigma) */
         const double xi = di->x, yi = di->y, vxi = di->vx, vyi = di->vy, wn = w->w_now;
         const int32_t m = w->cn[0];
+        if (w->n_stale)
+            for (int32_t t = 0; t < m; t++) cg_disk_catch_up(w, &w->d[w->ce[t]]);
         for (int32_t t = 0; t < m; t++) {
             const int32_t j = w->ce[t];
             for (int gy = 0; gy < 3; gy++)
@@ -608,6 +670,8 @@ static void predict_full(vb_cg *w, int32_t i, int32_t skip) {
         const uint32_t *lst = w->nl + (size_t)i * (size_t)w->nl_cap;
         const cg_disk *d = w->d;
         int32_t m = w->nl_n[i];
+        if (w->n_stale)
+            for (int32_t k = 0; k < m; k++) cg_disk_catch_up(w, &w->d[lst[k] & NL_IDX_MASK]);
 #ifdef __SSE2__
         const __m128d wn2 = _mm_set1_pd(wn), xi2 = _mm_set1_pd(xi), yi2 = _mm_set1_pd(yi);
         const __m128d vxi2 = _mm_set1_pd(vxi), vyi2 = _mm_set1_pd(vyi), sk = _mm_set1_pd((double)skip);
@@ -654,6 +718,7 @@ static void predict_full(vb_cg *w, int32_t i, int32_t skip) {
 static void cell_grow(vb_cg *w, int32_t need) {
     int32_t cap = (need + 3) / 4 * 4;
     if (cap <= w->ccap) return;
+    VB_ASSERT(cap <= INT16_MAX); /* slots are 16-bit (cg_disk.cslot) */
     size_t ncell = (size_t)w->nc * (size_t)w->nc;
     int32_t *ce = calloc(ncell * (size_t)cap, sizeof *ce);
     int32_t *gj = malloc((size_t)(10 * cap) * sizeof *gj);
@@ -684,7 +749,7 @@ static inline void cell_add(vb_cg *w, int32_t i) {
     cg_disk *di = &w->d[i];
     int32_t c = di->cy * w->nc + di->cx;
     if (w->cn[c] == w->ccap) cell_grow(w, w->ccap + 4);
-    di->cslot = w->cn[c]++;
+    di->cslot = (int16_t)w->cn[c]++;
     w->ce[(size_t)c * (size_t)w->ccap + (size_t)di->cslot] = i;
 }
 
@@ -873,6 +938,8 @@ static inline void acc_temperature(vb_cg *w, double u) {
 static int collide(vb_cg *w, int32_t i, int32_t j) {
     cg_disk *di = &w->d[i], *dj = &w->d[j];
     const double wn = w->w_now;
+    cg_disk_catch_up(w, di);
+    cg_disk_catch_up(w, dj);
     disk_update(di, wn);
     disk_update(dj, wn);
     double dx = wrap_d(di->x - dj->x, w->L, w->hL);
@@ -984,6 +1051,7 @@ int cg_process_until(vb_cg *w, double w_stop) {
 /* Bring every disk to the current frame time and start a new frame there: positions stay,
  * V becomes the real velocity, local times become 0. */
 void cg_sync_all(vb_cg *w) {
+    for (long i = 0; i < w->n; i++) cg_disk_catch_up(w, &w->d[i]);
     acc_temperature(w, w->w_now);
     double tn = cg_t_of_w(w, w->w_now);
     double f = 1.0 - w->gamma * w->w_now;
@@ -1012,17 +1080,26 @@ void cg_rebase_affine(vb_cg *w) {
     acc_temperature(w, w->w_now);
     const double u0 = w->w_now, f = 1.0 - w->gamma * u0;
     const double tn = cg_t_of_w(w, u0);
-    double S = 0;
-    for (long i = 0; i < w->n; i++) {
+    /* the disks of the list now, the others when next read (cg_disk_catch_up): the same
+     * operations as here, in the same order, from the ring of frame maps */
+    double *map = w->emap + 2u * (w->epoch & (CG_EMAP - 1u));
+    map[0] = u0;
+    map[1] = f;
+    const uint16_t ep1 = (uint16_t)(w->epoch + 1u);
+    for (long k = 0; k < w->n_aset; k++) {
+        int32_t i = w->aset[k];
         cg_disk *di = &w->d[i];
         cg_event *e = &w->e[i];
         di->w = (di->w - u0) / f;
         di->vx *= f;
         di->vy *= f;
-        S += di->vx * di->vx + di->vy * di->vy;
+        di->ep = ep1;
         if (e->w < INFINITY) e->w = (e->w - u0) / f;
         if (e->cw < INFINITY) e->cw = (e->cw - u0) / f;
     }
+    w->epoch++;
+    w->n_stale = w->n - w->n_aset;
+    double S = w->S * f * f;
     /* the new width from the pop rate measured in real time (the frame time runs at the real
      * time's rate at a frame's start); with too few pops for a rate, the old width scaled */
     double bw = w->cal_pinned ? w->bw : w->bw / f;
@@ -1034,7 +1111,10 @@ void cg_rebase_affine(vb_cg *w) {
     w->t_ref = tn;
     w->w_now = 0;
     w->w_acc = 0;
-    cal_rebuild(w, bw);
+    cal_rebuild_active(w, bw);
+    /* no disk lags by CG_EMAP frames (the ring's length) */
+    if ((w->epoch & (CG_EMAP / 2u - 1u)) == 0 || w->eager_rebase)
+        for (long i = 0; i < w->n; i++) cg_disk_catch_up(w, &w->d[i]);
 }
 
 /* Rank of each cell along a Z-order (Morton) curve: cells close in the plane get close ranks,
@@ -1082,6 +1162,7 @@ void cg_rebuild_all(vb_cg *w) {
     const int32_t nc = w->nc;
     for (long i = 0; i < n; i++) {
         cg_disk *di = &w->d[i];
+        cg_disk_catch_up(w, di);
         di->x = wrap_pos(di->x, w->L);
         di->y = wrap_pos(di->y, w->L);
         di->cx = cell_coord(w, di->x);

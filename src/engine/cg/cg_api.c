@@ -171,7 +171,10 @@ vb_cg *vb_cg_create(const vb_cg_params *p, vb_err *err) {
     w->qhead = track(w, (size_t)ns * sizeof(int32_t), 0);
     w->qbits = track(w, (ns / 64) * sizeof(uint64_t), 0);
     w->perm = track(w, (size_t)n * sizeof(int32_t), 0);
-    int ok = w->d && w->e && w->cn && w->ce && w->crank && w->cb && w->gj && w->gq && w->q && w->qhead && w->qbits && w->perm;
+    w->aset = track(w, (size_t)n * sizeof(int32_t), 0);
+    w->emap = track(w, 2 * CG_EMAP * sizeof(double), 0);
+    int ok = w->d && w->e && w->cn && w->ce && w->crank && w->cb && w->gj && w->gq && w->q && w->qhead && w->qbits && w->perm &&
+             w->aset && w->emap;
     if (w->mode == VB_CG_NEIGHBOUR_NLIST) {
         /* disks whose centres lie within sigma + 3 shell of a disk: at most the hexagonal packing
          * count of that disc plus a margin; lists grow if ever needed */
@@ -191,6 +194,8 @@ vb_cg *vb_cg_create(const vb_cg_params *p, vb_err *err) {
     }
     memset(w->e, 0, (size_t)n * sizeof(cg_event));
     memset(w->d, 0, (size_t)n * sizeof(cg_disk));
+    memset(w->emap, 0, 2 * CG_EMAP * sizeof(double));
+    for (long i = 0; i < n; i++) w->e[i].apos = -1;
     memset(w->cn, 0, ncell * sizeof(int32_t));
     memset(w->ce, 0, ncell * (size_t)w->ccap * sizeof(int32_t));
     memset(w->qbits, 0, (ns / 64) * sizeof(uint64_t));
@@ -209,6 +214,8 @@ vb_cg *vb_cg_create(const vb_cg_params *p, vb_err *err) {
 void vb_cg_destroy(vb_cg *w) {
     if (!w) return;
     free(w->d);
+    free(w->aset);
+    free(w->emap);
     free(w->e);
     free(w->cn);
     free(w->ce);
@@ -412,7 +419,7 @@ int vb_cg_fill_frame(const vb_cg *w, vb_frame *f) {
         return VB_ERR_INPUT;
     const double f_v = vfac(w);
     for (long i = 0; i < w->n; i++) {
-        const cg_disk *di = &w->d[i];
+        const cg_disk dv = cg_disk_view(w, &w->d[i]), *di = &dv;
         long k = di->id;
         double dt = w->w_now - di->w;
         f->x[k] = wrapx(di->x + di->vx * dt, w->L);
@@ -445,7 +452,7 @@ double vb_cg_max_overlap(const vb_cg *w) {
     double r = NAN;
     if (x && y) {
         for (long i = 0; i < n; i++) {
-            const cg_disk *di = &w->d[i];
+            const cg_disk dv = cg_disk_view(w, &w->d[i]), *di = &dv;
             double dt = w->w_now - di->w;
             x[i] = di->x + di->vx * dt;
             y[i] = di->y + di->vy * dt;
@@ -461,7 +468,7 @@ uint64_t vb_cg_state_hash(const vb_cg *w) {
     uint64_t h = VB_HASH_INIT;
     const double f_v = vfac(w);
     for (long i = 0; i < w->n; i++) {
-        const cg_disk *di = &w->d[i];
+        const cg_disk dv = cg_disk_view(w, &w->d[i]), *di = &dv;
         double dt = w->w_now - di->w;
         double s[6] = {(double)di->id, wrapx(di->x + di->vx * dt, w->L), wrapx(di->y + di->vy * dt, w->L),
                        di->vx * f_v, di->vy * f_v, di->t_last};
@@ -540,6 +547,8 @@ static int cg_arrays(vb_cg *w, cg_array a[16]) {
     a[k++] = (cg_array){(void **)&w->q, (size_t)w->q_cap * sizeof(cg_qnode)};
     a[k++] = (cg_array){(void **)&w->qhead, (size_t)w->nslot * sizeof(int32_t)};
     a[k++] = (cg_array){(void **)&w->qbits, (size_t)(w->nslot / 64) * sizeof(uint64_t)};
+    a[k++] = (cg_array){(void **)&w->aset, (size_t)w->n_aset * sizeof(int32_t)};
+    a[k++] = (cg_array){(void **)&w->emap, 2 * CG_EMAP * sizeof(double)};
     if (w->mode == VB_CG_NEIGHBOUR_NLIST) {
         a[k++] = (cg_array){(void **)&w->nl, n * (size_t)w->nl_cap * sizeof(uint32_t)};
         a[k++] = (cg_array){(void **)&w->nl_n, n * sizeof(int32_t)};
@@ -673,6 +682,8 @@ vb_cg *vb_cg_restore(vb_bytes *b, vb_err *err) {
         w->qhead = keep.qhead;
         w->qbits = keep.qbits;
         w->perm = keep.perm;
+        w->aset = keep.aset;
+        w->emap = keep.emap;
         w->rng = keep.rng;
         /* capacities that grew: reallocate (contents come from the snapshot) */
         const size_t ncell = (size_t)w->nc * (size_t)w->nc;

@@ -35,7 +35,8 @@ typedef struct cg_disk {
     double vx, vy;            /* reduced velocity dr/du, sigma/tau-hat */
     double w;                 /* local frame time of (x, y) */
     double t_last;            /* real time of the last collision (-INFINITY: never) */
-    int32_t cslot;            /* slot in its cell's array (cells: current cell; nlist: cell of the list centre) */
+    int16_t cslot;            /* slot in its cell's array (cells: current cell; nlist: cell of the list centre) */
+    uint16_t ep;              /* frame (mod 2^16) its w, vx, vy are expressed in (see cg_disk_catch_up) */
     uint32_t ncoll;           /* collision counter: invalidates partners' predictions */
     int16_t cx, cy;           /* cell coordinates (nc < 2^15: see vb_cg_create) */
     int32_t id;               /* external index (disks are reordered spatially at rebuilds) */
@@ -59,7 +60,9 @@ typedef struct cg_event {
     uint32_t cpcount; /* its ncoll at prediction */
     int32_t qslot;    /* calendar slot, -1 not queued, -2 overflow list */
     int32_t qnode;    /* live calendar node, -1 none */
+    int32_t apos;     /* position in the list of disks that had an event since the last rebase, -1 none */
 } cg_event;
+_Static_assert(sizeof(cg_event) == 48, "event record");
 
 struct vb_cg {
     vb_cg_params p;
@@ -82,6 +85,15 @@ struct vb_cg {
     int wd_stalls;          /* watchdog: consecutive rebase windows in which time did not advance */
     uint64_t rb_events;     /* rebase also after this many events (precision of u for gamma = 0) */
     uint64_t ev_since_rb;
+    /* lazy rebase: an affine rebase maps only the disks that had an event scheduled since the
+     * previous one (list aset); the others keep their data in an older frame (disk field ep)
+     * and are mapped when next read, by the same operations in the same order, from the ring
+     * emap of the last CG_EMAP frame maps (u0, f). Every CG_EMAP / 2 frames all are mapped. */
+    uint32_t epoch;         /* frames since creation */
+    long n_stale;           /* disks with ep != epoch (mod 2^16) */
+    double *emap;           /* CG_EMAP x (u0, f): the map from frame k to k + 1 at 2 (k mod CG_EMAP) */
+    int32_t *aset;          /* the disks with apos >= 0 */
+    long n_aset;
 
     /* neighbour structure */
     int mode;               /* VB_CG_NEIGHBOUR_CELLS or _NLIST */
@@ -117,6 +129,7 @@ struct vb_cg {
     uint64_t cal_work;      /* calendar work since the last rebuild: pops, nodes scanned, words skipped */
     uint64_t cal_check;     /* cal_work at the next width check */
     int cal_pinned;         /* tests: the width stays as set by cg_calendar_pin_width */
+    int eager_rebase;       /* tests: every disk is mapped at every rebase (no lazy frames) */
 
     /* counters and observables */
     uint64_t ncoll, nev;    /* since t = 0 */
@@ -134,6 +147,33 @@ struct vb_cg {
     size_t bytes;
     gsl_rng *rng;
 };
+
+#define CG_EMAP 1024
+
+/* Bring disk d's frame-dependent data (w, V) to the current frame: the affine maps it missed. */
+static inline void cg_disk_catch_up(vb_cg *w, cg_disk *d) {
+    while (d->ep != (uint16_t)w->epoch) {
+        const double *m = w->emap + 2u * (d->ep & (CG_EMAP - 1u));
+        d->w = (d->w - m[0]) / m[1];
+        d->vx *= m[1];
+        d->vy *= m[1];
+        d->ep++;
+        if (d->ep == (uint16_t)w->epoch) w->n_stale--;
+    }
+}
+
+/* A copy of disk d in the current frame (for readers that must not change the state). */
+static inline cg_disk cg_disk_view(const vb_cg *w, const cg_disk *d) {
+    cg_disk c = *d;
+    while (c.ep != (uint16_t)w->epoch) {
+        const double *m = w->emap + 2u * (c.ep & (CG_EMAP - 1u));
+        c.w = (c.w - m[0]) / m[1];
+        c.vx *= m[1];
+        c.vy *= m[1];
+        c.ep++;
+    }
+    return c;
+}
 
 /* cg.c */
 void cg_rebuild_all(vb_cg *w);

@@ -571,6 +571,52 @@ static void test_calendar_width_independent(void) {
     }
 }
 
+/* Lazy frames: an affine rebase maps only the disks that had events since the previous one, the
+ * others when they are next read. A layer decaying below phi_c (most disks at rest for hundreds
+ * of frames, the ring of frame maps wrapping around) gives the same state hash and counts as the
+ * same run with every disk mapped at every rebase, also when snapshotted and restored midway
+ * while disks lag. */
+static void test_lazy_rebase(void) {
+    vb_cg_params p = vb_cg_params_default();
+    p.N = 2000;
+    p.phi = 0.08;
+    p.T0 = 1e-2;
+    p.seed = 99;
+    p.fast_forward = 0; /* frames go on after the last collision */
+    vb_err err;
+    vb_cg *a = vb_cg_create(&p, &err), *b = vb_cg_create(&p, &err);
+    CHECK(a && b);
+    if (!a || !b) return;
+    b->eager_rebase = 1;
+    int lagging = 0;
+    for (double t = 100; t <= 1.2e5; t += 100) {
+        CHECK(vb_cg_run_until(a, t, &err) == VB_OK);
+        CHECK(vb_cg_run_until(b, t, &err) == VB_OK);
+        if (t == 6000) {
+            lagging = a->n_stale > 0;
+            vb_bytes snap = {0};
+            CHECK(vb_cg_snapshot(a, &snap, &err) == VB_OK);
+            vb_bytes view = vb_bytes_view(snap.p, snap.n);
+            vb_cg *c = vb_cg_restore(&view, &err);
+            CHECK(c != NULL);
+            vb_bytes_free(&snap);
+            if (!c) break;
+            CHECK(vb_cg_state_hash(c) == vb_cg_state_hash(a));
+            vb_cg_destroy(a);
+            a = c;
+        }
+    }
+    CHECK(lagging);
+    CHECK(b->n_stale == 0);
+    CHECK(a->epoch > CG_EMAP); /* the ring of maps wrapped around */
+    CHECK(vb_cg_collisions(a) > 4000);
+    CHECK(vb_cg_state_hash(a) == vb_cg_state_hash(b));
+    CHECK(vb_cg_collisions(a) == vb_cg_collisions(b));
+    CHECK(vb_cg_events(a) == vb_cg_events(b));
+    vb_cg_destroy(a);
+    vb_cg_destroy(b);
+}
+
 /* A checkpoint and a resume: a cell snapshotted at t = 40 and restored continues event for
  * event: at t = 120 the same state hash, collision and event counts and window averages as the
  * cell that ran on. Two cells: the active model with drag (frame rebases, kicks, tau_s) in cells
@@ -760,6 +806,7 @@ int main(int argc, char **argv) {
         {"closed_forms", test_closed_forms},
         {"memory_budget", test_memory_budget},
         {"calendar_width_independent", test_calendar_width_independent},
+        {"lazy_rebase", test_lazy_rebase},
     };
     return check_main(argc, argv, cases, (int)(sizeof cases / sizeof cases[0]));
 }

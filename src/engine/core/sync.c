@@ -163,7 +163,6 @@ const double *vb_sync_phases(const vb_sync *s) { return s->phase; }
 
 /* Sample of grain i with global index g (must lie in the window). */
 static inline double zs(const vb_sync *s, long g, size_t i) { return s->z[(size_t)(g % s->m) * s->n + i]; }
-static inline double vs(const vb_sync *s, long g, size_t i) { return s->vz[(size_t)(g % s->m) * s->n + i]; }
 
 /* Repeat errors of grain i: rep[n - 1] = max over the window of |z(t) - z(t - n)| (lag n drive
  * periods), n = 1 .. max_period; returns the period, the smallest n with rep[n - 1] <= tol_z,

@@ -7,6 +7,9 @@ option(VIBRO_RENDER "Build the OSMesa renderer and video output" ON)
 option(VIBRO_BENCH "Build the benchmark programs" ON)
 option(VIBRO_TESTS "Build the tests" ON)
 option(VIBRO_FUZZ "Build the libFuzzer targets (clang only)" OFF)
+# The sanitizers of the fuzz build (tests/fuzz/README.md: "undefined" alone runs the HDF5 targets
+# several times faster, for long campaigns).
+set(VIBRO_FUZZ_SANITIZE "address,undefined" CACHE STRING "Sanitizers of the fuzz build")
 # Code generation for the processor of the build machine (as GROMACS picks its SIMD level at
 # configure time): 10-15 % faster event-driven runs. Floating-point contraction stays off, so the
 # numbers are bit-identical to a portable build; OFF builds binaries that run on any x86-64.

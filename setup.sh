@@ -53,12 +53,18 @@ case "$mode" in
     (cd build-asan && ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1 \
        LSAN_OPTIONS=suppressions=$here/tests/lsan.supp:print_suppressions=0 \
        ctest --output-on-failure -j "$jobs" -L unit --timeout 1500)
-    # a short libFuzzer run of the scene parser (the full campaign: tests/fuzz/README.md)
+    # short libFuzzer runs of the scene parser, the trajectory reader and the checkpoint reader
+    # (the full campaigns: tests/fuzz/README.md)
     CC=clang cmake -S . -B build-fuzz -DVIBRO_FUZZ=ON -DVIBRO_RENDER=OFF -DVIBRO_TESTS=OFF -DVIBRO_BENCH=OFF -DVIBRO_WERROR=ON
-    cmake --build build-fuzz -j "$jobs" --target fuzz_scene
-    rm -rf build-fuzz/corpus && cp -r tests/fuzz/corpus build-fuzz/corpus
+    cmake --build build-fuzz -j "$jobs" --target fuzz_scene fuzz_traj fuzz_checkpoint
+    rm -rf build-fuzz/corpus build-fuzz/corpus-traj build-fuzz/corpus-checkpoint
+    cp -r tests/fuzz/corpus tests/fuzz/corpus-traj tests/fuzz/corpus-checkpoint build-fuzz/
     LSAN_OPTIONS=suppressions=$here/tests/lsan.supp \
-      ./build-fuzz/tests/fuzz/fuzz_scene -max_total_time=60 -timeout=5 build-fuzz/corpus ;;
+      ./build-fuzz/tests/fuzz/fuzz_scene -max_total_time=60 -timeout=5 build-fuzz/corpus
+    for t in traj checkpoint; do
+      LSAN_OPTIONS=suppressions=$here/tests/lsan.supp \
+        ./build-fuzz/tests/fuzz/fuzz_$t -max_total_time=25 -timeout=10 -rss_limit_mb=1024 build-fuzz/corpus-$t
+    done ;;
   bench)
     build build
     for b in build/tests/bench/bench_*; do [ -x "$b" ] && "$b"; done ;;

@@ -13,11 +13,16 @@
 
 #include <ctype.h>
 #include <errno.h>
+#include <fcntl.h>
 #include <libconfig.h>
+#include <limits.h>
 #include <math.h>
 #include <stddef.h>
+#include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
 typedef enum { T_INT, T_FLOAT, T_BOOL, T_STRING, T_ENUM } ftype;
 
@@ -307,6 +312,11 @@ static const char *nearest_key(const char *key) {
 }
 
 static void unknown_key(vb_scene_errors *e, const char *where, const char *key) {
+    /* past the messages kept, only count: no suggestion search for what nobody will read */
+    if (e && e->n >= (int)(sizeof e->msg / sizeof e->msg[0])) {
+        e->n++;
+        return;
+    }
     const char *near = nearest_key(key);
     if (near)
         add_err(e, "%s%s: unknown key; did you mean '%s'? (see 'vibro help scene')", where, key, near);
@@ -316,13 +326,33 @@ static void unknown_key(vb_scene_errors *e, const char *where, const char *key) 
 
 /* ---- range description ----------------------------------------------------------------- */
 
-static void fmt_num(char *buf, size_t n, double v) {
-    if (isinf(v))
+/* A number as a scene would spell it: the shortest form that reads back to the same double, with
+ * ".0" on an integral real (so 2000.0 shows as 2000.0, not as the integer 2000). */
+static void fmt_real(char *buf, size_t n, double v) {
+    if (isinf(v)) {
         snprintf(buf, n, "%sinf", v < 0 ? "-" : "");
-    else if (v >= BIG)
-        snprintf(buf, n, "inf");
+        return;
+    }
+    if (isnan(v)) {
+        snprintf(buf, n, "nan");
+        return;
+    }
+    if (v == floor(v) && fabs(v) < 1e15) {
+        snprintf(buf, n, "%.1f", v);
+        return;
+    }
+    for (int prec = 1; prec <= 17; prec++) {
+        snprintf(buf, n, "%.*g", prec, v);
+        if (strtod(buf, NULL) == v) break;
+    }
+}
+
+/* A range end or a stored value: integers as integers, reals exactly (fmt_real). */
+static void fmt_num(char *buf, size_t n, double v) {
+    if (isfinite(v) && v == floor(v) && fabs(v) < 1e15)
+        snprintf(buf, n, "%.0f", v);
     else
-        snprintf(buf, n, "%.10g", v);
+        fmt_real(buf, n, v);
 }
 
 static void describe_range(const field *f, char *buf, size_t n) {
@@ -334,12 +364,15 @@ static void describe_range(const field *f, char *buf, size_t n) {
         snprintf(buf, n, "true or false");
         return;
     }
-    char lo[32], hi[32];
+    char lo[40], hi[40];
     fmt_num(lo, sizeof lo, f->lo);
-    fmt_num(hi, sizeof hi, f->allow_inf ? INFINITY : f->hi);
     const char *what = f->type == T_INT ? "an integer" : "a number";
-    snprintf(buf, n, "%s in %c%s, %s%c", what, f->lo_open ? '(' : '[', lo, hi,
-             (f->hi_open || (!f->allow_inf && f->hi >= BIG)) ? ')' : ']');
+    if (f->allow_inf) { /* no upper end: every finite value from lo on, and "inf" */
+        snprintf(buf, n, "%s in %c%s, inf] (\"inf\" allowed)", what, f->lo_open ? '(' : '[', lo);
+        return;
+    }
+    fmt_num(hi, sizeof hi, f->hi);
+    snprintf(buf, n, "%s in %c%s, %s%c", what, f->lo_open ? '(' : '[', lo, hi, f->hi_open ? ')' : ']');
 }
 
 static void range_error(vb_scene_errors *e, const char *where, const field *f, const char *value) {
@@ -357,6 +390,7 @@ static int check_number(const field *f, double v) {
     if (isnan(v)) return 0;
     if (isinf(v)) return v > 0 && f->allow_inf;
     if (f->lo_open ? !(v > f->lo) : !(v >= f->lo)) return 0;
+    if (f->allow_inf) return 1; /* any finite value up to infinity */
     double hi = f->hi;
     if (f->hi_open ? !(v < hi) : !(v <= hi)) return 0;
     return 1;
@@ -479,7 +513,7 @@ static int assign_setting(vb_scene *sc, const field *f, config_setting_t *s, con
         break;
     case CONFIG_TYPE_FLOAT: {
         double v = config_setting_get_float(s);
-        snprintf(shown, sizeof shown, "%.10g", v);
+        fmt_real(shown, sizeof shown, v);
         if (f->type == T_FLOAT) {
             if (!check_number(f, v)) {
                 range_error(e, where, f, shown);
@@ -661,44 +695,217 @@ static void default_label(vb_scene *sc, const char *path) {
     if (dot && dot != sc->run.label) *dot = '\0';
 }
 
-int vb_scene_load(vb_scene *sc, const char *path, vb_scene_errors *e) {
+/* ---- reading the text ------------------------------------------------------------------- */
+
+/* Debian's libconfig (1.5) reads a decimal integer without the L suffix as a 32-bit int and
+ * wraps it silently (4294969296 becomes 2000, 3000000000 becomes -1294967296), and a hex literal
+ * above 0x7fffffff likewise. Before libconfig sees the text, every integer literal outside a
+ * string or comment that does not fit in 32 bits gets the L suffix (libconfig then stores it as
+ * a 64-bit integer, which the range checks see whole), and one that does not fit in 64 bits is an
+ * error naming its line. The same pass counts the settings and list elements: libconfig's
+ * parser takes time quadratic in their number (8000 unknown keys: 16 s), so a scene has at most
+ * VB_SCENE_MAX_ITEMS of them (every key and six full panels are about 300), and names of at most
+ * VB_SCENE_MAX_NAME characters: the worst accepted scene then parses in about 0.3 s. @include is refused:
+ * a scene is one file (other scenes enter through panels[].scene), and an included file would
+ * escape these checks. Lines are kept, so libconfig's line numbers stay the file's. */
+static char *prescan(const char *src, size_t len, const char *name, vb_scene_errors *e) {
+    char *out = malloc(2 * len + 1);
+    if (!out) {
+        add_err(e, "%s: out of memory reading the scene", name);
+        return NULL;
+    }
+    size_t o = 0, i = 0;
+    int line = 1, items = 0, bad = 0;
+    while (i < len) {
+        char c = src[i];
+        if (c == '\0') {
+            add_err(e, "%s:%d: a NUL byte in the scene file (not a text file?)", name, line);
+            bad = 1;
+            break;
+        }
+        if (c == '#' || (c == '/' && i + 1 < len && src[i + 1] == '/')) { /* comment to end of line */
+            while (i < len && src[i] != '\n') out[o++] = src[i++];
+            continue;
+        }
+        if (c == '/' && i + 1 < len && src[i + 1] == '*') { /* block comment */
+            out[o++] = src[i++];
+            out[o++] = src[i++];
+            while (i < len && !(src[i] == '*' && i + 1 < len && src[i + 1] == '/')) {
+                if (src[i] == '\n') line++;
+                out[o++] = src[i++];
+            }
+            continue;
+        }
+        if (c == '"') { /* string, with backslash escapes */
+            out[o++] = src[i++];
+            while (i < len && src[i] != '"') {
+                if (src[i] == '\\' && i + 1 < len) out[o++] = src[i++];
+                if (src[i] == '\n') line++;
+                out[o++] = src[i++];
+            }
+            if (i < len) out[o++] = src[i++];
+            items++;
+            continue;
+        }
+        if (c == '@') {
+            add_err(e, "%s:%d: @include and other @ directives are not supported in scenes (a scene is one file; "
+                       "panels[].scene names other scenes)", name, line);
+            bad = 1;
+            while (i < len && src[i] != '\n') i++;
+            continue;
+        }
+        if (isalpha((unsigned char)c) || c == '*') { /* a name (true/false included) */
+            size_t s0 = i;
+            while (i < len && (isalnum((unsigned char)src[i]) || strchr("-_*", src[i]))) out[o++] = src[i++];
+            if (i - s0 > VB_SCENE_MAX_NAME) {
+                add_err(e, "%s:%d: %.40s...: a name of %zu characters; scene names have at most %d", name, line, src + s0,
+                        i - s0, VB_SCENE_MAX_NAME);
+                bad = 1;
+            }
+            continue;
+        }
+        int sign = (c == '+' || c == '-') && i + 1 < len && isdigit((unsigned char)src[i + 1]);
+        if (isdigit((unsigned char)c) || sign) {
+            size_t s0 = i;
+            if (sign) i++;
+            int hex = src[i] == '0' && i + 1 < len && (src[i + 1] == 'x' || src[i + 1] == 'X');
+            if (hex) {
+                i += 2;
+                while (i < len && isxdigit((unsigned char)src[i])) i++;
+            } else {
+                while (i < len && isdigit((unsigned char)src[i])) i++;
+            }
+            if (!hex && i < len && (src[i] == '.' || src[i] == 'e' || src[i] == 'E')) { /* a float: as written */
+                while (i < len && (isalnum((unsigned char)src[i]) || src[i] == '.' ||
+                                   ((src[i] == '+' || src[i] == '-') && (src[i - 1] == 'e' || src[i - 1] == 'E'))))
+                    i++;
+                memcpy(out + o, src + s0, i - s0);
+                o += i - s0;
+                continue;
+            }
+            char lit[64];
+            size_t ll = i - s0;
+            int has_l = i < len && src[i] == 'L';
+            if (ll >= sizeof lit) ll = sizeof lit - 1;
+            memcpy(lit, src + s0, ll);
+            lit[ll] = '\0';
+            errno = 0;
+            int fits32;
+            if (hex) {
+                unsigned long long u = strtoull(lit, NULL, 16);
+                if (errno || u > (unsigned long long)INT64_MAX || i - s0 >= sizeof lit) errno = ERANGE;
+                fits32 = u <= (unsigned long long)INT32_MAX;
+            } else {
+                long long v = strtoll(lit, NULL, 10);
+                if (i - s0 >= sizeof lit) errno = ERANGE;
+                fits32 = v >= INT32_MIN && v <= INT32_MAX;
+            }
+            if (errno == ERANGE) {
+                add_err(e, "%s:%d: %.*s: integer does not fit in 64 bits (no scene key takes a value that large)", name,
+                        line, (int)(i - s0 > 40 ? 40 : i - s0), src + s0);
+                bad = 1;
+            }
+            memcpy(out + o, src + s0, i - s0);
+            o += i - s0;
+            if (!fits32 && !has_l) out[o++] = 'L';
+            continue;
+        }
+        if (c == '=' || c == ':' || c == ',') items++;
+        if (c == '\n') line++;
+        out[o++] = src[i++];
+    }
+    out[o] = '\0';
+    if (items > VB_SCENE_MAX_ITEMS) {
+        add_err(e, "%s: %d settings and list elements: a scene may have at most %d (every key of an engine "
+                   "and six full panels are about 300)", name, items, VB_SCENE_MAX_ITEMS);
+        bad = 1;
+    }
+    if (bad) {
+        free(out);
+        return NULL;
+    }
+    return out;
+}
+
+/* Parse text (len bytes) named name into sc. */
+static int load_text(vb_scene *sc, const char *text, size_t len, const char *name, vb_scene_errors *e) {
+    int before = e ? e->n : 0;
+    if (len > VB_SCENE_MAX_BYTES) {
+        add_err(e, "%s: %zu bytes: a scene may be at most %d bytes (a resolved scene with every key is about 3000)", name,
+                len, VB_SCENE_MAX_BYTES);
+        return 1;
+    }
+    char *clean = prescan(text, len, name, e);
+    if (!clean) return e ? e->n - before : 1;
     config_t cfg;
     config_init(&cfg);
-    int before = e ? e->n : 0;
-    FILE *fp = fopen(path, "r");
-    if (!fp) {
-        add_err(e, "%s: cannot open scene file: %s", path, strerror(errno));
+    if (!config_read_string(&cfg, clean)) {
+        add_err(e, "%s:%d: syntax error: %s", name, config_error_line(&cfg), config_error_text(&cfg));
         config_destroy(&cfg);
-        return 1;
+        free(clean);
+        return e ? e->n - before : 1;
     }
-    if (!config_read(&cfg, fp)) {
-        add_err(e, "%s:%d: syntax error: %s", path, config_error_line(&cfg), config_error_text(&cfg));
-        fclose(fp);
-        config_destroy(&cfg);
-        return 1;
-    }
-    fclose(fp);
-    snprintf(sc->source, sizeof sc->source, "%s", path);
-    load_config(sc, &cfg, path, e);
-    snprintf(sc->source, sizeof sc->source, "%s", path);
-    default_label(sc, path);
+    free(clean);
+    load_config(sc, &cfg, name, e);
     config_destroy(&cfg);
     return e ? e->n - before : 0;
 }
 
-int vb_scene_load_string(vb_scene *sc, const char *text, const char *name, vb_scene_errors *e) {
-    config_t cfg;
-    config_init(&cfg);
+int vb_scene_load(vb_scene *sc, const char *path, vb_scene_errors *e) {
     int before = e ? e->n : 0;
-    if (!config_read_string(&cfg, text)) {
-        add_err(e, "%s:%d: syntax error: %s", name, config_error_line(&cfg), config_error_text(&cfg));
-        config_destroy(&cfg);
+    /* only a regular file: a FIFO would block the read forever, a directory gives libconfig's
+     * "input in flex scanner failed"; opened without blocking, then checked on the open file */
+    struct stat st;
+    if (stat(path, &st) != 0) {
+        add_err(e, "%s: cannot open scene file: %s", path, strerror(errno));
         return 1;
     }
+    if (!S_ISREG(st.st_mode)) {
+        add_err(e, "%s: not a regular file (a %s); a scene must be a libconfig text file", path,
+                S_ISDIR(st.st_mode) ? "directory" : S_ISFIFO(st.st_mode) ? "FIFO" : S_ISSOCK(st.st_mode) ? "socket"
+                                                                                                       : "device");
+        return 1;
+    }
+    int fd = open(path, O_RDONLY | O_NONBLOCK | O_NOCTTY);
+    if (fd < 0 || fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
+        add_err(e, "%s: cannot open scene file: %s", path, fd < 0 ? strerror(errno) : "not a regular file");
+        if (fd >= 0) close(fd);
+        return 1;
+    }
+    if (st.st_size > VB_SCENE_MAX_BYTES) {
+        add_err(e, "%s: %lld bytes: a scene may be at most %d bytes (a resolved scene with every key is about 3000)",
+                path, (long long)st.st_size, VB_SCENE_MAX_BYTES);
+        close(fd);
+        return 1;
+    }
+    char *buf = malloc((size_t)VB_SCENE_MAX_BYTES + 2);
+    size_t len = 0;
+    ssize_t got = 0;
+    /* read to the end (the file may have grown since fstat): one byte more than allowed is enough to refuse */
+    while (buf && len <= (size_t)VB_SCENE_MAX_BYTES &&
+           (got = read(fd, buf + len, (size_t)VB_SCENE_MAX_BYTES + 1 - len)) > 0)
+        len += (size_t)got;
+    int rerr = got < 0 ? errno : 0;
+    close(fd);
+    if (!buf || rerr) {
+        add_err(e, "%s: cannot read scene file: %s", path, buf ? strerror(rerr) : "out of memory");
+        free(buf);
+        return 1;
+    }
+    buf[len] = '\0';
+    snprintf(sc->source, sizeof sc->source, "%s", path);
+    load_text(sc, buf, len, path, e);
+    free(buf);
+    snprintf(sc->source, sizeof sc->source, "%s", path);
+    default_label(sc, path);
+    return e ? e->n - before : 0;
+}
+
+int vb_scene_load_string(vb_scene *sc, const char *text, const char *name, vb_scene_errors *e) {
+    int before = e ? e->n : 0;
     sc->source[0] = '\0';
-    load_config(sc, &cfg, name, e);
+    load_text(sc, text, strlen(text), name, e);
     default_label(sc, name);
-    config_destroy(&cfg);
     return e ? e->n - before : 0;
 }
 
@@ -937,7 +1144,9 @@ static void write_value(FILE *out, const vb_scene *sc, const field *f) {
     } else if (f->type == T_BOOL) {
         fputs(load_number(sc, f) != 0 ? "true" : "false", out);
     } else if (f->type == T_INT) {
-        fprintf(out, "%ld", (long)load_number(sc, f));
+        /* libconfig reads an integer beyond 32 bits only with the L suffix */
+        long v = (long)load_number(sc, f);
+        fprintf(out, "%ld%s", v, v > INT32_MAX || v < INT32_MIN ? "L" : "");
     } else {
         double v = load_number(sc, f);
         if (isinf(v)) {

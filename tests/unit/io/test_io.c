@@ -63,7 +63,7 @@ static void scene_dem_ranges(void) {
     vb_scene sc;
     vb_scene_errors e;
     CHECK(load(&sc, "engine = \"dem\"; dem = { h = 2.0; e_gg = 1.2; };", &e) == 2);
-    CHECK_STR_CONTAINS(find_msg(&e, "dem.h"), "dem.h = 2: must be a number in (1, 2) (unit: sigma)");
+    CHECK_STR_CONTAINS(find_msg(&e, "dem.h"), "dem.h = 2.0: must be a number in (1, 2) (unit: sigma)");
     CHECK_STR_CONTAINS(find_msg(&e, "dem.e_gg"), "(0, 1]");
     CHECK(load(&sc, "engine = \"dem\"; dem = { N = 3; phi = 0.5; };", &e) == 1);
     CHECK_STR_CONTAINS(find_msg(&e, "box side"), "must be at least 3 (1 + dem.skin) = 3.3 sigma");
@@ -240,6 +240,127 @@ static void scene_panels(void) {
     CHECK(find_msg(&e, "panels[0].colour: unknown key") != NULL);
 }
 
+/* Integers beyond 32 bits: libconfig 1.5 wraps them unless they carry the L suffix; the scene
+ * reader reads them whole (issue 16, item 5) and writes them back with L (item 6). */
+static void scene_int64(void) {
+    vb_scene sc;
+    vb_scene_errors e;
+    /* 4294969296 = 2^32 + 2000 ran N = 2000 */
+    CHECK(load(&sc, "engine = \"cg\";\ncg = { N = 4294969296; };", &e) == 1);
+    CHECK_STR_CONTAINS(find_msg(&e, "cg.N"), "t.cfg:2: cg.N = 4294969296: must be an integer in [2, 1000000] (unit: disks)");
+    /* 2^32 ran seed 0 */
+    CHECK(load(&sc, "engine = \"cg\"; run = { seed = 4294967296; };", &e) == 1);
+    CHECK_STR_CONTAINS(find_msg(&e, "run.seed"), "run.seed = 4294967296: must be an integer in [0, 4294967295]");
+    /* documented as valid; was refused as -1294967296 */
+    CHECK(load(&sc, "engine = \"cg\"; run = { seed = 3000000000; };", &e) == 0);
+    CHECK(sc.run.seed == 3000000000L);
+    CHECK(load(&sc, "engine = \"cg\"; run = { seed = 4294967295; }; cg = { seed = 0xFFFFFFFF; };", &e) == 0);
+    CHECK(sc.run.seed == 4294967295L && sc.cg.seed == 4294967295L);
+    CHECK(load(&sc, "engine = \"cg\"; run = { seed = -2147483649; };", &e) == 1);
+    CHECK_STR_CONTAINS(find_msg(&e, "run.seed"), "run.seed = -2147483649: must be");
+    /* beyond 64 bits: an error with the line and the text as written */
+    CHECK(load(&sc, "engine = \"cg\";\nrun = { seed = 99999999999999999999; };", &e) == 1);
+    CHECK_STR_CONTAINS(e.msg[0], "t.cfg:2: 99999999999999999999: integer does not fit in 64 bits");
+    CHECK(load(&sc, "engine = \"cg\"; run = { seed = 99999999999999999999L; };", &e) == 1);
+    CHECK(load(&sc, "engine = \"cg\"; run = { seed = 0x1FFFFFFFFFFFFFFFF; };", &e) == 1);
+    /* digits in strings, names and comments are not numbers */
+    CHECK(load(&sc, "engine = \"cg\"; # 99999999999999999999\n run = { label = \"x99999999999999999999\"; };", &e) == 0);
+    CHECK(!strcmp(sc.run.label, "x99999999999999999999"));
+    /* the resolved scene reads back with the same seed (it is what /scene/text and --resume use) */
+    CHECK(load(&sc, "engine = \"dem\"; run = { seed = 3000000000; }; dem = { seed = 4294967295; };", &e) == 0);
+    char *text = vb_scene_to_string(&sc);
+    CHECK(text && strstr(text, "seed = 3000000000L;") && strstr(text, "seed = 4294967295L;"));
+    vb_scene back;
+    CHECK(load(&back, text, &e) == 0);
+    CHECK(back.run.seed == 3000000000L && back.dem.seed == 4294967295L);
+    free(text);
+    /* --set reads 64-bit integers too */
+    memset(&e, 0, sizeof e);
+    vb_scene_defaults(&sc, VB_ENGINE_CG);
+    CHECK(vb_scene_set(&sc, "run.seed=3000000000", &e) == 0 && sc.run.seed == 3000000000L);
+    CHECK(vb_scene_set(&sc, "cg.N=4294969296", &e) == 1);
+}
+
+/* Values in messages are those the user wrote; ranges are exact (issue 16, item 13). */
+static void scene_messages(void) {
+    vb_scene sc;
+    vb_scene_errors e;
+    CHECK(load(&sc, "engine = \"cg\"; cg = { N = 2000.0; };", &e) == 1);
+    CHECK_STR_CONTAINS(find_msg(&e, "cg.N"), "cg.N = 2000.0: must be an integer in [2, 1000000]");
+    CHECK(load(&sc, "engine = \"cg\"; cg = { alpha = 1.0000000000000002; };", &e) == 1);
+    CHECK_STR_CONTAINS(find_msg(&e, "cg.alpha"), "cg.alpha = 1.0000000000000002: must be a number in [0, 1]");
+    /* keys that allow infinity take every finite value too (1e308 was refused as outside "[0, inf]") */
+    CHECK(load(&sc, "engine = \"cg\"; cg = { tau_s = 1e308; last_coll = 1.7976931348623157e308; };", &e) == 0);
+    CHECK(sc.cg.tau_s == 1e308);
+    CHECK(load(&sc, "engine = \"cg\"; cg = { tau_s = -1e-300; };", &e) == 1);
+    CHECK_STR_CONTAINS(find_msg(&e, "cg.tau_s"), "cg.tau_s = -1e-300: must be a number in [0, inf] (\"inf\" allowed)");
+    CHECK(load(&sc, "engine = \"cg\"; render = { cmax = 1e301; };", &e) == 1);
+    CHECK_STR_CONTAINS(find_msg(&e, "render.cmax"), "render.cmax = 1e+301: must be a number in [0, 1e+300]");
+}
+
+/* Scene files that are not small regular text files are refused before libconfig reads them
+ * (issue 16, item 10): a FIFO blocked forever, a directory gave "input in flex scanner failed",
+ * and libconfig's parse time is quadratic in the number of settings (80 000 unknown keys: 103 s). */
+static void scene_file_limits(void) {
+    vb_scene sc;
+    vb_scene_errors e;
+    char dir[] = "/tmp/vibro-scene-XXXXXX";
+    CHECK(mkdtemp(dir) != NULL);
+    char path[256];
+    snprintf(path, sizeof path, "%s/fifo.cfg", dir);
+    CHECK(mkfifo(path, 0600) == 0);
+    memset(&e, 0, sizeof e);
+    CHECK(vb_scene_load(&sc, path, &e) == 1); /* returns at once: no writer is ever opened */
+    CHECK_STR_CONTAINS(e.msg[0], "fifo.cfg: not a regular file (a FIFO)");
+    unlink(path);
+    memset(&e, 0, sizeof e);
+    CHECK(vb_scene_load(&sc, dir, &e) == 1);
+    CHECK_STR_CONTAINS(e.msg[0], "not a regular file (a directory)");
+    /* too large */
+    snprintf(path, sizeof path, "%s/big.cfg", dir);
+    FILE *f = fopen(path, "w");
+    CHECK(f != NULL);
+    fputs("engine = \"cg\";\nrun = { label = \"", f);
+    for (int i = 0; i < VB_SCENE_MAX_BYTES; i++) fputc('a', f);
+    fputs("\"; };\n", f);
+    fclose(f);
+    memset(&e, 0, sizeof e);
+    CHECK(vb_scene_load(&sc, path, &e) == 1);
+    CHECK_STR_CONTAINS(e.msg[0], "bytes: a scene may be at most 262144 bytes");
+    /* 80 000 unknown keys (1.4 MB) again, and as many as fit in the size limit */
+    char *text = malloc(4u << 20);
+    CHECK(text != NULL);
+    size_t n = (size_t)sprintf(text, "engine = \"cg\";\ncg = {\n");
+    for (int i = 0; i < 80000; i++) n += (size_t)sprintf(text + n, "k%d=1;\n", i);
+    strcpy(text + n, "};\n");
+    CHECK(load(&sc, text, &e) == 1);
+    CHECK_STR_CONTAINS(e.msg[0], "t.cfg: 788915 bytes: a scene may be at most 262144 bytes");
+    n = (size_t)sprintf(text, "engine = \"cg\";\ncg = {\n");
+    for (int i = 0; i < 20000; i++) n += (size_t)sprintf(text + n, "k%d=1;\n", i);
+    strcpy(text + n, "};\n");
+    CHECK(load(&sc, text, &e) == 1);
+    CHECK_STR_CONTAINS(e.msg[0], "t.cfg: 20003 settings and list elements: a scene may have at most 500");
+    /* a long name */
+    n = (size_t)sprintf(text, "engine = \"cg\";\ncg = { ");
+    for (int i = 0; i < 100000; i++) text[n++] = 'k';
+    strcpy(text + n, " = 1; };\n");
+    CHECK(load(&sc, text, &e) == 1);
+    CHECK_STR_CONTAINS(e.msg[0], "t.cfg:2: kkkk");
+    CHECK_STR_CONTAINS(e.msg[0], "a name of 100000 characters; scene names have at most 64");
+    /* unknown keys below the item limit: every one counted, the first 64 reported */
+    n = (size_t)sprintf(text, "engine = \"cg\";\ncg = {\n");
+    for (int i = 0; i < 400; i++) n += (size_t)sprintf(text + n, "unknown_%d = 1;\n", i);
+    strcpy(text + n, "};\n");
+    CHECK(load(&sc, text, &e) == 400);
+    CHECK_STR_CONTAINS(e.msg[63], "t.cfg:66: cg.unknown_63: unknown key");
+    free(text);
+    /* @include would read another file past these checks */
+    CHECK(load(&sc, "engine = \"cg\";\n@include \"/dev/zero\"\n", &e) == 1);
+    CHECK_STR_CONTAINS(e.msg[0], "t.cfg:2: @include and other @ directives are not supported in scenes");
+    unlink(path);
+    rmdir(dir);
+}
+
 int main(int argc, char **argv) {
     static const check_case cases[] = {
         {"scene_valid", scene_valid},
@@ -250,6 +371,9 @@ int main(int argc, char **argv) {
         {"scene_roundtrip", scene_roundtrip},
         {"h5_atomic_and_scene", h5_atomic_and_scene},
         {"scene_panels", scene_panels},
+        {"scene_int64", scene_int64},
+        {"scene_messages", scene_messages},
+        {"scene_file_limits", scene_file_limits},
     };
     return check_main(argc, argv, cases, (int)(sizeof cases / sizeof cases[0]));
 }

@@ -117,6 +117,13 @@ typedef struct vb_scene {
     vb_scene_panel panels[VB_MAX_PANELS];
 } vb_scene;
 
+/// Largest scene file or text, bytes (a resolved scene with every key is about 3 kB).
+#define VB_SCENE_MAX_BYTES (256 * 1024)
+/// Most settings and list elements in one scene, and the longest setting name: libconfig compares
+/// every new setting's name with its group's others, so its parse time grows as items^2 x name length.
+#define VB_SCENE_MAX_ITEMS 500
+#define VB_SCENE_MAX_NAME 64
+
 /// A list of validation / parse errors: all errors of a file are collected, then reported.
 typedef struct vb_scene_errors {
     int n;

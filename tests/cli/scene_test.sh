@@ -1,0 +1,81 @@
+#!/usr/bin/env bash
+# Command-line tests of scene loading and validation (issue 16: integers beyond 32 bits, files
+# that are not scenes, conditions the engines found only after the output existed).
+# usage: scene_test.sh VIBRO CASE
+set -u
+vibro=$1
+case_name=$2
+work=$(mktemp -d /tmp/vibro-scene-XXXXXX)
+trap 'rm -rf "$work"' EXIT
+cd "$work"
+fail=0
+expect_status() { # expect_status WANT CMD...
+  local want=$1; shift
+  "$@" >out.txt 2>err.txt
+  local got=$?
+  if [ "$got" -ne "$want" ]; then
+    echo "FAIL: '$*' exited $got, expected $want"; cat err.txt; fail=1
+  fi
+}
+expect_err() { # stderr contains TEXT
+  if ! grep -qF -- "$1" err.txt; then echo "FAIL: stderr lacks: $1"; echo "--- stderr:"; cat err.txt; fail=1; fi
+}
+expect_out() {
+  if ! grep -qF -- "$1" out.txt; then echo "FAIL: stdout lacks: $1"; echo "--- stdout:"; cat out.txt; fail=1; fi
+}
+expect_empty_dir() { # the output directory does not exist or is empty
+  if [ -d "$1" ] && [ -n "$(ls -A "$1")" ]; then echo "FAIL: files were written in $1: $(ls -A "$1")"; fail=1; fi
+}
+
+case "$case_name" in
+  int64)
+    # 2^32 + 2000 ran N = 2000; 2^32 ran seed 0; 3000000000 was refused as -1294967296
+    printf 'engine = "cg";\nrun = { duration = 1.0; };\ncg = { N = 4294969296; };\n' > n.cfg
+    expect_status 2 "$vibro" run n.cfg -o o1 --quiet
+    expect_err "n.cfg:3: cg.N = 4294969296: must be an integer in [2, 1000000] (unit: disks)"
+    expect_empty_dir o1
+    printf 'engine = "cg";\nrun = { duration = 1.0; seed = 4294967296; };\n' > s.cfg
+    expect_status 2 "$vibro" run s.cfg -o o2 --quiet
+    expect_err "s.cfg:2: run.seed = 4294967296: must be an integer in [0, 4294967295]"
+    expect_empty_dir o2
+    # a seed >= 2^31 runs, and its run resumes: /scene/text keeps it (written with libconfig's L)
+    printf 'engine = "cg";\nrun = { duration = 20.0; seed = 3000000000; };\ncg = { N = 200; phi = 0.3; };\noutput = { hdf5 = "s.h5"; checkpoint = true; };\n' > big.cfg
+    expect_status 0 "$vibro" run big.cfg -o a --quiet --json
+    expect_out '"seed":3000000000,'
+    expect_status 0 "$vibro" run --resume a/s.h5 -o a --quiet --json --set run.duration=40
+    expect_out '"seed":3000000000,'
+    expect_out '"t_end":40,'
+    # and gives what a straight run of 40 gives
+    sed 's/duration = 20.0/duration = 40.0/; s/ checkpoint = true;//' big.cfg > straight.cfg
+    expect_status 0 "$vibro" run straight.cfg -o b --quiet
+    for obj in /timeseries/T /timeseries/collisions; do
+      h5diff a/s.h5 b/s.h5 $obj $obj > /dev/null || { echo "FAIL: $obj differs between the resumed and the straight run"; fail=1; }
+    done
+    ;;
+  not_a_file)
+    # a FIFO blocked forever; a directory gave libconfig's "input in flex scanner failed"
+    mkfifo fifo.cfg
+    expect_status 2 timeout 60 "$vibro" run fifo.cfg -o o1
+    expect_err "fifo.cfg: not a regular file (a FIFO); a scene must be a libconfig text file"
+    mkdir dir.cfg
+    expect_status 2 "$vibro" run dir.cfg -o o2
+    expect_err "dir.cfg: not a regular file (a directory)"
+    expect_status 2 "$vibro" run /dev/null -o o3
+    expect_err "/dev/null: not a regular file (a device)"
+    # 80 000 unknown keys (1.4 MB) took 103 s to refuse
+    { echo 'engine = "cg";'; echo 'cg = {'; seq -f '  unknown_key_%.0f = 1;' 1 80000; echo '};'; } > keys.cfg
+    expect_status 2 timeout 60 "$vibro" run keys.cfg -o o4
+    expect_err "bytes: a scene may be at most 262144 bytes"
+    { echo 'engine = "cg";'; echo 'cg = {'; seq -f '  unknown_key_%.0f = 1;' 1 5000; echo '};'; } > keys5k.cfg
+    expect_status 2 timeout 60 "$vibro" run keys5k.cfg -o o5
+    expect_err "keys5k.cfg: 5003 settings and list elements: a scene may have at most 500"
+    { echo 'engine = "cg";'; echo 'cg = {'; seq -f '  unknown_key_%.0f = 1;' 1 450; echo '};'; } > keys450.cfg
+    expect_status 2 timeout 60 "$vibro" run keys450.cfg -o o6
+    expect_err "keys450.cfg:3: cg.unknown_key_1: unknown key"
+    expect_err "... and 386 more errors"
+    for d in o1 o2 o3 o4 o5 o6; do expect_empty_dir $d; done
+    ;;
+  *)
+    echo "unknown case $case_name"; exit 2 ;;
+esac
+exit $fail

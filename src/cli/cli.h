@@ -39,6 +39,15 @@ typedef struct vb_run_opts {
 /* Check the outputs of a validated scene (paths writable, nothing overwritten without force)
  * without creating anything. Returns VB_OK or VB_ERR_INPUT with err set. */
 int vb_check_outputs(const vb_scene *sc, const vb_run_opts *o, vb_err *err);
+/* What the scene's engine would refuse when it is built (the engine's own parameter
+ * validation, every panel too) and a run that cannot fit in this machine's memory, checked
+ * before any output exists: VB_OK or VB_ERR_INPUT with err set. Warns (vb_log) about a run
+ * larger than the memory now available, and about run.threads beyond the machine's cores. */
+int vb_run_precheck(const vb_scene *sc, vb_err *err);
+/* The engines' parts of it (run_cg.c, run_dem.c): the parameter checks, and *bytes += the
+ * estimated memory of the run. */
+int vb_cg_scene_check(const vb_scene *sc, double *bytes, vb_err *err);
+int vb_dem_scene_check(const vb_scene *sc, double *bytes, vb_err *err);
 /* Path of the scene's HDF5 file into buf; returns 0 when the scene writes none. */
 int vb_scene_h5_path(const vb_scene *sc, const char *out_dir, char *buf, size_t len);
 /* Path of the periodic checkpoint file of run.checkpoint_every, <results file>.checkpoint.h5;

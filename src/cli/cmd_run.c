@@ -115,6 +115,82 @@ int vb_check_outputs(const vb_scene *sc, const vb_run_opts *o, vb_err *err) {
     return VB_OK;
 }
 
+/* Bytes of memory on this machine, and available now (MemAvailable; -1 if unknown). */
+static double machine_memory(double *available) {
+    *available = -1;
+    FILE *f = fopen("/proc/meminfo", "r");
+    if (f) {
+        char line[256];
+        while (fgets(line, sizeof line, f)) {
+            long long kb;
+            if (sscanf(line, "MemAvailable: %lld kB", &kb) == 1) *available = 1024.0 * (double)kb;
+        }
+        fclose(f);
+    }
+    long pages = sysconf(_SC_PHYS_PAGES), page = sysconf(_SC_PAGE_SIZE);
+    return pages > 0 && page > 0 ? (double)pages * (double)page : -1;
+}
+
+static int engine_check(const vb_scene *sc, double *bytes, vb_err *err) {
+    switch (sc->engine) {
+#ifdef VIBRO_HAVE_RUN_CG
+    case VB_ENGINE_CG: return vb_cg_scene_check(sc, bytes, err);
+#endif
+#ifdef VIBRO_HAVE_RUN_DEM
+    case VB_ENGINE_DEM: return vb_dem_scene_check(sc, bytes, err);
+#endif
+    default: return VB_OK;
+    }
+}
+
+int vb_run_precheck(const vb_scene *sc, vb_err *err) {
+    double bytes = 0;
+    if (sc->npanels) {
+        vb_scene *ps = malloc(sizeof *ps);
+        vb_scene_errors *e = calloc(1, sizeof *e);
+        if (!ps || !e) {
+            free(ps);
+            free(e);
+            return vb_err_set(err, VB_ERR_RUNTIME, "out of memory");
+        }
+        int rc = VB_OK;
+        for (int k = 0; k < sc->npanels && rc == VB_OK; k++) {
+            e->n = 0;
+            if (vb_scene_panel_resolve(sc, k, ps, e) != 0) continue; /* validation reported it */
+            rc = engine_check(ps, &bytes, err);
+            if (rc != VB_OK) {
+                char m[sizeof err->msg];
+                snprintf(m, sizeof m, "%s", err->msg);
+                vb_err_set(err, rc, "panels[%d]: %s", k, m);
+            }
+        }
+        free(ps);
+        free(e);
+        if (rc != VB_OK) return rc;
+    } else if (engine_check(sc, &bytes, err) != VB_OK) {
+        return err->code;
+    }
+    /* memory: refuse what cannot fit in the machine at all (the run would swap or be killed
+     * hours in); warn when it exceeds what is available now */
+    double avail, total = machine_memory(&avail);
+    if (total > 0 && bytes > total)
+        return vb_err_set(err, VB_ERR_INPUT,
+                          "the run needs about %.3g GB of memory (estimated from the measured bytes per grain), more "
+                          "than this machine's %.3g GB: fewer grains (dem.N / cg.N)",
+                          bytes / 1e9, total / 1e9);
+    if (avail > 0 && bytes > avail)
+        vb_log(VB_LOG_WARN, "the run needs about %.3g GB of memory, more than the %.3g GB available now", bytes / 1e9,
+               avail / 1e9);
+    long cores = sysconf(_SC_NPROCESSORS_ONLN);
+    if (sc->engine == VB_ENGINE_DEM && cores > 0 && sc->run.threads > cores)
+        vb_log(VB_LOG_WARN,
+               "run.threads = %d: more than the %ld cores of this machine; the run uses %ld (threads without a core "
+               "wait for time slices at the two barriers of every step: 1024 threads on 200 grains ran 10^4 times "
+               "slower; the results do not depend on the count)",
+               sc->run.threads, cores, cores);
+    return VB_OK;
+}
+
 static int dispatch(const vb_scene *sc, vb_run_ctx *ctx) {
     if (sc->npanels) return vb_drive_panels(sc, ctx);
     switch (sc->engine) {
@@ -142,7 +218,7 @@ int vb_run_scene(const vb_scene *sc, const vb_run_opts *o, cJSON **summary) {
     ctx.resume_eng = o->resume_eng;
     ctx.resume_rec = o->resume_rec;
     if (summary) *summary = NULL;
-    if (vb_check_outputs(sc, o, &ctx.err) != VB_OK) {
+    if (vb_run_precheck(sc, &ctx.err) != VB_OK || vb_check_outputs(sc, o, &ctx.err) != VB_OK) {
         fprintf(stderr, "vibro: %s\n", ctx.err.msg);
         return ctx.err.code;
     }

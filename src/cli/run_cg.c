@@ -43,6 +43,17 @@ static vb_cg_params params_of(const vb_scene *sc) {
     return p;
 }
 
+/* Measured peak memory of a cg run beyond the process itself: 285 bytes per disk at N = 1e5 to
+ * 3e5, phi = 0.3 (232 at phi = 0.001; the engine reports its own count as bytes_per_disk). */
+#define CG_BYTES_PER_DISK 300.0
+
+int vb_cg_scene_check(const vb_scene *sc, double *bytes, vb_err *err) {
+    vb_cg_params p = params_of(sc);
+    if (vb_cg_params_validate(&p, err) != VB_OK) return err->code;
+    *bytes += CG_BYTES_PER_DISK * (double)p.N;
+    return VB_OK;
+}
+
 /* Samples of one run. */
 typedef struct cg_samples {
     vb_series T;        /* (t, T) */

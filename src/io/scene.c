@@ -66,8 +66,9 @@ static const field fields[] = {
      "label of the run: output file stem, panel title (empty: the scene file stem)"},
     /* coarse-grained engine */
     {"cg.N", T_INT, OFF(cg.N), 0, 2, VB_CG_N_MAX, 0, 0, 0, SEC_CG, "disks", NULL, "number of disks"},
-    {"cg.phi", T_FLOAT, OFF(cg.phi), 0, 0, VB_CG_PHI_MAX, 1, 0, 0, SEC_CG, "-", NULL,
-     "2D packing fraction pi N sigma^2 / (4 L^2); the initial state is built up to 0.8"},
+    {"cg.phi", T_FLOAT, OFF(cg.phi), 0, VB_CG_PHI_MIN, VB_CG_PHI_MAX, 0, 0, 0, SEC_CG, "-", NULL,
+     "2D packing fraction pi N sigma^2 / (4 L^2); the initial state is built up to 0.8 (N <= 170: to a lower "
+     "limit that depends on N, which validation states)"},
     {"cg.alpha", T_FLOAT, OFF(cg.alpha), 0, 0, 1, 0, 0, 0, SEC_CG, "-", NULL, "coefficient of normal restitution"},
     {"cg.delta", T_FLOAT, OFF(cg.delta), 0, 0, 1e6, 0, 0, 0, SEC_CG, "sigma/tau-hat", NULL, "velocity kick Delta at active collisions"},
     {"cg.gamma", T_FLOAT, OFF(cg.gamma), 0, 0, 1e6, 0, 0, 0, SEC_CG, "1/tau-hat", NULL, "viscous drag rate between collisions"},
@@ -83,7 +84,8 @@ static const field fields[] = {
      "neighbour structure: cell crossings, neighbour lists, or chosen from phi"},
     /* DEM engine */
     {"dem.N", T_INT, OFF(dem.N), 0, 1, 1e8, 0, 0, 0, SEC_DEM, "grains", NULL, "number of spheres"},
-    {"dem.phi", T_FLOAT, OFF(dem.phi), 0, 0, 0.8, 1, 0, 0, SEC_DEM, "-", NULL, "2D packing fraction pi N sigma^2 / (4 L^2)"},
+    {"dem.phi", T_FLOAT, OFF(dem.phi), 0, VB_DEM_PHI_MIN, 0.8, 0, 0, 0, SEC_DEM, "-", NULL,
+     "2D packing fraction pi N sigma^2 / (4 L^2); up to 0.8 (small N: to a lower limit, which validation states)"},
     {"dem.h", T_FLOAT, OFF(dem.h), 0, 1, 2, 1, 1, 0, SEC_DEM, "sigma", NULL, "plate gap; a monolayer needs 1 < h < 2"},
     {"dem.A", T_FLOAT, OFF(dem.A), 0, 0, 1, 0, 0, 0, SEC_DEM, "sigma", NULL, "drive amplitude of both plates"},
     {"dem.f", T_FLOAT, OFF(dem.f), 0, 0, 1e5, 1, 0, 0, SEC_DEM, "Hz", NULL, "drive frequency"},
@@ -159,6 +161,7 @@ static const field fields[] = {
      "draw time, phi, T, label, scale bar and colour bar"},
 };
 static const int nfields = (int)(sizeof fields / sizeof fields[0]);
+_Static_assert(sizeof fields / sizeof fields[0] <= VB_SCENE_KEYS_MAX, "vb_scene.line needs a slot per key");
 
 static const char *sec_name[] = {"", "cg", "dem", "theory"};
 
@@ -617,7 +620,7 @@ static int load_config(vb_scene *sc, config_t *cfg, const char *name, vb_scene_e
                 continue;
             }
             if (!section_allowed(sc, f, where, e)) continue;
-            assign_setting(sc, f, c, where, e);
+            if (assign_setting(sc, f, c, where, e) == 0) sc->line[f - fields] = config_setting_source_line(c);
         }
     }
     return e ? e->n - before : 0;
@@ -945,7 +948,9 @@ static int scene_set_where(vb_scene *sc, const char *assignment, const char *whe
         buf[bl - 1] = '\0';
         memmove(buf, buf + 1, bl - 1);
     }
-    return assign_text(sc, f, buf, where, e);
+    int bad = assign_text(sc, f, buf, where, e);
+    if (!bad) sc->line[f - fields] = -1;
+    return bad;
 }
 
 /* ---- validation of combinations ------------------------------------------------------------ */
@@ -955,7 +960,23 @@ static int ends_with(const char *s, const char *suf) {
     return a >= b && strcmp(s + a - b, suf) == 0;
 }
 
+/* Where a key's value came from, as a message prefix: "scene.cfg:12: ", "--set " or "" (a
+ * default); combination errors name the place of their first key. */
+static const char *key_where(const vb_scene *sc, const char *key, char *buf, size_t n) {
+    const field *f = find_field(key);
+    int line = f ? sc->line[f - fields] : 0;
+    if (line > 0 && sc->source[0])
+        snprintf(buf, n, "%s:%d: ", sc->source, line);
+    else if (line < 0)
+        snprintf(buf, n, "--set ");
+    else
+        buf[0] = '\0';
+    return buf;
+}
+
 int vb_scene_validate(const vb_scene *sc, vb_scene_errors *e) {
+    char w[600];
+#define AT(key) key_where(sc, key, w, sizeof w)
     int before = e ? e->n : 0;
     /* every field again (defaults and programmatic edits included) */
     for (int i = 0; i < nfields; i++) {
@@ -966,83 +987,97 @@ int vb_scene_validate(const vb_scene *sc, vb_scene_errors *e) {
             if (!check_number(f, v)) {
                 char s[64];
                 fmt_num(s, sizeof s, v);
-                range_error(e, "", f, s);
+                range_error(e, AT(f->key), f, s);
             }
         } else if (f->type == T_ENUM) {
             const char *v = (const char *)sc + f->off;
-            if (!enum_ok(f, v)) range_error(e, "", f, v);
+            if (!enum_ok(f, v)) range_error(e, AT(f->key), f, v);
         }
     }
     const vb_scene_run *r = &sc->run;
     if (r->sample_dt > r->duration)
-        add_err(e, "run.sample_dt = %g: must not exceed run.duration = %g (engine time units)", r->sample_dt, r->duration);
+        add_err(e, "%srun.sample_dt = %g: must not exceed run.duration = %g (engine time units)", AT("run.sample_dt"),
+                r->sample_dt, r->duration);
     if (r->duration / r->sample_dt > 1e8)
-        add_err(e, "run.sample_dt = %g: gives %.3g samples over run.duration = %g; at most 1e8 allowed", r->sample_dt,
-                r->duration / r->sample_dt, r->duration);
-    if (sc->engine == VB_ENGINE_CG) {
+        add_err(e, "%srun.sample_dt = %g: gives %.3g samples over run.duration = %g; at most 1e8 allowed",
+                AT("run.sample_dt"), r->sample_dt, r->duration / r->sample_dt, r->duration);
+    if (sc->engine == VB_ENGINE_CG && check_number(find_field("cg.N"), (double)sc->cg.N) &&
+        check_number(find_field("cg.phi"), sc->cg.phi)) {
         double L = sqrt(M_PI * (double)sc->cg.N / (4.0 * sc->cg.phi));
         /* three cells of one diameter for the periodic collision search (the engine's own check) */
         if (L < 3.0)
-            add_err(e, "cg.N = %ld with cg.phi = %g: box side L = sqrt(pi N / (4 phi)) = %.3g sigma; must be at least 3 sigma "
-                    "(more disks or lower phi)", sc->cg.N, sc->cg.phi, L);
+            add_err(e, "%scg.N = %ld with cg.phi = %g: box side L = sqrt(pi N / (4 phi)) = %.3g sigma; must be at least 3 sigma "
+                    "(more disks or lower phi)", AT("cg.N"), sc->cg.N, sc->cg.phi, L);
+        else if (sc->cg.phi > vb_cg_phi_max(sc->cg.N)) {
+            char v[40];
+            fmt_real(v, sizeof v, sc->cg.phi);
+            add_err(e, "%scg.phi = %s with cg.N = %ld: must be at most %.6f for this N (the densest initial lattice "
+                    "of N sites in the square periodic box, every pair more than sigma apart; more disks reach 0.8)",
+                    AT("cg.phi"), v, sc->cg.N, floor(vb_cg_phi_max(sc->cg.N) * 1e6) / 1e6);
+        }
         if (sc->cg.delta == 0 && sc->cg.alpha < 1 && sc->cg.tc == 0)
             vb_log(VB_LOG_DEBUG, "cg.delta = 0 with cg.alpha < 1: purely dissipative collisions; cg.tc guards against "
                                  "inelastic collapse");
     }
-    if (sc->engine == VB_ENGINE_DEM) {
+    if (sc->engine == VB_ENGINE_DEM && check_number(find_field("dem.N"), (double)sc->dem.N) &&
+        check_number(find_field("dem.phi"), sc->dem.phi)) {
         /* the cell grid of the neighbour search needs three cells of 1 + skin per side */
         double L = sqrt(M_PI * (double)sc->dem.N / (4.0 * sc->dem.phi)), Lmin = 3.0 * (1.0 + sc->dem.skin);
         if (L < Lmin)
-            add_err(e, "dem.N = %ld with dem.phi = %g: box side L = sqrt(pi N / (4 phi)) = %.3g sigma; must be at least "
-                    "3 (1 + dem.skin) = %.3g sigma (more grains or lower phi)", sc->dem.N, sc->dem.phi, L, Lmin);
+            add_err(e, "%sdem.N = %ld with dem.phi = %g: box side L = sqrt(pi N / (4 phi)) = %.3g sigma; must be at least "
+                    "3 (1 + dem.skin) = %.3g sigma (more grains or lower phi)", AT("dem.N"), sc->dem.N, sc->dem.phi, L, Lmin);
         if (sc->dem.A == 0)
-            add_err(e, "dem.A = 0: the time step is set from the Hertz contact time at the peak plate speed 2 pi A f, "
-                    "which is 0; use dem.A > 0 (sigma)");
+            add_err(e, "%sdem.A = 0: the time step is set from the Hertz contact time at the peak plate speed 2 pi A f, "
+                    "which is 0; use dem.A > 0 (sigma)", AT("dem.A"));
     }
     if (sc->engine == VB_ENGINE_THEORY) {
         const vb_scene_theory *t = &sc->theory;
         if (t->phi_min > t->phi_max)
-            add_err(e, "theory.phi_min = %g: must not exceed theory.phi_max = %g", t->phi_min, t->phi_max);
+            add_err(e, "%stheory.phi_min = %g: must not exceed theory.phi_max = %g", AT("theory.phi_min"), t->phi_min,
+                    t->phi_max);
         else if ((t->phi_max - t->phi_min) / t->phi_step > 1e6)
-            add_err(e, "theory.phi_step = %g: gives more than 1e6 points between phi_min and phi_max; at most 1e6 allowed",
-                    t->phi_step);
+            add_err(e, "%stheory.phi_step = %g: gives more than 1e6 points between phi_min and phi_max; at most 1e6 allowed",
+                    AT("theory.phi_step"), t->phi_step);
     }
     const vb_scene_output *o = &sc->output;
     int frames_wanted = o->trajectory || o->png[0] || o->mp4[0] || o->still[0];
     if (frames_wanted && sc->engine == VB_ENGINE_THEORY)
         add_err(e, "output.trajectory/png/mp4: the theory engine has no grains; remove these outputs");
     else if (frames_wanted && o->frame_dt <= 0)
-        add_err(e, "output.frame_dt = %g: must be > 0 (engine time units) when output.trajectory, output.png or output.mp4 is set",
-                o->frame_dt);
+        add_err(e, "%soutput.frame_dt = %g: must be > 0 (engine time units) when output.trajectory, output.png or "
+                "output.mp4 is set", AT("output.frame_dt"), o->frame_dt);
     else if (frames_wanted && r->duration / o->frame_dt > 1e6)
-        add_err(e, "output.frame_dt = %g: gives %.3g frames over run.duration = %g; at most 1e6 allowed", o->frame_dt,
-                r->duration / o->frame_dt, r->duration);
+        add_err(e, "%soutput.frame_dt = %g: gives %.3g frames over run.duration = %g; at most 1e6 allowed",
+                AT("output.frame_dt"), o->frame_dt, r->duration / o->frame_dt, r->duration);
     if (o->trajectory && !strcmp(o->hdf5, "none"))
-        add_err(e, "output.trajectory = true: needs an HDF5 file, but output.hdf5 = \"none\"");
+        add_err(e, "%soutput.trajectory = true: needs an HDF5 file, but output.hdf5 = \"none\"", AT("output.trajectory"));
     if (o->still[0] && !ends_with(o->still, ".png"))
-        add_err(e, "output.still = \"%s\": must end in .png", o->still);
+        add_err(e, "%soutput.still = \"%s\": must end in .png", AT("output.still"), o->still);
     if (o->mp4[0] && !ends_with(o->mp4, ".mp4"))
-        add_err(e, "output.mp4 = \"%s\": must end in .mp4", o->mp4);
+        add_err(e, "%soutput.mp4 = \"%s\": must end in .mp4", AT("output.mp4"), o->mp4);
     if (o->hdf5[0] && strcmp(o->hdf5, "none") && !ends_with(o->hdf5, ".h5") && !ends_with(o->hdf5, ".hdf5"))
-        add_err(e, "output.hdf5 = \"%s\": must end in .h5 or .hdf5 (or be \"none\")", o->hdf5);
+        add_err(e, "%soutput.hdf5 = \"%s\": must end in .h5 or .hdf5 (or be \"none\")", AT("output.hdf5"), o->hdf5);
     const vb_scene_render *rd = &sc->render;
     if (rd->width % 2)
-        add_err(e, "render.width = %d: must be even (H.264 with 4:2:0 chroma needs even sizes) (unit: pixels)", rd->width);
+        add_err(e, "%srender.width = %d: must be even (H.264 with 4:2:0 chroma needs even sizes) (unit: pixels)",
+                AT("render.width"), rd->width);
     if (rd->height % 2)
-        add_err(e, "render.height = %d: must be even (H.264 with 4:2:0 chroma needs even sizes) (unit: pixels)", rd->height);
+        add_err(e, "%srender.height = %d: must be even (H.264 with 4:2:0 chroma needs even sizes) (unit: pixels)",
+                AT("render.height"), rd->height);
     if (o->png[0] || o->mp4[0] || o->still[0]) {
         if (!strcmp(rd->colour, "phase") && sc->engine != VB_ENGINE_DEM)
-            add_err(e, "render.colour = \"phase\": vertical phases exist only for engine dem (this scene: %s)",
-                    vb_engine_name(sc->engine));
+            add_err(e, "%srender.colour = \"phase\": vertical phases exist only for engine dem (this scene: %s)",
+                    AT("render.colour"), vb_engine_name(sc->engine));
         if (!strcmp(rd->colour, "sync") && sc->engine != VB_ENGINE_CG)
-            add_err(e, "render.colour = \"sync\": the synchronization state exists only for engine cg (this scene: %s)",
-                    vb_engine_name(sc->engine));
+            add_err(e, "%srender.colour = \"sync\": the synchronization state exists only for engine cg (this scene: %s)",
+                    AT("render.colour"), vb_engine_name(sc->engine));
         if (!strcmp(rd->colour, "phase") && sc->engine == VB_ENGINE_DEM && !sc->dem.phase)
-            add_err(e, "render.colour = \"phase\": needs dem.phase = true");
+            add_err(e, "%srender.colour = \"phase\": needs dem.phase = true", AT("render.colour"));
         if (!strcmp(rd->view, "side") && sc->engine == VB_ENGINE_CG)
-            add_err(e, "render.view = \"side\": the cg engine is two-dimensional; use \"top\"");
+            add_err(e, "%srender.view = \"side\": the cg engine is two-dimensional; use \"top\"", AT("render.view"));
         if (rd->cmin < rd->cmax && !strcmp(rd->scale, "log") && rd->cmin <= 0)
-            add_err(e, "render.cmin = %g: must be > 0 with render.scale = \"log\" (energy unit)", rd->cmin);
+            add_err(e, "%srender.cmin = %g: must be > 0 with render.scale = \"log\" (energy unit)", AT("render.cmin"),
+                    rd->cmin);
     }
     if (sc->npanels) {
         if (!o->mp4[0] && !o->png[0] && !o->still[0])
@@ -1060,6 +1095,7 @@ int vb_scene_validate(const vb_scene *sc, vb_scene_errors *e) {
         free(tmp);
         free(pe);
     }
+#undef AT
     return e ? e->n - before : 0;
 }
 

@@ -25,7 +25,7 @@ foreach(c render resume)
 endforeach()
 
 # scene loading and validation (tests/cli/scene_test.sh)
-foreach(c int64 not_a_file)
+foreach(c int64 not_a_file engine_limits)
   add_test(NAME cli.scene_${c} COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/scene_test.sh $<TARGET_FILE:vibro> ${c})
   set_tests_properties(cli.scene_${c} PROPERTIES LABELS "cli" TIMEOUT 300)
 endforeach()

@@ -75,6 +75,41 @@ case "$case_name" in
     expect_err "... and 386 more errors"
     for d in o1 o2 o3 o4 o5 o6; do expect_empty_dir $d; done
     ;;
+  engine_limits)
+    # refused before any file exists (they left a 'failed' results file, or hung)
+    R='run = { duration = 0.1; sample_dt = 0.1; };'
+    refuse() { # refuse NAME SECTION-TEXT EXPECTED-MESSAGE
+      printf 'engine = "%s";\n%s\n%s\noutput = { hdf5 = "r.h5"; };\n' "$1" "$R" "$2" > "$3.cfg"
+      expect_status 2 timeout 120 "$vibro" run "$3.cfg" -o "out_$3" --quiet
+      expect_err "$4"
+      expect_empty_dir "out_$3"
+    }
+    for n in 13 16 20; do refuse cg "cg = { N = $n; phi = 0.8; };" cg$n "cg.phi = 0.8 with cg.N = $n: must be at most 0.785398 for this N"; done
+    refuse cg "cg = { N = 100; phi = 1e-11; };" cgdilute "cg.phi = 1e-11: must be a number in [0.001, 0.8]"
+    refuse cg "cg = { N = 100; phi = 1e-320; };" cgsub "must be a number in [0.001, 0.8]"
+    refuse dem "dem = { N = 100; f = 1e-300; };" demf "dem.f = 1e-300 Hz with dem.A = 0.105 sigma: the time step t_c / dem.dt_per_tc gives inf steps per drive period"
+    refuse dem "dem = { N = 100; A = 1e-300; };" demA "steps per drive period"
+    refuse dem "dem = { N = 100; phi = 1e-9; };" demphi "dem.phi = 1e-09: must be a number in [0.01, 0.8]"
+    refuse dem "dem = { N = 100; sigma = 1e-300; };" demsigma "a grain-grain contact lasts t_c ="
+    # what the old lattices could not build now runs: 64 and 100 disks at 0.8, 20 at 0.75
+    for c in "N = 64; phi = 0.8;" "N = 100; phi = 0.8;" "N = 20; phi = 0.75;"; do
+      printf 'engine = "cg";\n%s\ncg = { %s };\noutput = { hdf5 = "r.h5"; };\n' "$R" "$c" > ok.cfg
+      expect_status 0 "$vibro" run ok.cfg -o ok --quiet --force
+    done
+    # memory: 1e8 grains need about 70 GB
+    mem_kb=$(awk '/MemTotal/ {print $2}' /proc/meminfo)
+    if [ "$mem_kb" -lt 60000000 ]; then
+      refuse dem "dem = { N = 100000000; };" dembig "the run needs about 69.5 GB of memory (estimated from the measured bytes per grain), more than this machine's"
+    else
+      echo "skipped: the 1e8-grain memory refusal (this machine has $mem_kb kB)"
+    fi
+    # more threads than cores: said, and the run uses the cores
+    printf 'engine = "dem";\n%s\nrun = { threads = 1024; };\ndem = { N = 200; };\noutput = { hdf5 = "none"; };\n' "$R" > thr.cfg
+    sed -i 's/^run = { threads = 1024; };$//; s/^run = { duration = 0.1; sample_dt = 0.1; };$/run = { duration = 0.1; sample_dt = 0.1; threads = 1024; };/' thr.cfg
+    expect_status 0 timeout 120 "$vibro" run thr.cfg --quiet --json
+    expect_err "run.threads = 1024: more than the $(nproc) cores of this machine; the run uses $(nproc)"
+    expect_out "\"threads\":$(nproc),"
+    ;;
   *)
     echo "unknown case $case_name"; exit 2 ;;
 esac

@@ -61,7 +61,8 @@ int vb_cg_params_validate(const vb_cg_params *p, vb_err *err) {
     if (!p) return vb_err_set(err, VB_ERR_INPUT, "cg: no parameters given");
     if (p->N < 2 || p->N > VB_CG_N_MAX)
         return vb_err_set(err, VB_ERR_INPUT, "cg.N = %ld: must be in [2, %ld] (disks)", p->N, VB_CG_N_MAX);
-    if (!(p->phi > 0 && p->phi <= VB_CG_PHI_MAX)) return bad_range(err, "phi", p->phi, "(0, 0.8]", "dimensionless");
+    if (!(p->phi >= VB_CG_PHI_MIN && p->phi <= VB_CG_PHI_MAX))
+        return bad_range(err, "phi", p->phi, "[0.001, 0.8]", "dimensionless");
     if (!(p->alpha >= 0 && p->alpha <= 1)) return bad_range(err, "alpha", p->alpha, "[0, 1]", "dimensionless");
     if (!(p->delta >= 0 && p->delta <= 1e6)) return bad_range(err, "delta", p->delta, "[0, 1e6]", "sigma/tau-hat");
     if (!(p->gamma >= 0 && p->gamma <= 1e6)) return bad_range(err, "gamma", p->gamma, "[0, 1e6]", "1/tau-hat");
@@ -83,6 +84,14 @@ int vb_cg_params_validate(const vb_cg_params *p, vb_err *err) {
                           "least 3 sigma (three cells of one diameter for the periodic collision search: more disks "
                           "or lower phi)",
                           p->N, p->phi, L);
+    /* the initial lattice (cg_init.c) must fit: small N have a lower densest phi */
+    double phi_max = vb_cg_phi_max(p->N);
+    if (p->phi > phi_max)
+        return vb_err_set(err, VB_ERR_INPUT,
+                          "cg.phi = %.15g with cg.N = %ld: must be at most %.6f for this N (the densest initial "
+                          "lattice of N sites in the square periodic box, every pair more than sigma apart; more "
+                          "disks reach 0.8)",
+                          p->phi, p->N, floor(phi_max * 1e6) / 1e6);
     return VB_OK;
 }
 

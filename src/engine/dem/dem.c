@@ -123,7 +123,7 @@ vb_dem_params vb_dem_params_default(void) {
 
 static int validate(const vb_dem_params *p, vb_err *err) {
     RANGE_CHECK(p->N >= 1 && p->N <= 100000000L, "N", p->N, "in [1, 1e8]", "grains");
-    RANGE_CHECK(p->phi > 0 && p->phi <= PHI_MAX, "phi", p->phi, "in (0, 0.8] (below close packing)", "");
+    RANGE_CHECK(p->phi >= VB_DEM_PHI_MIN && p->phi <= PHI_MAX, "phi", p->phi, "in [0.01, 0.8] (below close packing)", "");
     RANGE_CHECK(p->h > 1 && p->h < 2, "h", p->h, "in (1, 2) (a monolayer)", "sigma");
     RANGE_CHECK(p->A >= 0 && p->A <= 1, "A", p->A, "in [0, 1]", "sigma");
     RANGE_CHECK(p->f > 0 && p->f <= 1e5, "f", p->f, "in (0, 1e5]", "Hz");
@@ -155,7 +155,37 @@ static int validate(const vb_dem_params *p, vb_err *err) {
                           "dem.N = %ld with dem.phi = %g gives a box side L = %g sigma: must be >= 3 (1 + dem.skin) "
                           "= %g sigma for the periodic cell grid (raise dem.N or lower dem.phi)",
                           p->N, p->phi, L, 3.0 * (1.0 + p->skin));
+    if (p->phi > DEM_RSA_PHI_MAX && p->phi > vb_dem_phi_max(p->N))
+        return vb_err_set(err, VB_ERR_INPUT,
+                          "dem.phi = %.15g with dem.N = %ld: must be at most %.6f for this N (the densest lattice "
+                          "start of N grains in the square periodic box; more grains reach 0.8)",
+                          p->phi, p->N, floor(vb_dem_phi_max(p->N) * 1e6) / 1e6);
+    /* the time step of vb_dem_create: t_c / dt_per_tc, t_c the Hertz contact time at v_tc */
+    double v_tc = p->v_tc > 0 ? p->v_tc : TWO_PI * p->A;
+    if (v_tc > 0 && p->dt == 0) {
+        /* as vb_dem_create, in reduced units (SI products of tiny sizes and speeds underflow) */
+        double Estar = p->E / (2.0 * (1.0 - p->nu * p->nu)) / (p->m * p->f * p->f / p->sigma);
+        double tc = vb_dem_hertz_time(0.5, 0.25, Estar, v_tc); /* drive periods */
+        double tc_s = tc / p->f;
+        if (!(tc <= 1.0))
+            return vb_err_set(err, VB_ERR_INPUT,
+                              "dem.sigma = %g m, dem.m = %g kg, dem.E = %g Pa, dem.f = %g Hz: a grain-grain contact "
+                              "lasts t_c = %.3g s (Hertz, at the peak plate speed 2 pi A f), %.3g drive periods; must "
+                              "be at most one period (stiffer or larger grains, or a lower dem.f)",
+                              p->sigma, p->m, p->E, p->f, tc_s, tc);
+        if (!(p->dt_per_tc / tc <= 2e9))
+            return vb_err_set(err, VB_ERR_INPUT,
+                              "dem.f = %g Hz with dem.A = %g sigma: the time step t_c / dem.dt_per_tc gives %.3g steps "
+                              "per drive period (t_c = %.3g s, the Hertz contact time at the peak plate speed 2 pi A f "
+                              "= %.3g m/s; the period 1/f = %.3g s); at most 2e9: raise dem.A or dem.f",
+                              p->f, p->A, p->dt_per_tc / tc, tc_s, v_tc * p->sigma * p->f, 1.0 / p->f);
+    }
     return VB_OK;
+}
+
+int vb_dem_params_validate(const vb_dem_params *p, vb_err *err) {
+    vb_err_clear(err);
+    return validate(p, err);
 }
 
 /* ---------------------------------------------------------------- memory */

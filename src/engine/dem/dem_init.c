@@ -13,7 +13,7 @@
 #include <string.h>
 #include <gsl/gsl_randist.h>
 
-static const double RSA_PHI_MAX = 0.45;
+static const double RSA_PHI_MAX = DEM_RSA_PHI_MAX;
 static const int RSA_TRIES_PER_GRAIN = 2000;
 static const int MC_SWEEPS = 100;
 static const double PLATE_CLEARANCE = 0.02; /* of the free height h - 1: heights keep off the plates */
@@ -102,6 +102,36 @@ static int place_rsa(vb_dem *w, gsl_rng *rng, grid *gd) {
         if (!ok) return -1;
     }
     return 0;
+}
+
+/* The even row count of the lattice start and its nearest-neighbour distance at L = 1 (every
+ * distance scales with L): the search of place_lattice, for the limit validation states. */
+static long best_rows(size_t n, double *c_best) {
+    long best_r = 0;
+    double best_d = 0;
+    long r0 = (long)floor(sqrt((double)n * 2.0 / sqrt(3.0)));
+    for (long r = r0 - 6; r <= r0 + 6; r++) {
+        if (r < 2 || r % 2) continue;
+        long c = (long)((n + (size_t)r - 1) / (size_t)r);
+        double dx = 1.0 / (double)c, dy = 1.0 / (double)r;
+        double d = fmin(dx, sqrt(0.25 * dx * dx + dy * dy));
+        if (r == 2) d = fmin(d, 2 * dy); /* two rows: also the distance across the boundary */
+        if (d > best_d) {
+            best_d = d;
+            best_r = r;
+        }
+    }
+    *c_best = best_d;
+    return best_r;
+}
+
+double vb_dem_phi_max(long N) {
+    if (N < 1) return 0;
+    double c;
+    best_rows((size_t)N, &c);
+    /* c L >= 1 with L^2 = pi N / (4 phi) */
+    double phi = M_PI * (double)N * c * c / 4.0 * (1.0 - 1e-12); /* (rounding of L at the limit) */
+    return phi < 0.8 ? phi : 0.8;
 }
 
 /* Lattice with an even number of rows (alternate rows shifted by half a spacing), chosen to

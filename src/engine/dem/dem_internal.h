@@ -177,6 +177,9 @@ struct vb_dem {
 };
 
 /* dem_init.c: initial positions and velocities (grains sorted by cell for locality). */
+/* Above this phi the initial positions come from the lattice alone (dem_init.c). */
+#define DEM_RSA_PHI_MAX 0.45
+
 int dem_init_state(vb_dem *w, gsl_rng *rng, vb_err *err);
 /* dem_contact.c */
 double dem_hertz_tau(void);

@@ -723,12 +723,58 @@ static void expect_invalid(vb_cg_params p, const char *needle) {
     vb_cg_destroy(w);
 }
 
+/* Initial lattices for small N at high phi (issue 16, item 9): N = 13, 16, 20, 64, 100 at
+ * phi = 0.8 and N = 20 at 0.75 failed after the run's output existed. Every N either builds at
+ * vb_cg_phi_max(N) with no overlap, or that limit is 0.8 (and it builds there); N > 170 all
+ * reach 0.8. The limit is what the general lattice search finds: e.g. 13 and 20 disks form
+ * tilted square lattices (13 = 2^2 + 3^2, 20 = 2^2 + 4^2: phi = pi / 4 exactly). */
+static void test_lattice_small_n(void) {
+    CHECK_NEAR(vb_cg_phi_max(13), M_PI / 4, 1e-8);
+    CHECK_NEAR(vb_cg_phi_max(20), M_PI / 4, 1e-8);
+    CHECK(vb_cg_phi_max(64) == 0.8 && vb_cg_phi_max(100) == 0.8 && vb_cg_phi_max(171) == 0.8 &&
+          vb_cg_phi_max(20000) == 0.8);
+    static const long ns[] = {10, 11, 13, 16, 19, 20, 21, 31, 36, 37, 49, 64, 66, 100, 170};
+    for (size_t q = 0; q < sizeof ns / sizeof ns[0]; q++) {
+        vb_cg_params p = vb_cg_params_default();
+        p.N = ns[q];
+        /* at the limit itself the lattice gap is 1e-9 sigma (collisions every ~1e-9 tau-hat):
+         * build at the limit, run a little below it */
+        p.phi = vb_cg_phi_max(p.N);
+        p.melt = 0;
+        vb_err err;
+        vb_cg *w = vb_cg_create(&p, &err);
+        CHECK(w != NULL);
+        if (!w) {
+            fprintf(stderr, "N = %ld, phi = %.17g: %s\n", p.N, p.phi, err.msg);
+            continue;
+        }
+        CHECK(vb_cg_max_overlap(w) <= 0);
+        vb_cg_destroy(w);
+        vb_cg_params below = p;
+        below.phi = 0.97 * p.phi;
+        below.melt = 2;
+        w = vb_cg_create(&below, &err);
+        CHECK(w != NULL);
+        if (w) {
+            CHECK(vb_cg_run_until(w, 1.0, &err) == VB_OK);
+            CHECK(vb_cg_max_overlap(w) < TOL_OVERLAP);
+            vb_cg_destroy(w);
+        }
+        /* and just above the limit it is refused, before anything is built */
+        if (p.phi < 0.8) {
+            p.phi = nextafter(p.phi / (1.0 - 1e-12), 1.0);
+            CHECK(vb_cg_params_validate(&p, &err) == VB_ERR_INPUT);
+        }
+    }
+}
+
 static void test_validation(void) {
     vb_cg_params d = vb_cg_params_default(), p;
     CHECK(vb_cg_params_validate(&d, NULL) == VB_OK);
     p = d; p.N = 1; expect_invalid(p, "cg.N = 1");
     p = d; p.N = 2000001; expect_invalid(p, "cg.N");
-    p = d; p.phi = 0; expect_invalid(p, "cg.phi = 0: must be in (0, 0.8]");
+    p = d; p.phi = 0; expect_invalid(p, "cg.phi = 0: must be in [0.001, 0.8]");
+    p = d; p.phi = 1e-11; expect_invalid(p, "cg.phi = 1e-11: must be in [0.001, 0.8]"); /* hung in start-up */
     p = d; p.phi = 0.85; expect_invalid(p, "cg.phi = 0.85");
     p = d; p.alpha = 1.3; expect_invalid(p, "cg.alpha = 1.3: must be in [0, 1]");
     p = d; p.delta = -0.1; expect_invalid(p, "cg.delta = -0.1");
@@ -741,6 +787,10 @@ static void test_validation(void) {
     p = d; p.neighbour = (vb_cg_neighbour)7; expect_invalid(p, "cg.neighbour = 7");
     p = d; p.fast_forward = 3; expect_invalid(p, "cg.fast_forward = 3");
     p = d; p.N = 2; p.phi = 0.7; expect_invalid(p, "box side L");
+    /* the initial lattice of 13 disks fits up to phi = pi / 4 (a square lattice of 13 sites); the
+     * hexagonal lattices of earlier versions stopped near 0.72 (and the run failed after its
+     * output existed) */
+    p = d; p.N = 13; p.phi = 0.8; expect_invalid(p, "cg.phi = 0.8 with cg.N = 13: must be at most 0.785398 for this N");
     /* runtime misuse */
     vb_err err;
     vb_cg *w = two_disks(0.01, 0.9, 0.02, INFINITY, &err);
@@ -803,6 +853,7 @@ int main(int argc, char **argv) {
         {"same_seed", test_same_seed},
         {"tc_model", test_tc_model},
         {"validation", test_validation},
+        {"lattice_small_n", test_lattice_small_n},
         {"closed_forms", test_closed_forms},
         {"memory_budget", test_memory_budget},
         {"calendar_width_independent", test_calendar_width_independent},

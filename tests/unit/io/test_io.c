@@ -52,7 +52,7 @@ static void scene_errors_all_reported(void) {
                  &e);
     CHECK(n == 7); /* the six above, plus output.frame_dt = 0 with a movie asked for */
     CHECK_STR_CONTAINS(find_msg(&e, "cg.N"), "t.cfg:2: cg.N = 2.5: must be an integer in [2, 1000000] (unit: disks)");
-    CHECK_STR_CONTAINS(find_msg(&e, "cg.phi"), "must be a number in (0, 0.8]");
+    CHECK_STR_CONTAINS(find_msg(&e, "cg.phi"), "must be a number in [0.001, 0.8]");
     CHECK_STR_CONTAINS(find_msg(&e, "aplha"), "t.cfg:3: cg.aplha: unknown key; did you mean 'cg.alpha'?");
     CHECK_STR_CONTAINS(find_msg(&e, "cg.gamma"), "wrong type");
     CHECK_STR_CONTAINS(find_msg(&e, "dem.h"), "key of engine 'dem', but this scene's engine is 'cg'");

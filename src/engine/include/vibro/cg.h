@@ -26,8 +26,12 @@ extern "C" {
 
 /// Largest number of disks accepted.
 #define VB_CG_N_MAX 1000000L
-/// Highest packing fraction accepted for the initial state.
+/// Highest packing fraction accepted for the initial state (small N: see vb_cg_phi_max).
 #define VB_CG_PHI_MAX 0.8
+/// Lowest packing fraction accepted: below it a disk flies more than 280 sigma between
+/// collisions and the start-up (melting the lattice by collisions) grows without bound
+/// (N = 1e5 at 1e-3: 100 s; the old range (0, 0.8] hung at 1e-11).
+#define VB_CG_PHI_MIN 1e-3
 
 /// Neighbour structure used to find collision partners.
 typedef enum vb_cg_neighbour {
@@ -67,6 +71,10 @@ vb_cg_params vb_cg_params_default(void);
 /// Check every field; the message names the field, its value, the allowed range and the unit.
 /// Returns VB_OK or VB_ERR_INPUT.
 int vb_cg_params_validate(const vb_cg_params *p, vb_err *err);
+/// Largest packing fraction whose initial lattice can be built for N disks in the square
+/// periodic box (every site pair more than sigma apart): VB_CG_PHI_MAX for N > 170; fewer disks
+/// may have a lower limit (N = 13: 0.787). Validation refuses phi above it.
+double vb_cg_phi_max(long N);
 /// Validate p, build the initial state at t = 0 (hexagonal lattice with random vacancies,
 /// melted by p->melt elastic collisions per disk, then Gaussian velocities at exactly T0 with
 /// zero total momentum). Returns NULL with err set (nothing allocated) on failure.

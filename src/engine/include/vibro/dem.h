@@ -63,6 +63,18 @@ vb_dem_params vb_dem_params_default(void);
 /// Opaque DEM cell.
 typedef struct vb_dem vb_dem;
 
+/// Lowest packing fraction accepted: the neighbour cell grid has about 0.65 N / phi cells.
+#define VB_DEM_PHI_MIN 0.01
+
+/// Everything vb_dem_create checks before it allocates: each field's range, the box, the time
+/// step (at most 2e9 steps per drive period, a contact shorter than a period) and the initial
+/// lattice (vb_dem_phi_max). VB_OK or VB_ERR_INPUT with a message naming the fields.
+int vb_dem_params_validate(const vb_dem_params *p, vb_err *err);
+/// Largest packing fraction whose lattice start fits N grains in the square periodic box with
+/// every pair at least sigma apart (above phi = 0.45 the lattice is the only start): 0.8 for
+/// most N, lower for some small N.
+double vb_dem_phi_max(long N);
+
 /// Validate every field of p (message names field, value, range, unit), derive the contact
 /// constants, calibrate the damping and draw the initial state. NULL with err set on failure.
 vb_dem *vb_dem_create(const vb_dem_params *p, vb_err *err);

@@ -104,6 +104,9 @@ typedef struct vb_scene_panel {
     char set[VB_MAX_PANEL_SETS][256]; ///< "key=value" overrides applied to the base
 } vb_scene_panel;
 
+/// Room for every key of the schema (src/io/scene.c checks that it suffices).
+#define VB_SCENE_KEYS_MAX 96
+
 typedef struct vb_scene {
     vb_engine_kind engine;
     vb_scene_run run;
@@ -113,6 +116,7 @@ typedef struct vb_scene {
     vb_scene_output output;
     vb_scene_render render;
     char source[512];   ///< scene file path ("" for built-in)
+    int line[VB_SCENE_KEYS_MAX]; ///< per key (schema order): its line in source; 0 = default, -1 = --set
     int npanels;        ///< side-by-side panels (0 = a single run)
     vb_scene_panel panels[VB_MAX_PANELS];
 } vb_scene;

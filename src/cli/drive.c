@@ -288,9 +288,14 @@ int vb_drive_panels(const vb_scene *sc, vb_run_ctx *ctx) {
             vb_h5_attr_string(ln[i].h5, "/results", "status", status);
             vb_err e2;
             vb_err_clear(&e2);
-            if (vb_h5_commit(ln[i].h5, &e2) != VB_OK && rc == VB_OK) {
-                ctx->err = e2;
-                rc = VB_ERR_RUNTIME;
+            if (vb_h5_commit(ln[i].h5, &e2) != VB_OK) {
+                /* also after Ctrl-C: a panel's results not in place is a failure, named */
+                if (rc == VB_OK || rc == VB_ERR_CANCEL) {
+                    ctx->err = e2;
+                    rc = VB_ERR_RUNTIME;
+                } else {
+                    fprintf(stderr, "vibro: %s\n", e2.msg);
+                }
             }
         }
         if (ln[i].summary) cJSON_AddItemToArray(arr, ln[i].summary);

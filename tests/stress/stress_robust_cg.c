@@ -2,10 +2,10 @@
  * fractions up to 0.8, restitution from 0 to 1, inelastic collapse (Delta = 0, alpha < 1) with
  * and without the TC model, drag from 1e-9 to 1e3, tau_s from 0 to infinity, N = 2 and
  * N = 1e6, touching starts. Every case checks that no two disks overlap, that time only moves
- * forward, and that every call returns within a wall-clock budget: the engine has no watchdog
- * on events per unit time, so a run that never reaches its end time is stopped by a SIGALRM
- * that raises vb_cancel_request() and the case fails with the events processed and the time
- * reached.
+ * forward, and that every call returns within a budget of CPU time: the engine has no watchdog
+ * on events per unit time, so a run that never reaches its end time is stopped by a SIGPROF
+ * (ITIMER_PROF: the process's own CPU time, so other jobs on the machine do not count) that
+ * raises vb_cancel_request(), and the case fails with the events processed and the time reached.
  * Each case prints its seed and the command that reproduces it:
  *   build/tests/stress/stress_robust_cg <case>      (or ctest -R stress_robust_cg.<case>) */
 #include <math.h>
@@ -13,6 +13,8 @@
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
+#include <string.h>
+#include <sys/time.h>
 #include <unistd.h>
 
 #include "check.h"
@@ -22,8 +24,8 @@
  * pairs that touch by round-off at once, so an overlap is round-off of positions O(L eps)
  * (L <= 1.3e3 sigma here: ~3e-13); 1e-10 leaves margin and still catches any real overlap. */
 #define TOL_OVERLAP 1e-10
-/* Wall-clock budget of one engine call, s: the slowest call here takes ~5 s on one free core;
- * 20x that on a loaded shared machine is still far below a hang. */
+/* CPU-time budget of one engine call, s: the slowest call here takes ~5 s on one free core; 20x
+ * that is still far below a hang (CPU time, not wall time: a loaded machine does not trip it). */
 #define CALL_BUDGET_S 100
 
 static const char *g_case = "";
@@ -40,20 +42,28 @@ static void on_alarm(int sig) {
     vb_cancel_request();
 }
 
+/* Start (s > 0) or stop (s = 0) the CPU-time budget. */
+static void budget(unsigned s) {
+    struct itimerval it;
+    memset(&it, 0, sizeof it);
+    it.it_value.tv_sec = (time_t)s;
+    signal(SIGPROF, on_alarm);
+    setitimer(ITIMER_PROF, &it, NULL);
+}
+
 /* Run to t under the wall-clock budget; on any failure print what happened and return the status. */
 static unsigned g_budget = CALL_BUDGET_S;
 
 static int run_to(vb_cg *w, double t) {
     vb_err err;
     vb_cancel_reset();
-    signal(SIGALRM, on_alarm);
-    alarm(g_budget);
+    budget(g_budget);
     double t_before = vb_cg_time(w);
     int st = vb_cg_run_until(w, t, &err);
-    alarm(0);
+    budget(0);
     if (st == VB_ERR_CANCEL) {
         fprintf(stderr,
-                "%s (seed %lu): run_until(%g) did not return within %d s: %llu events, %llu collisions, t = %.9g "
+                "%s (seed %lu): run_until(%g) did not return within %d s of CPU time: %llu events, %llu collisions, t = %.9g "
                 "(started at %.9g); no watchdog on events per unit time (inelastic collapse or a loop?)\n",
                 g_case, g_seed, t, g_budget, (unsigned long long)vb_cg_events(w),
                 (unsigned long long)vb_cg_collisions(w), vb_cg_time(w), t_before);
@@ -371,10 +381,9 @@ static void test_n1e6(void) {
     announce("n1e6", 8108);
     vb_cg_params p = fig3(1000000, 0.3, g_seed);
     p.melt = 2;
-    signal(SIGALRM, on_alarm);
-    alarm(CALL_BUDGET_S);
+    budget(CALL_BUDGET_S);
     vb_cg *w = make(&p);
-    alarm(0);
+    budget(0);
     vb_cancel_reset();
     if (!w) return;
     CHECK(run_to(w, 2) == VB_OK);

@@ -50,10 +50,13 @@ static const char *output_help =
     "  /h5md, /particles/all H5MD 1.1 trajectory (position, velocity, box, per-grain scalars)\n"
     "  /observables          H5MD observables (temperature, plate height) at frame times\n"
     "\n"
-    "Files are written under a temporary name and renamed when complete; an existing file is\n"
-    "never overwritten without --force. After an error or Ctrl-C the file holds what was\n"
-    "produced, with /results status = \"failed\" or \"interrupted\". With run.checkpoint_every,\n"
-    "<file>.checkpoint.h5 (/scene and /checkpoint) is written that often during the run.\n";
+    "Files are written under a temporary name (<file>.tmp-PID, <movie>.part) and moved into\n"
+    "place when complete; an existing file is never overwritten without --force, also one that\n"
+    "appeared during the run. When that final step fails (such a file, a directory, a full\n"
+    "disk) the run exits 1 and keeps the temporary file, naming it. After an error or Ctrl-C\n"
+    "the file holds what was produced, with /results status = \"failed\" or \"interrupted\".\n"
+    "With run.checkpoint_every, <file>.checkpoint.h5 (/scene and /checkpoint) is written that\n"
+    "often during the run.\n";
 
 static const char *units_help =
     "Units\n"

@@ -3,7 +3,8 @@
 # run the main job or the tests.
 #
 #   ./setup.sh demo [vibro demo options]   install, build (build/), run `vibro demo`
-#   ./setup.sh test                        install, build, run the whole ctest suite, then a
+#   ./setup.sh test                        install (with lammps, for the tests of label lammps),
+#                                          build, run the whole ctest suite, then a
 #                                          second build with AddressSanitizer + UBSan and its
 #                                          unit tests (warnings are errors in both builds)
 #   ./setup.sh build                       install and build only
@@ -19,7 +20,7 @@ packages=(build-essential cmake pkg-config clang libclang-rt-14-dev libomp-14-de
           libosmesa6-dev libpng-dev libavcodec-dev libavformat-dev libavutil-dev libswscale-dev
           libfreetype-dev fonts-dejavu-core ffmpeg python3 python3-matplotlib python3-h5py python3-numpy
           libopenmpi-dev openmpi-bin)
-[ "$mode" = bench ] && packages+=(lammps)
+[ "$mode" = bench ] || [ "$mode" = test ] && packages+=(lammps)
 
 missing=()
 for p in "${packages[@]}"; do

@@ -48,6 +48,7 @@ static vb_dem_params params_of(const vb_scene *sc) {
     if (cores > 0 && p.threads > cores) p.threads = (int)cores;
     p.phase = d->phase;
     p.sort = d->sort;
+    p.contact = !strcmp(d->contact, "lammps") ? VB_DEM_CONTACT_LAMMPS : VB_DEM_CONTACT_VIBRO;
     return p;
 }
 

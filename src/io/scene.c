@@ -112,6 +112,9 @@ static const field fields[] = {
     {"dem.sort", T_BOOL, OFF(dem.sort), 0, 0, 0, 0, 0, 0, SEC_DEM, "-", NULL,
      "re-sort the grains into cell order at every neighbour-list build (speed only: memory locality, "
      "one strip of the box per thread; the trajectory changes only by round-off in the order of force sums)"},
+    {"dem.contact", T_ENUM, OFF(dem.contact), SZ(dem.contact), 0, 0, 0, 0, 0, SEC_DEM, "-", "vibro|lammps",
+     "contact law and integration: vibro's own (second order in dt) or what LAMMPS 29Sep2021 computes for "
+     "this cell (pair granular + fix wall/gran + fix nve/sphere, term by term; docs/dem_lammps.md)"},
     /* kinetic theory */
     {"theory.phi_min", T_FLOAT, OFF(theory.phi_min), 0, 0, PHI_HEX, 1, 1, 0, SEC_THEORY, "-", NULL, "first packing fraction"},
     {"theory.phi_max", T_FLOAT, OFF(theory.phi_max), 0, 0, PHI_HEX, 1, 1, 0, SEC_THEORY, "-", NULL, "last packing fraction"},
@@ -222,6 +225,7 @@ void vb_scene_defaults(vb_scene *sc, vb_engine_kind engine) {
     sc->dem.seed = -1; /* run.seed */
     sc->dem.phase = 1; /* scenes measure synchronization unless told not to */
     sc->dem.sort = dp.sort;
+    strcpy(sc->dem.contact, "vibro");
 
     vb_theory_params tp = vb_theory_params_default();
     sc->theory.phi_min = tp.phi_min;

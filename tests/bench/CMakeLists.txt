@@ -11,6 +11,7 @@ foreach(b bench_cg bench_dem bench_render bench_accuracy_theory bench_accuracy_c
       add_executable(${b} ${b}.c)
       target_link_libraries(${b} PRIVATE vb_engine)
     endif()
+    target_include_directories(${b} PRIVATE ${PROJECT_SOURCE_DIR}/tests)
     vibro_target_defaults(${b})
   endif()
 endforeach()

@@ -18,6 +18,7 @@
  * with other runnable jobs the absolute rates fall, and the 2-thread ones most (a barrier waits
  * whenever one thread lacks a core). */
 #include "vibro/dem.h"
+#include "dem_lammps.h"
 
 #include <math.h>
 #include <stdio.h>
@@ -92,27 +93,12 @@ static int write_data(const char *path, long N, double *dt_s) {
         fprintf(stderr, "bench_dem: %s\n", err.msg);
         return -1;
     }
-    vb_frame *f = vb_frame_create((size_t)N);
-    if (!f || vb_dem_fill_frame(w, f) != 0) return -1;
     vb_dem_info info;
     vb_dem_get_info(w, &info);
     *dt_s = info.dt_s;
-    FILE *o = fopen(path, "w");
-    if (!o) return -1;
-    double s = p.sigma, vs = p.sigma * p.f, L = f->lx * s;
-    double rho = p.m / (M_PI / 6.0 * s * s * s);
-    fprintf(o, "vibro bench_dem initial state (N = %ld, phi = %g)\n\n%ld atoms\n1 atom types\n\n", N, p.phi, N);
-    fprintf(o, "0 %.17g xlo xhi\n0 %.17g ylo yhi\n%.17g %.17g zlo zhi\n\nAtoms # sphere\n\n", L, L,
-            -(p.A + 1.0) * s, (p.h + p.A + 1.0) * s);
-    for (long i = 0; i < N; i++)
-        fprintf(o, "%ld 1 %.17g %.17g %.17g %.17g %.17g\n", i + 1, s, rho, f->x[i] * s, f->y[i] * s, f->z[i] * s);
-    fprintf(o, "\nVelocities\n\n");
-    for (long i = 0; i < N; i++)
-        fprintf(o, "%ld %.17g %.17g %.17g 0 0 0\n", i + 1, f->vx[i] * vs, f->vy[i] * vs, f->vz[i] * vs);
-    fclose(o);
-    vb_frame_destroy(f);
+    int rc = dem_lammps_write_data(w, &p, 0.0, path);
     vb_dem_destroy(w);
-    return 0;
+    return rc;
 }
 
 /* Run LAMMPS on one core; returns its "Loop time" in s, or -1; *cpu gets the loop's CPU time
@@ -123,12 +109,15 @@ static double time_lammps(const char *lmp, const char *input, long N, long steps
     snprintf(log, sizeof log, "/tmp/vibro_bench_dem_%d_%ld.log", (int)getpid(), N);
     double dt_s;
     if (write_data(data, N, &dt_s) != 0) return -1;
+    char model[1024];
+    const char *sl = strrchr(input, '/');
+    snprintf(model, sizeof model, "%.*s%smodel.lmp", sl ? (int)(sl - input) : 0, input, sl ? "/" : "");
     vb_dem_params p = bench_params(N, 1);
     snprintf(cmd, sizeof cmd,
-             "OMP_NUM_THREADS=1 %s -nocite -screen none -log %s -in %s -var data %s -var E %.17g -var nu %.17g "
+             "OMP_NUM_THREADS=1 %s -nocite -screen none -log %s -in %s -var model %s -var data %s -var E %.17g -var nu %.17g "
              "-var e %.17g -var mu %.17g -var h %.17g -var A %.17g -var T %.17g -var g %.17g -var dt %.17g "
              "-var skin %.17g -var steps %ld",
-             lmp, log, input, data, p.E, p.nu, p.e_gg, p.mu_gg, p.h * p.sigma, p.A * p.sigma, 1.0 / p.f, p.g, dt_s,
+             lmp, log, input, model, data, p.E, p.nu, p.e_gg, p.mu_gg, p.h * p.sigma, p.A * p.sigma, 1.0 / p.f, p.g, dt_s,
              p.skin * p.sigma, steps);
     int rc = system(cmd);
     double loop = -1, pct = NAN;

@@ -109,6 +109,7 @@ vb_dem_params vb_dem_params_default(void) {
     p.threads = 0;
     p.phase = 0;
     p.sort = 1;
+    p.contact = VB_DEM_CONTACT_VIBRO;
     return p;
 }
 
@@ -144,6 +145,8 @@ static int validate(const vb_dem_params *p, vb_err *err) {
     RANGE_CHECK(p->skin > 0 && p->skin <= 1, "skin", p->skin, "in (0, 1]", "sigma");
     RANGE_CHECK(p->max_overlap > 0 && p->max_overlap <= 0.2, "max_overlap", p->max_overlap, "in (0, 0.2]", "sigma");
     RANGE_CHECK(p->T_absorb >= 0, "T_absorb", p->T_absorb, ">= 0", "m (sigma f)^2");
+    RANGE_CHECK(p->contact == VB_DEM_CONTACT_VIBRO || p->contact == VB_DEM_CONTACT_LAMMPS, "contact", p->contact,
+                "0 (vibro) or 1 (lammps)", "");
     RANGE_CHECK(p->threads >= 0 && p->threads <= 1024, "threads", p->threads, "in [0, 1024] (0 = all cores)", "");
     if (p->A == 0 && p->v_tc == 0 && p->dt == 0)
         return vb_err_set(err, VB_ERR_INPUT,
@@ -522,10 +525,10 @@ static inline double plate_contact(const vb_dem *w, size_t i, double s, double d
     double sd = sqrt(d);
     /* separation speed along the normal from the predicted full-step velocity */
     double vn = s * (((w->vz[i] + w->pvz[i]) - w->hgdt) - vw);
-    int fresh = onset && w->onset;
+    int fresh = onset && w->onset && !w->lmp;
     double qd = fresh ? vb_dem_onset_mean(d, -vn, w->dt) : sqrt(sd);
     double Fn = w->K_gw * d * sd - w->G_gw * qd * vn;
-    if (Fn < 0) Fn = 0;
+    if (Fn < 0 && !w->lmp) Fn = 0; /* LAMMPS (no limit_damping): the damping may pull */
     a[2] += s * Fn;
     if (w->tan_gw) {
         /* contact point at -s R z: its velocity is v + omega x (-s R z); the spring grows with
@@ -538,7 +541,7 @@ static inline double plate_contact(const vb_dem *w, size_t i, double s, double d
         double ex = *hx + vtx * dt, ey = *hy + vty * dt;
         double kt = w->T_gw * sd, et = w->G_gw * qd;
         double Fx = -kt * ex - et * ptx, Fy = -kt * ey - et * pty;
-        double F2 = Fx * Fx + Fy * Fy, lim = w->mu_gw * Fn;
+        double F2 = Fx * Fx + Fy * Fy, lim = w->mu_gw * fabs(Fn);
         if (F2 > lim * lim) {
             double sc = lim / sqrt(F2);
             Fx *= sc;
@@ -670,8 +673,8 @@ static inline int pair_force(vb_dem *w, size_t k, dem_slot *ts) {
     double prz = (w->vz[i] + w->pvz[i]) - (w->vz[j] + w->pvz[j]);
     double vn = prx * nx + pry * ny + prz * nz;
     double sd = sqrt(d);
-    int fresh = onset && w->onset;
-    if (fresh && -vn > w->vmax_gg && (long)k < ts->bad) {
+    int first = onset && w->onset, fresh = first && !w->lmp;
+    if (first && -vn > w->vmax_gg && (long)k < ts->bad) {
         /* checked at the onset only: the speed of a contact only drops while it lasts */
         ts->bad = (long)k;
         ts->bad_kind = BAD_FAST_PAIR;
@@ -679,7 +682,7 @@ static inline int pair_force(vb_dem *w, size_t k, dem_slot *ts) {
     }
     double qd = fresh ? vb_dem_onset_mean(d, -vn, w->dt) : sqrt(sd);
     double Fn = w->K_gg * d * sd - w->G_gg * qd * vn;
-    if (Fn < 0) Fn = 0;
+    if (Fn < 0 && !w->lmp) Fn = 0; /* LAMMPS (no limit_damping): the damping may pull */
     double fx = Fn * nx, fy = Fn * ny, fz = Fn * nz;
     double tx = 0, ty = 0, tz = 0;
     if (w->tan_gg) {
@@ -697,11 +700,13 @@ static inline int pair_force(vb_dem *w, size_t k, dem_slot *ts) {
         double px = prx - GRAIN_R * qcx, py = pry - GRAIN_R * qcy, pz = prz - GRAIN_R * qcz;
         double pn = px * nx + py * ny + pz * nz;
         double ptx = px - pn * nx, pty = py - pn * ny, ptz = pz - pn * nz;
-        /* spring: rotate into the current tangent plane keeping its length, then accumulate */
+        /* spring: rotate into the current tangent plane keeping its length, then accumulate
+         * (LAMMPS: only when the normal part's force exceeds 1e-10 of the Coulomb limit) */
+        double kt = w->T_gg * sd, et = w->G_gg * qd;
         double ex = P->hx[k], ey = P->hy[k], ez = P->hz[k];
         double e2 = ex * ex + ey * ey + ez * ez;
-        if (e2 > 0) {
-            double en = ex * nx + ey * ny + ez * nz;
+        double en = e2 > 0 ? ex * nx + ey * ny + ez * nz : 0;
+        if (e2 > 0 && (!w->lmp || fabs(en) * kt > 1e-10 * w->mu_gg * fabs(Fn))) {
             ex -= en * nx;
             ey -= en * ny;
             ez -= en * nz;
@@ -717,9 +722,8 @@ static inline int pair_force(vb_dem *w, size_t k, dem_slot *ts) {
         ex += vtx * dt;
         ey += vty * dt;
         ez += vtz * dt;
-        double kt = w->T_gg * sd, et = w->G_gg * qd;
         double Fx = -kt * ex - et * ptx, Fy = -kt * ey - et * pty, Fz = -kt * ez - et * ptz;
-        double F2 = Fx * Fx + Fy * Fy + Fz * Fz, lim = w->mu_gg * Fn;
+        double F2 = Fx * Fx + Fy * Fy + Fz * Fz, lim = w->mu_gg * fabs(Fn);
         if (F2 > lim * lim) {
             double sc = F2 > 0 ? lim / sqrt(F2) : 0;
             Fx *= sc;
@@ -735,10 +739,12 @@ static inline int pair_force(vb_dem *w, size_t k, dem_slot *ts) {
         fx += Fx;
         fy += Fy;
         fz += Fz;
-        /* torque on i: (-R n) x F_t; on j: (R n) x (-F_t), the same */
-        tx = -GRAIN_R * (ny * Fz - nz * Fy) * INV_INERTIA;
-        ty = -GRAIN_R * (nz * Fx - nx * Fz) * INV_INERTIA;
-        tz = -GRAIN_R * (nx * Fy - ny * Fx) * INV_INERTIA;
+        /* torque on i: (-R n) x F_t; on j: (R n) x (-F_t), the same (LAMMPS: the lever is the
+         * distance to the middle of the overlap, R - d/2) */
+        double lev = w->lmp ? GRAIN_R - 0.5 * d : GRAIN_R;
+        tx = -lev * (ny * Fz - nz * Fy) * INV_INERTIA;
+        ty = -lev * (nz * Fx - nx * Fz) * INV_INERTIA;
+        tz = -lev * (nx * Fy - ny * Fx) * INV_INERTIA;
     }
     P->fx[k] = fx;
     P->fy[k] = fy;
@@ -1039,6 +1045,7 @@ static int grain_phase(vb_dem *w, dem_slot *ts, size_t g0, size_t g1, double zb,
         double *restrict pwx = w->pwx, *restrict pwy = w->pwy, *restrict pwz = w->pwz;
         int rot = w->rot;
         const double wlim = w->vlim / GRAIN_R;
+        const double hk = w->lmp ? 0.0 : 0.5; /* LAMMPS mode: forces see the half-step velocity */
         for (size_t q = 0; q < ts->npl; q++) {
             size_t i = (size_t)ts->pl[q];
             pvx[i] = pvy[i] = pvz[i] = 0;
@@ -1050,18 +1057,18 @@ static int grain_phase(vb_dem *w, dem_slot *ts, size_t g0, size_t g1, double zb,
             vx[i] += kx;
             vy[i] += ky;
             vz[i] += kz;
-            pvx[i] = 0.5 * kx;
-            pvy[i] = 0.5 * ky;
-            pvz[i] = 0.5 * kz;
+            pvx[i] = hk * kx;
+            pvy[i] = hk * ky;
+            pvz[i] = hk * kz;
             awx[i] = awy[i] = awz[i] = 0;
             if (rot) {
                 double qx = twx[i] * dt, qy = twy[i] * dt, qz = twz[i] * dt;
                 wx[i] += qx;
                 wy[i] += qy;
                 wz[i] += qz;
-                pwx[i] = 0.5 * qx;
-                pwy[i] = 0.5 * qy;
-                pwz[i] = 0.5 * qz;
+                pwx[i] = hk * qx;
+                pwy[i] = hk * qy;
+                pwz[i] = hk * qz;
                 twx[i] = twy[i] = twz[i] = 0;
                 spin_bad |= !(fabs(wx[i]) < wlim) | !(fabs(wy[i]) < wlim) | !(fabs(wz[i]) < wlim);
             }
@@ -1659,6 +1666,13 @@ vb_dem *vb_dem_create(const vb_dem_params *p, vb_err *err) {
     double Gstar = Gmod / (2.0 * (2.0 - p->nu));
     double R_gg = 0.25, R_gw = 0.5, m_gg = 0.5, m_gw = 1.0;
     double K_gg = 4.0 / 3.0 * Estar * sqrt(R_gg), K_gw = 4.0 / 3.0 * Estar * sqrt(R_gw);
+    int lmp = p->contact == VB_DEM_CONTACT_LAMMPS;
+    /* LAMMPS' fix wall/gran granular (29Sep2021): E* of the wall E / (2 (1 - nu)) and Mindlin
+     * stiffness coefficient E (2 - nu) (1 + nu) / 4 (its own formulas, not the grain-grain ones,
+     * which match the material values; measured from lmp's forces, docs/dem_lammps.md) */
+    double Estar_w = lmp ? p->E / (2.0 * (1.0 - p->nu)) / stress : Estar;
+    double kt_w = lmp ? p->E * (2.0 - p->nu) * (1.0 + p->nu) / 4.0 / stress : 8.0 * Gstar;
+    if (lmp) K_gw = 4.0 / 3.0 * Estar_w * sqrt(R_gw);
 
     double v_tc = p->v_tc > 0 ? p->v_tc : TWO_PI * p->A;
     long spp;
@@ -1698,12 +1712,13 @@ vb_dem *vb_dem_create(const vb_dem_params *p, vb_err *err) {
     w->g = p->g / (p->sigma * p->f * p->f);
     w->spp = spp;
     w->dt = 1.0 / (double)spp;
-    w->hgdt = 0.5 * w->g * w->dt;
+    w->lmp = lmp;
+    w->hgdt = lmp ? 0.0 : 0.5 * w->g * w->dt;
     w->onset = 1;
     w->K_gg = K_gg;
     w->K_gw = K_gw;
     w->T_gg = 8.0 * Gstar * sqrt(R_gg);
-    w->T_gw = 8.0 * Gstar * sqrt(R_gw);
+    w->T_gw = kt_w * sqrt(R_gw);
     w->mu_gg = p->mu_gg;
     w->mu_gw = p->mu_gw;
     w->inv_I = INV_INERTIA;
@@ -1751,7 +1766,9 @@ vb_dem *vb_dem_create(const vb_dem_params *p, vb_err *err) {
 
     /* Damping calibrated at the engine's dimensionless step dtau = dt / t0 (dem_contact.c). */
     double e_meas_gg = 1, e_meas_gw = 1, c_gg = 0, c_gw = 0;
-    if (v_tc > 0) {
+    if (lmp) {
+        e_meas_gg = e_meas_gw = -1; /* not calibrated: LAMMPS' own fit (below) */
+    } else if (v_tc > 0) {
         double t0_gg = pow(m_gg * v_tc * v_tc / K_gg, 0.4) / v_tc;
         double t0_gw = pow(m_gw * v_tc * v_tc / K_gw, 0.4) / v_tc;
         c_gg = vb_dem_damping_for_restitution(p->e_gg, w->dt / t0_gg, &e_meas_gg);
@@ -1759,6 +1776,11 @@ vb_dem *vb_dem_create(const vb_dem_params *p, vb_err *err) {
     } else {
         c_gg = vb_dem_damping_for_restitution(p->e_gg, 0, &e_meas_gg);
         c_gw = vb_dem_damping_for_restitution(p->e_gw, 0, &e_meas_gw);
+    }
+    if (lmp) {
+        /* LAMMPS' fit of the damping to e; the restitution it gives is LAMMPS' (not e) */
+        c_gg = vb_dem_tsuji_lammps(p->e_gg);
+        c_gw = vb_dem_tsuji_lammps(p->e_gw);
     }
     w->G_gg = c_gg * sqrt(m_gg * K_gg);
     w->G_gw = c_gw * sqrt(m_gw * K_gw);
@@ -1995,6 +2017,25 @@ int vb_dem_set_grain(vb_dem *w, size_t gid, const vb_dem_grain *gr, vb_err *err)
         }
     if (rebuild(w) != 0 || slots_reserve(w) != 0)
         return vb_err_set(err, VB_ERR_RUNTIME, "DEM: out of memory for the neighbour list");
+    forces_in_place(w);
+    if (shift_velocities(w, -1.0) != 0) return vb_err_set(err, VB_ERR_RUNTIME, "DEM: out of memory");
+    return VB_OK;
+}
+
+int vb_dem_set_step(vb_dem *w, long step, vb_err *err) {
+    if (step < 0) return vb_err_set(err, VB_ERR_INPUT, "DEM set_step: step = %ld: must be >= 0", step);
+    double zb, vw;
+    plate_at(w, step, &zb, &vw);
+    for (size_t i = 0; i < w->n; i++) {
+        double df = GRAIN_R - (w->z[i] - zb), dc = GRAIN_R - (zb + w->h - w->z[i]);
+        if (df > w->max_ov || dc > w->max_ov)
+            return vb_err_set(err, VB_ERR_INPUT,
+                              "DEM set_step: step = %ld puts the plates at z = %g sigma: grain %d (z = %g sigma) would "
+                              "overlap one by %.4g sigma > dem.max_overlap = %g sigma",
+                              step, zb, w->id[i], w->z[i], df > dc ? df : dc, w->max_ov);
+    }
+    if (shift_velocities(w, 1.0) != 0) return vb_err_set(err, VB_ERR_RUNTIME, "DEM: out of memory");
+    w->step = step;
     forces_in_place(w);
     if (shift_velocities(w, -1.0) != 0) return vb_err_set(err, VB_ERR_RUNTIME, "DEM: out of memory");
     return VB_OK;

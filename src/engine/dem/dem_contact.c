@@ -86,3 +86,8 @@ double vb_dem_damping_for_restitution(double e, double dtau, double *e_meas) {
     if (e_meas) *e_meas = mean_restitution(c, dtau);
     return c;
 }
+
+double vb_dem_tsuji_lammps(double e) {
+    double e2 = e * e, e3 = e2 * e, e4 = e3 * e, e5 = e4 * e, e6 = e5 * e;
+    return 1.2728 - 4.2783 * e + 11.087 * e2 - 22.348 * e3 + 27.467 * e4 - 18.022 * e5 + 4.8218 * e6;
+}

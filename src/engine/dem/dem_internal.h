@@ -138,6 +138,7 @@ struct vb_dem {
     double v_ref, nref_gg, nref_gw; /* Hertz contact time in steps at speed v_ref (sigma f) */
     double vlim;              /* runaway speed: a radius per step, sigma f */
     int rot, tan_gg, tan_gw;  /* rotation integrated; tangential forces on */
+    int lmp;                  /* VB_DEM_CONTACT_LAMMPS: LAMMPS' terms (dem.c, "LAMMPS mode") */
     int nthreads;
     vb_dem_info info;
 

@@ -55,7 +55,14 @@ typedef struct vb_dem_params {
     int sort;           ///< re-sort the grains into cell order at every neighbour-list build (memory
                         ///< locality, strips per thread; speed only: the trajectory changes by round-off);
                         ///< default 1
+    int contact;        ///< contact law: VB_DEM_CONTACT_VIBRO (vibro's own, see dem.c) or
+                        ///< VB_DEM_CONTACT_LAMMPS (what LAMMPS 29Sep2021 pair granular hertz/material +
+                        ///< tsuji + mindlin, fix wall/gran granular and fix nve/sphere compute for this
+                        ///< cell, term by term; docs/dem_lammps.md); default VB_DEM_CONTACT_VIBRO
 } vb_dem_params;
+
+/// Contact laws of vb_dem_params.contact.
+enum { VB_DEM_CONTACT_VIBRO = 0, VB_DEM_CONTACT_LAMMPS = 1 };
 
 /// The paper's steel beads at h = 1.88, A = 0.105, phi = 0.3, N = 1000.
 vb_dem_params vb_dem_params_default(void);
@@ -197,6 +204,17 @@ double vb_dem_hertz_time(double m_eff, double R_eff, double E_eff, double v);
 /// elastic contacts stay time-reversible). d^(1/4) when v_a <= 0 or d / v_a >= dt (not a fresh
 /// impact). Any consistent units (the engine: sigma, sigma f, drive periods).
 double vb_dem_onset_mean(double d, double v_a, double dt);
+
+/// LAMMPS' damping coefficient of `damping tsuji` for restitution argument e: its polynomial fit
+/// 1.2728 - 4.2783 e + 11.087 e^2 - 22.348 e^3 + 27.467 e^4 - 18.022 e^5 + 4.8218 e^6
+/// (F_damp = -c sqrt(m* k_n) v_n, k_n = (4/3) E* sqrt(R* d)); the restitution it gives is LAMMPS'.
+double vb_dem_tsuji_lammps(double e);
+
+/// Set the step counter (the plate phase: plates at A sin(2 pi step / steps_per_period)) of a
+/// cell, keeping every grain, and recompute the forces at the new plate position (as
+/// vb_dem_set_grain does). For a start at a chosen drive phase. VB_OK or VB_ERR_INPUT (step < 0,
+/// or a grain would overlap a plate by more than max_overlap).
+int vb_dem_set_step(vb_dem *w, long step, vb_err *err);
 
 /// Dimensionless Tsuji damping c giving head-on restitution e for the engine's leapfrog
 /// integration (the damping fed the predicted full-step velocity v(t - dt/2) + a(t - dt) dt/2,

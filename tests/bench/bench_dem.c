@@ -59,8 +59,10 @@ static double cpu_time(void) {
 }
 
 /* Steps to run and time, for the vibro engine: wall time returned, CPU time into *cpu. */
-static double time_vibro(long N, int threads, double E, long warm, long steps, vb_dem_info *info, double *cpu) {
+static double time_vibro(long N, int threads, double E, int contact, long warm, long steps, vb_dem_info *info,
+                         double *cpu) {
     vb_dem_params p = bench_params(N, threads);
+    p.contact = contact;
     if (E > 0) p.E = E;
     vb_err err;
     vb_dem *w = vb_dem_create(&p, &err);
@@ -215,14 +217,16 @@ int main(int argc, char **argv) {
                             "grain_steps_per_cpu_s,cpu_ratio_vs_lammps,load_avg\n");
     for (int s = 0; s < 2; s++) {
         long N = sizes[s];
-        double t1[20], t2[20], tl[20], c1[20], c2[20], cl[20];
+        double t1[20], t2[20], tl[20], tm[20], c1[20], c2[20], cl[20], cm[20];
         vb_dem_info info;
         for (int r = 0; r < reps; r++) {
-            t1[r] = time_vibro(N, 1, 0, 2000, steps_v[s], &info, &c1[r]);
+            t1[r] = time_vibro(N, 1, 0, VB_DEM_CONTACT_VIBRO, 2000, steps_v[s], &info, &c1[r]);
+            tm[r] = time_vibro(N, 1, 0, VB_DEM_CONTACT_LAMMPS, 2000, steps_v[s], NULL, &cm[r]);
             tl[r] = have_lmp ? time_lammps(lmp, input, N, steps_l[s], &cl[r]) : -1;
-            t2[r] = time_vibro(N, 2, 0, 2000, steps_v[s], NULL, &c2[r]);
+            t2[r] = time_vibro(N, 2, 0, VB_DEM_CONTACT_VIBRO, 2000, steps_v[s], NULL, &c2[r]);
         }
         double m1 = median(t1, reps), m2 = median(t2, reps), ml = have_lmp ? median(tl, reps) : -1;
+        double mm = median(tm, reps), qm = median(cm, reps);
         double q1 = median(c1, reps), q2 = median(c2, reps), ql = have_lmp ? median(cl, reps) : NAN;
         double gv = (double)N * (double)steps_v[s], gl = (double)N * (double)steps_l[s];
         double r1 = gv / m1, r2 = gv / m2;
@@ -234,6 +238,10 @@ int main(int argc, char **argv) {
                                 steps_l[s], ml, rl, ql, gl / ql, load);
         len += (size_t)snprintf(out + len, sizeof out - len, "vibro,%ld,1,%ld,%.4g,%.4g,%.3f,1,%.4g,%.4g,%.3f,%.2f\n", N,
                                 steps_v[s], m1, r1, r1 / rl, q1, gv / q1, (gv / q1) / (gl / ql), load);
+        /* the LAMMPS contact mode (dem.contact = "lammps"), one thread; ratio_vs_1thread: its
+         * speed over the default mode's, measured interleaved with it */
+        len += (size_t)snprintf(out + len, sizeof out - len, "vibro-lammps-mode,%ld,1,%ld,%.4g,%.4g,%.3f,%.3f,%.4g,%.4g,%.3f,%.2f\n",
+                                N, steps_v[s], mm, gv / mm, (gv / mm) / rl, m1 / mm, qm, gv / qm, (gv / qm) / (gl / ql), load);
         len += (size_t)snprintf(out + len, sizeof out - len, "vibro,%ld,2,%ld,%.4g,%.4g,%.3f,%.3f,%.4g,%.4g,%.3f,%.2f\n",
                                 N, steps_v[s], m2, r2, r2 / rl, r2 / r1, q2, gv / q2, (gv / q2) / (gl / ql), load);
         fprintf(stderr, "bench_dem: N = %ld: dt = %.4g s (%ld steps per period), vibro %.3g (1 thread), %.3g (2 threads), "
@@ -247,8 +255,8 @@ int main(int argc, char **argv) {
         const long N = 20000, steps = quick ? 4000 : 20000;
         double t1[20], t2[20], c1[20], c2[20];
         for (int r = 0; r < reps; r++) {
-            t1[r] = time_vibro(N, 1, 1e8, 2000, steps, NULL, &c1[r]);
-            t2[r] = time_vibro(N, 2, 1e8, 2000, steps, NULL, &c2[r]);
+            t1[r] = time_vibro(N, 1, 1e8, VB_DEM_CONTACT_VIBRO, 2000, steps, NULL, &c1[r]);
+            t2[r] = time_vibro(N, 2, 1e8, VB_DEM_CONTACT_VIBRO, 2000, steps, NULL, &c2[r]);
         }
         double m1 = median(t1, reps), m2 = median(t2, reps), q1 = median(c1, reps), q2 = median(c2, reps);
         double gv = (double)N * (double)steps, load = NAN;

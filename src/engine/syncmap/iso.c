@@ -1,6 +1,8 @@
 /* Isolated grain between the two vibrating plates (see vibro/syncmap.h).
  *
- * Contact law: the DEM engine's grain-plate normal force, Hertz with Tsuji damping,
+ * Contact law: the DEM engine's grain-plate normal force, Hertz with Tsuji damping (in the
+ * LAMMPS mode, dem.contact = "lammps", the engine's LAMMPS terms: v_n the half-step velocity,
+ * no onset mean, no clamp F >= 0; K and c from the engine's cell in either mode),
  *   F = K d^(3/2) - G d^(1/4) v_n,  F >= 0   (Tsuji, Tanaka & Ishida 1992; m = 1),
  * where, as in the engine, v_n is the predicted full-step velocity v* = vh + a_c dt / 2 - g dt / 2
  * (vh the half-step velocity after this step's kicks, a_c the contact acceleration of that kick)
@@ -38,6 +40,8 @@ static const double GAP_MARGIN = 1e-12;         /* sigma: >> round-off of z ~ 1e
 struct vb_iso {
     vb_iso_info info;
     double g, gdt, hgdt, dt, K, G, A, h, M, max_ov;
+    double hk; /* share of the contact kick in the damping velocity: 1/2, 0 in the LAMMPS mode */
+    int lmp;   /* dem.contact = "lammps": half-step velocity, no onset mean, no clamp (dem.c) */
     long spp;
     double *zb, *vw; /* plate height and velocity at step k of a period, k in [0, spp) */
 };
@@ -64,7 +68,9 @@ vb_iso *vb_iso_create(const vb_dem_params *p, vb_err *err) {
     m->dt = 1.0 / (double)m->spp;
     m->g = p->g / (p->sigma * p->f * p->f); /* the engine's reduced gravity */
     m->gdt = m->g * m->dt;
-    m->hgdt = 0.5 * m->g * m->dt; /* the engine's gravity share of the velocity prediction */
+    m->lmp = p->contact == VB_DEM_CONTACT_LAMMPS;
+    m->hgdt = m->lmp ? 0.0 : 0.5 * m->g * m->dt; /* the engine's gravity share of the velocity prediction */
+    m->hk = m->lmp ? 0.0 : 0.5;
     m->K = di.K_gw;
     m->G = di.damp_gw * sqrt(1.0 * di.K_gw); /* c sqrt(m* K), m* = 1 for a wall */
     m->A = p->A;
@@ -127,9 +133,9 @@ static inline double plate_force(const vb_iso *m, vb_iso_state *s, double v, int
     int ws = 0;
     if (df > 0) {
         double sd = sqrt(df), vn = v - vw;
-        double qd = onset && !(s->wall & 1) ? vb_dem_onset_mean(df, -vn, m->dt) : sqrt(sd);
+        double qd = onset && !m->lmp && !(s->wall & 1) ? vb_dem_onset_mean(df, -vn, m->dt) : sqrt(sd);
         double Fn = m->K * df * sd - m->G * qd * vn;
-        if (Fn < 0) Fn = 0;
+        if (Fn < 0 && !m->lmp) Fn = 0;
         a += Fn;
         ws |= 1;
         if (count && !(s->wall & 1)) s->impacts_floor++;
@@ -137,9 +143,9 @@ static inline double plate_force(const vb_iso *m, vb_iso_state *s, double v, int
     }
     if (dc > 0) {
         double sd = sqrt(dc), vn = -(v - vw);
-        double qd = onset && !(s->wall & 2) ? vb_dem_onset_mean(dc, -vn, m->dt) : sqrt(sd);
+        double qd = onset && !m->lmp && !(s->wall & 2) ? vb_dem_onset_mean(dc, -vn, m->dt) : sqrt(sd);
         double Fn = m->K * dc * sd - m->G * qd * vn;
-        if (Fn < 0) Fn = 0;
+        if (Fn < 0 && !m->lmp) Fn = 0;
         a += -Fn;
         ws |= 2;
         if (count && !(s->wall & 2)) s->impacts_ceil++;
@@ -228,6 +234,8 @@ static int fly(const vb_iso *m, vb_iso_state *s, long target) {
  * divided. Returns the largest overlap met (> max_ov: stopped there). */
 static double contact(const vb_iso *m, vb_iso_state *s, long target) {
     const double dt = m->dt, gdt = m->gdt, hgdt = m->hgdt, K = m->K, G = m->G, h = m->h, max_ov = m->max_ov;
+    const double hk = m->hk;
+    const int lmp = m->lmp;
     const double *restrict ztab = m->zb, *restrict vtab = m->vw;
     const long spp = m->spp;
     double z = s->z, vh = s->vh, a = s->a, dmax = 0;
@@ -243,16 +251,16 @@ static double contact(const vb_iso *m, vb_iso_state *s, long target) {
         step++;
         ph = ph + 1 == spp ? 0 : ph + 1;
         double zb = ztab[ph], vw = vtab[ph];
-        double vp = (vh + 0.5 * kick) - hgdt;
+        double vp = (vh + hk * kick) - hgdt;
         double df = GRAIN_R - (z - zb);
         double dc = GRAIN_R - (zb + h - z);
         int ws = 0;
         a = 0.0;
         if (df > 0) {
             double sd = sqrt(df), vn = vp - vw;
-            double qd = (wall & 1) ? sqrt(sd) : vb_dem_onset_mean(df, -vn, dt);
+            double qd = (wall & 1) || lmp ? sqrt(sd) : vb_dem_onset_mean(df, -vn, dt);
             double Fn = K * df * sd - G * qd * vn;
-            if (Fn < 0) Fn = 0;
+            if (Fn < 0 && !lmp) Fn = 0;
             a += Fn;
             ws |= 1;
             nf += !(wall & 1);
@@ -260,9 +268,9 @@ static double contact(const vb_iso *m, vb_iso_state *s, long target) {
         }
         if (dc > 0) {
             double sd = sqrt(dc), vn = -(vp - vw);
-            double qd = (wall & 2) ? sqrt(sd) : vb_dem_onset_mean(dc, -vn, dt);
+            double qd = (wall & 2) || lmp ? sqrt(sd) : vb_dem_onset_mean(dc, -vn, dt);
             double Fn = K * dc * sd - G * qd * vn;
-            if (Fn < 0) Fn = 0;
+            if (Fn < 0 && !lmp) Fn = 0;
             a += -Fn;
             ws |= 2;
             nc += !(wall & 2);

@@ -172,8 +172,9 @@ static void flight_is_ballistic(void) {
 
 /* A one-grain DEM cell and the model, started in the same state, stay together to round-off
  * (amplified by the chaotic bouncing, ~10x per period at this point) through several impacts. */
-static void matches_one_grain_dem(void) {
+static void matches_one_grain_dem_mode(int contact) {
     vb_dem_params p = vb_dem_params_default();
+    p.contact = contact;
     p.A = 0.105;
     p.h = 1.88;
     p.N = 1;
@@ -215,10 +216,16 @@ static void matches_one_grain_dem(void) {
     /* the closed-form flight and the engine's repeated additions differ by round-off, 1e-14 per
      * impact, amplified ~10x per period: 1e-9 after two periods is a wide bound */
     CHECK(worst < 1e-9);
-    fprintf(stderr, "  one-grain DEM vs model over 2 periods, %ld + %ld impacts: max |dz|, |dvz| = %.2g\n", s.impacts_floor,
-            s.impacts_ceil, worst);
+    fprintf(stderr, "  one-grain DEM vs model over 2 periods (contact law %d), %ld + %ld impacts: max |dz|, |dvz| = %.2g\n",
+            contact, s.impacts_floor, s.impacts_ceil, worst);
     vb_iso_destroy(m);
     vb_dem_destroy(w);
+}
+
+/* both contact laws (dem.contact = "vibro", "lammps") */
+static void matches_one_grain_dem(void) {
+    matches_one_grain_dem_mode(VB_DEM_CONTACT_VIBRO);
+    matches_one_grain_dem_mode(VB_DEM_CONTACT_LAMMPS);
 }
 
 /* ------------------------------------------------------------------ analytic orbits */

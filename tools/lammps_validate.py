@@ -1,0 +1,99 @@
+"""Table of tools/lammps_validate.sh: for each point (h, A, phi) and code (vibro default,
+vibro LAMMPS mode, LAMMPS), T over drive periods 51-100 and 101-200 (mean +- standard error
+over the seeds, m (sigma f)^2), how many seeds became absorbing (T < 1e-6 to the end) and
+when (first period from which T stays below 1e-6), and the absorbing decay: the factor by
+which T falls per drive period, a least-squares fit of ln T over the samples with
+1e-8 < T < 1e-3 after T last exceeded 1e-3 (only where T falls below 1e-3 for good).
+
+    /usr/bin/python3 tools/lammps_validate.py WORK POINTS SEEDS SIGMA F [SUFFIX]"""
+import math
+import os
+import sys
+
+import h5py
+import numpy as np
+
+work, points, seeds = sys.argv[1], sys.argv[2].split(), sys.argv[3].split()
+suffix = sys.argv[6] if len(sys.argv) > 6 else ""
+sigma, f = float(sys.argv[4]), float(sys.argv[5])
+T_ABS = 1e-6
+
+
+def vibro_series(path):
+    with h5py.File(path, "r") as h:
+        return np.array(h["timeseries/t"]), np.array(h["timeseries/T"])
+
+
+def lammps_series(path):
+    t, T, spp, on = [], [], None, False
+    for line in open(path):
+        w = line.split()
+        if w[:2] == ["Step", "v_Th"]:
+            on = True
+            continue
+        if on:
+            if len(w) == 2 and w[0].isdigit():
+                t.append(int(w[0]))
+                T.append(float(w[1]))
+            else:
+                on = False
+    return np.array(t, float), np.array(T) / (sigma * f) ** 2
+
+
+
+
+def stats(t, T):
+    out = {}
+    for a, b in ((50, 100), (100, 200)):
+        m = (t > a) & (t <= b)
+        out["T%d" % b] = T[m].mean() if m.any() else float("nan")
+    above = np.where(T >= T_ABS)[0]
+    absorbed = T[-1] < T_ABS
+    out["t_abs"] = t[above[-1] + 1] if absorbed and len(above) else (t[0] if absorbed else float("nan"))
+    hi = np.where(T >= 1e-3)[0]
+    start = hi[-1] + 1 if len(hi) else 0
+    m = (np.arange(len(T)) >= start) & (T > 1e-8) & (T < 1e-3)
+    out["decay"] = math.exp(np.polyfit(t[m], np.log(T[m]), 1)[0]) if absorbed and m.sum() >= 8 else float("nan")
+    return out
+
+
+def ms(v):
+    v = np.array([x for x in v if not math.isnan(x)])
+    if len(v) == 0:
+        return "-"
+    if len(v) == 1:
+        return "%.4g" % v[0]
+    return "%.4g +- %.2g" % (v.mean(), v.std(ddof=1) / math.sqrt(len(v)))
+
+
+print("| h | A | phi | code | seeds | T (51-100) | T (101-200) | absorbing | t_abs (periods) | decay per period |")
+print("|---|---|---|---|---|---|---|---|---|---|")
+for pt in points:
+    h, A, phi = pt.split(":")
+    for code in ("vibro", "lammps", "lmp"):
+        rows = []
+        for s in seeds:
+            tag = "h%s_A%s_phi%s_s%s%s" % (h, A, phi, s, suffix)
+            if code == "lmp":
+                p = os.path.join(work, "lmp_%s.log" % tag)
+                if not os.path.exists(p):
+                    continue
+                steps, T = lammps_series(p)
+                if len(steps) < 2:
+                    continue
+                # steps per period from the sampling (every quarter period)
+                spp = 4 * (steps[1] - steps[0])
+                t = steps / spp
+            else:
+                p = os.path.join(work, "%s_%s.h5" % (code, tag))
+                if not os.path.exists(p):
+                    continue
+                t, T = vibro_series(p)
+            rows.append(stats(t, T))
+        if not rows:
+            continue
+        name = {"vibro": "vibro default", "lammps": "vibro LAMMPS mode", "lmp": "LAMMPS"}[code]
+        nab = sum(1 for r in rows if not math.isnan(r["t_abs"]))
+        print("| %s | %s | %s | %s | %d | %s | %s | %d/%d | %s | %s |" % (
+            h, A, phi, name, len(rows), ms([r["T100"] for r in rows]), ms([r["T200"] for r in rows]), nab, len(rows),
+            ms([r["t_abs"] for r in rows]), ms([r["decay"] for r in rows])))

@@ -82,8 +82,11 @@ for pt in points:
                 if len(steps) < 2:
                     continue
                 # steps per period from the sampling (every quarter period)
-                spp = 4 * (steps[1] - steps[0])
-                t = steps / spp
+                # steps per period and the step at which the grains joined (in.vibro_T)
+                spp, start = (int(x) for x in open(p[:-4] + ".spp").read().split())
+                t = (steps - start) / spp
+                keep = (t >= 0) & ((steps - start) % (spp // 4) == 0)
+                t, T = t[keep], T[keep]
             else:
                 p = os.path.join(work, "%s_%s.h5" % (code, tag))
                 if not os.path.exists(p):

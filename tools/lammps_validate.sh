@@ -8,11 +8,11 @@
 #   tools/lammps_validate.sh                      # the table of docs/dem_lammps.md
 #   POINTS="1.88:0.105:0.3" SEEDS="1 2" PERIODS=100 N=1000 tools/lammps_validate.sh
 #
-# NOLMP=1: vibro only (no LAMMPS runs). DTPC (default 30): steps per contact time t_c (dem.dt_per_tc) of all three codes.
+# E (default 200e9 Pa): Young's modulus of all three codes. NOLMP=1: vibro only (no LAMMPS runs). DTPC (default 30): steps per contact time t_c (dem.dt_per_tc) of all three codes.
 # Environment: VIBRO, STATE (dem_lammps_state), LMP (default /usr/bin/lmp), WORK (default
 # build/lammps_validate); runs already in WORK are reused (delete them to redo). LAMMPS' plates
-# move as lo + A (1 - cos 2 pi t) from lo = -A, i.e. -A cos 2 pi t: a quarter period behind
-# vibro's A sin 2 pi t at the start (immaterial to the averages from period 51 on).
+# move as lo + A (1 - cos 2 pi n dt / T) from lo = -A: the grains join its fixes after a quarter
+# period (in.vibro_T), where that is vibro's A sin 2 pi t at t = 0.
 set -eu
 cd "$(dirname "$0")/.."
 VIBRO=${VIBRO:-build/src/cli/vibro}
@@ -24,6 +24,7 @@ SEEDS=${SEEDS:-"1 2 3"}
 PERIODS=${PERIODS:-200}
 N=${N:-1000}
 DTPC=${DTPC:-30}
+E=${E:-200e9}
 [ -x "$VIBRO" ] && [ -x "$STATE" ] || { echo "lammps_validate.sh: build first (./setup.sh build)" >&2; exit 2; }
 NOLMP=${NOLMP:-0}
 [ "$NOLMP" = 1 ] || [ -x "$LMP" ] || { echo "lammps_validate.sh: $LMP not found (Debian package lammps)" >&2; exit 2; }
@@ -33,28 +34,29 @@ calc() { awk "BEGIN { printf \"%.17g\", $1 }"; }
 for pt in $POINTS; do
   h=${pt%%:*}; rest=${pt#*:}; A=${rest%%:*}; phi=${rest#*:}
   for s in $SEEDS; do
-    tag="h${h}_A${A}_phi${phi}_s${s}_N${N}_P${PERIODS}_dt$DTPC"
+    tag="h${h}_A${A}_phi${phi}_s${s}_N${N}_P${PERIODS}_dt$DTPC$( [ "$E" = 200e9 ] || echo "_E$E")"
     for mode in vibro lammps; do
       out="$WORK/${mode}_$tag.h5"
       [ -s "$out" ] && continue
       nice "$VIBRO" run scenes/dem_active.cfg --set run.label="${mode}_$tag" --set dem.N=$N --set dem.h=$h \
         --set dem.A=$A --set dem.phi=$phi --set run.seed=$s --set run.duration=$PERIODS --set run.sample_dt=0.25 \
-        --set dem.phase=false --set run.threads=1 --set dem.dt_per_tc=$DTPC --set dem.contact=\"$mode\" \
+        --set dem.phase=false --set run.threads=1 --set dem.dt_per_tc=$DTPC --set dem.E=$E --set dem.contact=\"$mode\" \
         --set output.hdf5=\"${mode}_$tag.h5\" -o "$WORK" --force --quiet
     done
     log="$WORK/lmp_$tag.log"
     if [ "$NOLMP" != 1 ] && ! grep -q "Loop time" "$log" 2>/dev/null; then
       data="$WORK/lmp_$tag.data"
-      set -- $("$STATE" "$data" $N $phi $h $A $s $V0 $DTPC)
+      set -- $("$STATE" "$data" $N $phi $h $A $s $V0 $DTPC $E)
       dt=$1 spp=$2
       nice env OMP_NUM_THREADS=1 "$LMP" -nocite -screen none -log "$log" -in tests/bench/lammps/in.vibro_T \
-        -var model tests/bench/lammps/model.lmp -var data "$data" -var E 200e9 -var nu 0.3 -var e 0.9 -var mu 0.3 \
+        -var model tests/bench/lammps/model.lmp -var data "$data" -var E $E -var nu 0.3 -var e 0.9 -var mu 0.3 \
         -var zlo "$(calc "-$A * $SIGMA")" -var zhi "$(calc "($h - $A) * $SIGMA")" \
         -var A "$(calc "$A * $SIGMA")" -var T "$(calc "1 / $F")" -var g 9.81 -var dt $dt \
         -var skin "$(calc "0.1 * $SIGMA")" -var every $((spp / 4)) -var steps $((spp * PERIODS)) \
-        -var spp $spp
+        -var start $((spp / 4))
       rm -f "$data"
+      echo "$spp $((spp / 4))" > "$WORK/lmp_$tag.spp"
     fi
   done
 done
-/usr/bin/python3 tools/lammps_validate.py "$WORK" "$POINTS" "$SEEDS" $SIGMA $F "_N${N}_P${PERIODS}_dt$DTPC"
+/usr/bin/python3 tools/lammps_validate.py "$WORK" "$POINTS" "$SEEDS" $SIGMA $F "_N${N}_P${PERIODS}_dt$DTPC$( [ "$E" = 200e9 ] || echo "_E$E")"

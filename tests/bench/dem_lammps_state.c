@@ -2,7 +2,7 @@
  * N, phi, h, A, seed, v0) as a LAMMPS data file and print "dt_s steps_per_period" (for
  * tools/lammps_validate.sh: LAMMPS starts from the state `vibro run` starts from).
  *
- *   dem_lammps_state FILE N PHI H A SEED V0 [DT_PER_TC] */
+ *   dem_lammps_state FILE N PHI H A SEED V0 [DT_PER_TC [E]] */
 #include "dem_lammps.h"
 #include "vibro/dem.h"
 
@@ -10,8 +10,8 @@
 #include <stdlib.h>
 
 int main(int argc, char **argv) {
-    if (argc != 8 && argc != 9) {
-        fprintf(stderr, "usage: dem_lammps_state FILE N PHI H A SEED V0 [DT_PER_TC]\n");
+    if (argc < 8 || argc > 10) {
+        fprintf(stderr, "usage: dem_lammps_state FILE N PHI H A SEED V0 [DT_PER_TC [E]]\n");
         return 2;
     }
     vb_dem_params p = vb_dem_params_default();
@@ -22,7 +22,8 @@ int main(int argc, char **argv) {
     p.seed = atol(argv[6]);
     p.v0 = atof(argv[7]);
     p.threads = 1;
-    if (argc == 9) p.dt_per_tc = atof(argv[8]);
+    if (argc >= 9) p.dt_per_tc = atof(argv[8]);
+    if (argc >= 10) p.E = atof(argv[9]);
     vb_err err;
     vb_dem *w = vb_dem_create(&p, &err);
     if (!w) {

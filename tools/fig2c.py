@@ -135,7 +135,8 @@ def main():
     for k, path in enumerate(args.map):
         at = draw_row(fig, axs[k], path, A_paths, extra, k == 0)
     fig.suptitle("Isolated grains between the vibrating plates (vibro syncmap): %d grains per point, %d transient "
-                 "periods (red markers: A = 0.105, 0.121)%s" % (int(at["grains"]), int(at["periods"]), args.title),
+                 "periods, coincidence within %g sigma in z (red markers: A = 0.105, 0.121)%s"
+                 % (int(at["grains"]), int(at["periods"]), float(at["tol_z"]), args.title),
                  fontsize=10)
     fig.savefig(args.out, dpi=args.dpi)
     print("fig2c.py: wrote %s" % args.out)

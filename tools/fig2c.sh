@@ -8,11 +8,12 @@
 #                         A = 0.115, h = 1.63 of tools/fig2ab.sh
 # About 4 x 100-200 s of CPU.
 #
-#   tools/fig2c.sh                    the maps (512 grains per point) and the figures
+#   tools/fig2c.sh                    the maps (GRAINS grains per point) and the figures
 #   tools/fig2c.sh --plot             the figures from the tables already in $WORK
 #
 # Environment: VIBRO (default build/src/cli/vibro), WORK (default build/fig2c: the HDF5 tables),
-# OUT (default media/fig2c.png), OUT_SOFT (default media/fig2c_E1e8.png), JOBS (threads, default 2).
+# OUT (default media/fig2c.png), OUT_SOFT (default media/fig2c_E1e8.png), JOBS (threads, default 2),
+# GRAINS (grains per point, default 512; media/fig2c.png as committed: GRAINS=128, see docs/fig2.md).
 set -eu
 cd "$(dirname "$0")/.."
 VIBRO=${VIBRO:-build/src/cli/vibro}
@@ -20,13 +21,14 @@ WORK=${WORK:-build/fig2c}
 OUT=${OUT:-media/fig2c.png}
 OUT_SOFT=${OUT_SOFT:-media/fig2c_E1e8.png}
 JOBS=${JOBS:-2}
+GRAINS=${GRAINS:-512}
 PY=/usr/bin/python3   # Debian's python3 with python3-matplotlib and python3-h5py
 
 [ -x "$VIBRO" ] || { echo "fig2c.sh: $VIBRO not found; build first (./setup.sh build)" >&2; exit 2; }
 mkdir -p "$WORK" "$(dirname "$OUT")" "$(dirname "$OUT_SOFT")"
 map() { # output stem, then --set options
   stem=$1; shift
-  "$VIBRO" syncmap --A 0.02:0.2:0.01 --h 1.2:1.95:0.05 --grains 512 --periods 200 -j "$JOBS" --quiet \
+  "$VIBRO" syncmap --A 0.02:0.2:0.01 --h 1.2:1.95:0.05 --grains "$GRAINS" --periods 200 -j "$JOBS" --quiet \
     -o "$WORK/$stem.h5" --force "$@" > "$WORK/$stem.txt"
 }
 if [ "${1:-}" != "--plot" ]; then

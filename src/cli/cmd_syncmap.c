@@ -440,19 +440,19 @@ int vb_cmd_syncmap(int argc, char **argv) {
     const char *status = st == VB_OK ? "ok" : st == VB_ERR_CANCEL ? "interrupted" : "failed";
     {
         /* the measures group grains within tol_z of one orbit: say where the orbit itself moves
-         * by more than a quarter of that (a coarse step or an unfinished transient) */
+         * by more than a fifth of that (a coarse step or an unfinished transient) */
         long nj = 0, kw = -1;
         for (long k = 0; k < done; k++)
-            if (isfinite(pt[k].jitter) && pt[k].jitter > 0.25 * p.tol_z) {
+            if (isfinite(pt[k].jitter) && pt[k].jitter > 0.2 * p.tol_z) {
                 if (kw < 0 || pt[k].jitter > pt[kw].jitter) kw = k;
                 nj++;
             }
         if (nj > 0)
             fprintf(stderr,
-                    "vibro syncmap: warning: at %ld of %ld points the largest group's jitter exceeds tol/4 = %g sigma (worst %.3g "
+                    "vibro syncmap: warning: at %ld of %ld points the largest group's jitter exceeds tol/5 = %g sigma (worst %.3g "
                     "sigma at A = %g, h = %g): c and s there depend on the tolerance; raise --periods (transient) or "
                     "dem.dt_per_tc (step)\n",
-                    nj, done, 0.25 * p.tol_z, pt[kw].jitter, pt[kw].A, pt[kw].h);
+                    nj, done, 0.2 * p.tol_z, pt[kw].jitter, pt[kw].A, pt[kw].h);
     }
     if (st != VB_OK) fprintf(stderr, "vibro syncmap: %s\n", err.msg);
     int rc = st;

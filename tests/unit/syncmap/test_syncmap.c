@@ -551,7 +551,7 @@ static void dem_validation_async(void) {
  * errors of a difference (a deterministic run, but not a tolerance that hides a trend: at
  * t_c/30 the former grouping gave c = 0.19 and 0.008 at the first two points, against 0.84 and
  * 0.59 at t_c/120).
- * The orbits' jitter falls with the step (~dt^2) and stays below tol_z / 4 at both steps. */
+ * The orbits' jitter falls with the step (~dt^2) and stays below tol_z / 5 at both steps. */
 static void dt_convergence(void) {
     static const struct { double A, h; int period; } pts[] = {{0.095, 1.5, 1}, {0.105, 1.88, 2}, {0.121, 1.88, 4}};
     for (size_t k = 0; k < sizeof pts / sizeof pts[0]; k++) {
@@ -564,7 +564,7 @@ static void dt_convergence(void) {
             vb_err err;
             CHECK(vb_syncmap_point_run(&sp, pts[k].A, pts[k].h, &r[d], &err) == VB_OK);
             CHECK(r[d].c_period == pts[k].period);
-            CHECK(r[d].jitter < 0.25 * sp.tol_z);
+            CHECK(r[d].jitter < 0.2 * sp.tol_z);
         }
         fprintf(stderr, "  A = %g h = %g: t_c/30 c = %.4f s = %.4f (period %d, jitter %.2g); t_c/120 c = %.4f s = %.4f (period %d, jitter %.2g)\n",
                 pts[k].A, pts[k].h, r[0].c, r[0].s, r[0].c_period, r[0].jitter, r[1].c, r[1].s, r[1].c_period, r[1].jitter);

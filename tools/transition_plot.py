@@ -73,6 +73,7 @@ def draw(ax, axf, key, runs, vals, res, log):
             a.axvline(pcc, color="tab:blue", ls=":", label="phi_c (cold) = %.4g" % pcc if a is ax else None)
     if log:
         ax.set_yscale("symlog", linthresh=1e-6)
+        ax.set_ylim(bottom=0)
     ax.set_xlabel(key)
     ax.set_ylabel("T_ss")
     ax.legend(fontsize=7)

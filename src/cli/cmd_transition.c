@@ -719,7 +719,7 @@ int vb_cmd_transition(int argc, char **argv) {
                 fprintf(stderr, "vibro transition: %s\n", vd.evidence);
                 if (isfinite(vd.phi_c_cold))
                     fprintf(stderr, "vibro transition: cold starts: phi_c_cold = %.5g +- %.2g\n", vd.phi_c_cold, vd.phi_c_cold_err);
-                fprintf(stderr, "vibro transition: %ld runs (%ld run now, %ld not converged after %d extensions) in %.1f s; %s, runs in %s\n", n_runs,
+                fprintf(stderr, "vibro transition: %ld runs (%ld launched by this process, %ld not converged after %d extensions) in %.1f s; %s, runs in %s\n", n_runs,
                         launched0, n_unconv, c.max_ext, wall, c.out, c.runs);
             }
         }

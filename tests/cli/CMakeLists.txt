@@ -16,6 +16,8 @@ find_program(VIBRO_MPIRUN mpirun)
 if(VIBRO_MPI AND VIBRO_MPIRUN)
   add_test(NAME cli.sweep_mpi COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE:vibro> sweep_mpi)
   set_tests_properties(cli.sweep_mpi PROPERTIES LABELS "cli" TIMEOUT 300)
+  add_test(NAME cli.transition_mpi COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/transition_test.sh $<TARGET_FILE:vibro> transition_mpi)
+  set_tests_properties(cli.transition_mpi PROPERTIES LABELS "cli" TIMEOUT 600)
 endif()
 
 # damaged, edited or foreign input files (render's trajectory, --resume's checkpoint)

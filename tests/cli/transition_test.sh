@@ -110,6 +110,23 @@ transition_resume)
   expect_status 2 "$vibro" "${args[@]}" --set cg.alpha=0.9 -o t.h5
   expect_err "holds another scan"
   ;;
+transition_mpi)
+  # the same scan by one process and by two MPI ranks (runs dealt out, results gathered to
+  # every rank, which all take the same decisions): the same runs, numbers and verdict
+  args=(transition cg.cfg --set cg.N=500 --set run.duration=300 --vary cg.phi=0.05:0.25 --tol 0.02 --coarse 3 --seeds 2 --max-extend 1)
+  expect_status 0 "$vibro" "${args[@]}" -j 2 -o plain.h5 --json --quiet
+  cp out.txt plain.json
+  export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 OMPI_MCA_rmaps_base_oversubscribe=1
+  expect_status 0 mpirun -np 2 "$vibro" "${args[@]}" -j 1 --mpi -o mpi.h5 --json
+  for k in order phi_c phi_c_cold n_runs; do
+    a=$(json "$k"); b=$("$PY" -c "import json; print(json.loads(open('plain.json').read().strip().splitlines()[-1])['$k'])")
+    [ "$a" = "$b" ] || { echo "FAIL: $k = $a with MPI, $b without"; fail=1; }
+  done
+  for col in cg.phi start seed T_ss converged extensions; do
+    a=$(h5dump -d "/tables/transition/$col" plain.h5 | grep -v '^HDF5\|FILE'); b=$(h5dump -d "/tables/transition/$col" mpi.h5 | grep -v '^HDF5\|FILE')
+    [ "$a" = "$b" ] || { echo "FAIL: column $col differs between the MPI and the plain scan"; fail=1; }
+  done
+  ;;
 *) echo "unknown case $case_name"; exit 2 ;;
 esac
 exit $fail

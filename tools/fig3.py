@@ -224,10 +224,10 @@ def main(argv):
     ins.set_ylim(1e-6, 0.1)
     ins.set_title(r"$1/\tau_s = 0$, semi-log", fontsize=8)
     ins.tick_params(labelsize=7)
-    fig.text(0.99, 0.005, "solid: stable, dashed: unstable branch; open circle and dotted line: saddle-node $\\phi^*$; "
-             "filled: hot starts (seed mean), open at 0: absorbed; crosses: cold starts; bands: measured $\\phi_c$",
+    fig.text(0.99, 0.005, "solid: stable, dashed: unstable branch; open circle and dotted line: saddle-node $\\phi^*$\n"
+             "filled: hot starts (seed mean), open at 0: absorbed; crosses: cold starts (seed mean); bands: measured $\\phi_c$",
              ha="right", va="bottom", fontsize=6.5, color="0.3")
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.035, 1, 1))
     fig.savefig(a.out, dpi=a.dpi)
     print("wrote", a.out)
 

@@ -13,7 +13,7 @@
 #
 # Environment: VIBRO (default build/src/cli/vibro), WORK (default build/fig2c: the HDF5 tables),
 # OUT (default media/fig2c.png), OUT_SOFT (default media/fig2c_E1e8.png), JOBS (threads, default 2),
-# GRAINS (grains per point, default 512; media/fig2c.png as committed: GRAINS=128, see docs/fig2.md).
+# GRAINS (grains per point, default 512; both figures as committed: GRAINS=128, see docs/fig2.md).
 set -eu
 cd "$(dirname "$0")/.."
 VIBRO=${VIBRO:-build/src/cli/vibro}

@@ -23,6 +23,7 @@ endif()
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
+include(GNUInstallDirs)
 include(VibroWarnings)
 include(VibroDeps)
 
@@ -34,6 +35,9 @@ endif()
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/src/cli/main.c)
   add_subdirectory(src/cli)
 endif()
+add_subdirectory(src/api)
+# cmake --install: binary, shared library, headers, pkg-config, man page, completion, Python module
+include(VibroInstall)
 
 if(VIBRO_TESTS)
   enable_testing()

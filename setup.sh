@@ -19,7 +19,7 @@ packages=(build-essential cmake pkg-config clang libclang-rt-14-dev libomp-14-de
           libgsl-dev libconfig-dev libcjson-dev zlib1g-dev libhdf5-dev hdf5-tools
           libosmesa6-dev libpng-dev libavcodec-dev libavformat-dev libavutil-dev libswscale-dev
           libfreetype-dev fonts-dejavu-core ffmpeg python3 python3-matplotlib python3-h5py python3-numpy
-          libopenmpi-dev openmpi-bin)
+          python3-pytest help2man man-db libopenmpi-dev openmpi-bin)
 [ "$mode" = bench ] || [ "$mode" = test ] && packages+=(lammps)
 
 missing=()

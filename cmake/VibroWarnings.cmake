@@ -4,6 +4,14 @@ check_c_compiler_flag(-march=native VIBRO_HAVE_MARCH_NATIVE)
 # vibro_target_defaults(<target>): C11, warnings, reproducible floating point, sanitizers.
 function(vibro_target_defaults tgt)
   set_target_properties(${tgt} PROPERTIES C_STANDARD 11 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
+  # The static module libraries are also linked whole into the shared libvibro (src/api), so
+  # they are position-independent; -fno-semantic-interposition lets calls between the
+  # functions of one file be inlined as in a non-PIC build (no measurable cost).
+  get_target_property(kind ${tgt} TYPE)
+  if(kind STREQUAL "STATIC_LIBRARY")
+    set_target_properties(${tgt} PROPERTIES POSITION_INDEPENDENT_CODE ON)
+    target_compile_options(${tgt} PRIVATE -fno-semantic-interposition)
+  endif()
   target_compile_definitions(${tgt} PRIVATE _POSIX_C_SOURCE=200809L _DEFAULT_SOURCE)
   target_compile_options(${tgt} PRIVATE -Wall -Wextra -Wpedantic -Wshadow -Wstrict-prototypes
                                         -ffp-contract=off -fno-math-errno)

@@ -1,5 +1,5 @@
 # vibro tests. Each module has one test executable; each case is its own ctest test with a label
-# (unit, golden, stress, cli).
+# (unit, golden, stress, cli, python, install).
 #   vibro_add_cases(<exe> <label> <case>...) registers "<exe>.<case>" tests.
 function(vibro_add_cases exe label)
   foreach(c ${ARGN})
@@ -13,7 +13,7 @@ function(vibro_test_exe name)
   vibro_target_defaults(${name})
 endfunction()
 
-foreach(d unit/core unit/theory unit/io unit/cg unit/dem unit/syncmap unit/transition golden cli stress lammps)
+foreach(d unit/core unit/theory unit/io unit/cg unit/dem unit/syncmap unit/transition golden cli stress lammps python install)
   if(d STREQUAL "golden" AND NOT TARGET vb_render)
     continue()
   endif()

@@ -77,6 +77,36 @@ static const char *exit_help =
     "  2    bad usage or bad input: every problem is reported, nothing is run or written\n"
     "  130  interrupted by Ctrl-C / SIGTERM (outputs saved, status \"interrupted\")\n";
 
+/* `vibro help keys`: every scene key, one a line, from the scene table (for shell completion). */
+static void key_once(const char *key, int is_number, double num, const char *str, const char *unit, void *user) {
+    (void)is_number;
+    (void)num;
+    (void)str;
+    (void)unit;
+    char *seen = user; /* newline-separated keys already printed */
+    size_t n = strlen(key), used = strlen(seen);
+    for (const char *p = seen; (p = strstr(p, key)); p++)
+        if ((p == seen || p[-1] == '\n') && p[n] == '\n') return;
+    if (used + n + 2 > 16384) return;
+    memcpy(seen + used, key, n);
+    seen[used + n] = '\n';
+    seen[used + n + 1] = '\0';
+}
+
+static int print_keys(void) {
+    static char seen[16384];
+    seen[0] = '\0';
+    vb_scene sc;
+    const vb_engine_kind engines[3] = {VB_ENGINE_CG, VB_ENGINE_DEM, VB_ENGINE_THEORY};
+    for (int k = 0; k < 3; k++) {
+        vb_scene_defaults(&sc, engines[k]);
+        vb_scene_visit(&sc, key_once, seen);
+    }
+    fputs("engine\n", stdout);
+    fputs(seen, stdout);
+    return 0;
+}
+
 int vb_cmd_help(int argc, char **argv) {
     if (argc < 2) {
         fputs("vibro " VB_VERSION_STRING ": simulator and headless renderer of vibrated quasi-2D granular layers.\n\n", stdout);
@@ -90,6 +120,7 @@ int vb_cmd_help(int argc, char **argv) {
     else if (!strcmp(t, "output")) fputs(output_help, stdout);
     else if (!strcmp(t, "units")) fputs(units_help, stdout);
     else if (!strcmp(t, "exit")) fputs(exit_help, stdout);
+    else if (!strcmp(t, "keys")) return print_keys(); /* not listed: for completion scripts */
     else if (!strcmp(t, "--help") || !strcmp(t, "-h")) {
         fputs("usage: vibro help [TOPIC]\n\n", stdout);
         fputs(topics, stdout);

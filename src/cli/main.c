@@ -9,16 +9,40 @@ static const char *usage =
     "usage: vibro <command> [options]\n"
     "\n"
     "Commands:\n"
-    "  run SCENE      run one scene file (engines: cg, dem, theory)\n"
-    "  theory         kinetic theory of the coarse-grained model: T_ss(phi), branches, phi_c\n"
-    "  sweep SCENE    run a scene over a grid of key values in parallel, collect one HDF5 table\n"
+    "  run SCENE       run one scene file (engines: cg, dem, theory)\n"
+    "  theory          kinetic theory of the coarse-grained model: T_ss(phi), branches, phi_c\n"
+    "  sweep SCENE     run a scene over a grid of key values in parallel, collect one HDF5 table\n"
     "  transition SCENE  locate the absorbing transition along one key and classify its order\n"
-    "  syncmap        synchronization map s(A, h) of isolated grains between the vibrating plates\n"
-    "  render TRAJ.h5 re-render a saved H5MD trajectory to PNG / MP4\n"
-    "  demo           run the built-in demonstration scenes and summarise them\n"
-    "  help [TOPIC]   topics: scene, json, output, units, exit\n"
+    "  syncmap         synchronization map s(A, h) of isolated grains between the vibrating plates\n"
+    "  render TRAJ.h5  re-render a saved H5MD trajectory to PNG / MP4\n"
+    "  demo            run the built-in demonstration scenes and summarise them\n"
+    "  help [TOPIC]    topics: scene, json, output, units, exit (vibro help CMD = vibro CMD --help)\n"
     "\n"
     "Every command takes --help. vibro --version prints the version.\n";
+
+/* Run subcommand argv[0]; -1 when there is no such command. */
+static int dispatch(int argc, char **argv) {
+    const char *cmd = argv[0];
+    if (!strcmp(cmd, "run")) return vb_cmd_run(argc, argv);
+    if (!strcmp(cmd, "help")) return vb_cmd_help(argc, argv);
+    if (!strcmp(cmd, "demo")) return vb_cmd_demo(argc, argv);
+#ifdef VIBRO_HAVE_CMD_THEORY
+    if (!strcmp(cmd, "theory")) return vb_cmd_theory(argc, argv);
+#endif
+#ifdef VIBRO_HAVE_CMD_SWEEP
+    if (!strcmp(cmd, "sweep")) return vb_cmd_sweep(argc, argv);
+#endif
+#ifdef VIBRO_HAVE_CMD_TRANSITION
+    if (!strcmp(cmd, "transition")) return vb_cmd_transition(argc, argv);
+#endif
+#ifdef VIBRO_HAVE_CMD_SYNCMAP
+    if (!strcmp(cmd, "syncmap")) return vb_cmd_syncmap(argc, argv);
+#endif
+#ifdef VIBRO_HAVE_CMD_RENDER
+    if (!strcmp(cmd, "render")) return vb_cmd_render(argc, argv);
+#endif
+    return -1;
+}
 
 int main(int argc, char **argv) {
     /* The renderer (llvmpipe) frees and reallocates large buffers every frame; keep them in the
@@ -44,24 +68,15 @@ int main(int argc, char **argv) {
         fputs(usage, stdout);
         return 0;
     }
-    if (!strcmp(cmd, "run")) return vb_cmd_run(argc - 1, argv + 1);
-    if (!strcmp(cmd, "help")) return vb_cmd_help(argc - 1, argv + 1);
-    if (!strcmp(cmd, "demo")) return vb_cmd_demo(argc - 1, argv + 1);
-#ifdef VIBRO_HAVE_CMD_THEORY
-    if (!strcmp(cmd, "theory")) return vb_cmd_theory(argc - 1, argv + 1);
-#endif
-#ifdef VIBRO_HAVE_CMD_SWEEP
-    if (!strcmp(cmd, "sweep")) return vb_cmd_sweep(argc - 1, argv + 1);
-#endif
-#ifdef VIBRO_HAVE_CMD_TRANSITION
-    if (!strcmp(cmd, "transition")) return vb_cmd_transition(argc - 1, argv + 1);
-#endif
-#ifdef VIBRO_HAVE_CMD_SYNCMAP
-    if (!strcmp(cmd, "syncmap")) return vb_cmd_syncmap(argc - 1, argv + 1);
-#endif
-#ifdef VIBRO_HAVE_CMD_RENDER
-    if (!strcmp(cmd, "render")) return vb_cmd_render(argc - 1, argv + 1);
-#endif
+    /* vibro help CMD: the command's own --help */
+    if (!strcmp(cmd, "help") && argc >= 3 && strcmp(argv[2], "help") != 0) {
+        char help[] = "--help";
+        char *a[3] = {argv[2], help, NULL};
+        int rc = dispatch(2, a);
+        if (rc != -1) return rc;
+    }
+    int rc = dispatch(argc - 1, argv + 1);
+    if (rc != -1) return rc;
     fprintf(stderr, "vibro: '%s' is not a vibro command\n\n%s", cmd, usage);
     return VB_ERR_INPUT;
 }

@@ -16,39 +16,18 @@
 
 #include "runner.h"
 #include "vibro/cg.h"
+#include "vibro/scene_params.h"
 #include "vibro/stats.h"
 
 /* Time comparisons on the sample / frame grid: times within this fraction of a step coincide. */
 #define GRID_EPS 1e-9
-
-static vb_cg_params params_of(const vb_scene *sc) {
-    const vb_scene_cg *c = &sc->cg;
-    vb_cg_params p = vb_cg_params_default();
-    p.N = c->N;
-    p.phi = c->phi;
-    p.alpha = c->alpha;
-    p.delta = c->delta;
-    p.gamma = c->gamma;
-    p.tau_s = c->tau_s;
-    p.T0 = c->T0;
-    p.seed = (unsigned long)vb_scene_seed(sc);
-    p.last_coll = c->last_coll;
-    p.tc = c->tc;
-    if (!strcmp(c->neighbour, "cells"))
-        p.neighbour = VB_CG_NEIGHBOUR_CELLS;
-    else if (!strcmp(c->neighbour, "nlist"))
-        p.neighbour = VB_CG_NEIGHBOUR_NLIST;
-    else
-        p.neighbour = VB_CG_NEIGHBOUR_AUTO;
-    return p;
-}
 
 /* Measured peak memory of a cg run beyond the process itself: 285 bytes per disk at N = 1e5 to
  * 3e5, phi = 0.3 (232 at phi = 0.001; the engine reports its own count as bytes_per_disk). */
 #define CG_BYTES_PER_DISK 300.0
 
 int vb_cg_scene_check(const vb_scene *sc, double *bytes, vb_err *err) {
-    vb_cg_params p = params_of(sc);
+    vb_cg_params p = vb_scene_cg_params(sc);
     if (vb_cg_params_validate(&p, err) != VB_OK) return err->code;
     *bytes += CG_BYTES_PER_DISK * (double)p.N;
     return VB_OK;
@@ -133,7 +112,7 @@ static int cg_open(const vb_scene *sc, void **state, vb_err *err) {
     if (!r) return vb_err_set(err, VB_ERR_RUNTIME, "cg: out of memory");
     *state = r;
     r->sc = sc;
-    r->p = params_of(sc);
+    r->p = vb_scene_cg_params(sc);
     r->wall0 = vb_wall_time();
     r->w = vb_cg_create(&r->p, err);
     if (!r->w) return err->code ? err->code : VB_ERR_RUNTIME;
@@ -318,7 +297,7 @@ static int cg_resume(const vb_scene *sc, vb_bytes *eng, vb_bytes *rec, void **st
     if (!r) return vb_err_set(err, VB_ERR_RUNTIME, "cg: out of memory");
     *state = r;
     r->sc = sc;
-    r->p = params_of(sc);
+    r->p = vb_scene_cg_params(sc);
     r->wall0 = vb_wall_time();
     r->w = vb_cg_restore(eng, err);
     if (!r->w) return err->code ? err->code : VB_ERR_RUNTIME;
@@ -342,7 +321,7 @@ static int cg_resume(const vb_scene *sc, vb_bytes *eng, vb_bytes *rec, void **st
 /* The snapshot's own parameters against the scene's: a scene edited after the checkpoint (or a
  * snapshot from another run) would resume physics that /scene no longer describes. */
 static int cg_check(const vb_scene *sc, const vb_bytes *eng, vb_err *err) {
-    vb_cg_params s, want = params_of(sc);
+    vb_cg_params s, want = vb_scene_cg_params(sc);
     if (vb_cg_snapshot_params(eng, &s, err) != VB_OK)
         return vb_err_set(err, VB_ERR_INPUT,
                           "/checkpoint/engine is not a cg snapshot of this build of vibro %s, but the scene in /scene/text "

@@ -18,39 +18,7 @@
 
 #include "runner.h"
 #include "vibro/dem.h"
-
-static vb_dem_params params_of(const vb_scene *sc) {
-    const vb_scene_dem *d = &sc->dem;
-    vb_dem_params p = vb_dem_params_default();
-    p.N = d->N;
-    p.phi = d->phi;
-    p.h = d->h;
-    p.A = d->A;
-    p.f = d->f;
-    p.sigma = d->sigma;
-    p.m = d->m;
-    p.E = d->E;
-    p.nu = d->nu;
-    p.e_gg = d->e_gg;
-    p.e_gw = d->e_gw;
-    p.mu_gg = d->mu_gg;
-    p.mu_gw = d->mu_gw;
-    p.g = d->g;
-    p.dt_per_tc = d->dt_per_tc;
-    p.v0 = d->v0;
-    p.skin = d->skin;
-    p.max_overlap = d->max_overlap;
-    p.T_absorb = d->T_absorb;
-    p.seed = vb_scene_seed(sc);
-    p.threads = sc->run.threads;
-    /* never more threads than cores (vb_run_precheck says so): the results do not depend on it */
-    long cores = sysconf(_SC_NPROCESSORS_ONLN);
-    if (cores > 0 && p.threads > cores) p.threads = (int)cores;
-    p.phase = d->phase;
-    p.sort = d->sort;
-    p.contact = !strcmp(d->contact, "lammps") ? VB_DEM_CONTACT_LAMMPS : VB_DEM_CONTACT_VIBRO;
-    return p;
-}
+#include "vibro/scene_params.h"
 
 /* Measured peak memory of a DEM run beyond the process itself (one thread): 665 bytes per grain
  * at N = 1e5 to 2e5, phi = 0.3; 1095 at phi = 0.01, the neighbour cell grid growing as N / phi;
@@ -60,7 +28,7 @@ static vb_dem_params params_of(const vb_scene *sc) {
 #define DEM_BYTES_PER_GRAIN_THREAD 8.0
 
 int vb_dem_scene_check(const vb_scene *sc, double *bytes, vb_err *err) {
-    vb_dem_params p = params_of(sc);
+    vb_dem_params p = vb_scene_dem_params(sc);
     if (vb_dem_params_validate(&p, err) != VB_OK) return err->code;
     double threads = p.threads > 0 ? p.threads : 1;
     *bytes += (double)p.N * (DEM_BYTES_PER_GRAIN + DEM_BYTES_PER_GRAIN_OVER_PHI / p.phi +
@@ -82,7 +50,7 @@ static int dem_open(const vb_scene *sc, void **state, vb_err *err) {
     if (!r) return vb_err_set(err, VB_ERR_RUNTIME, "dem: out of memory");
     *state = r;
     r->sc = sc;
-    r->p = params_of(sc);
+    r->p = vb_scene_dem_params(sc);
     r->wall0 = vb_wall_time();
     r->w = vb_dem_create(&r->p, err);
     if (!r->w) return err->code ? err->code : VB_ERR_RUNTIME;
@@ -272,7 +240,7 @@ static int dem_resume(const vb_scene *sc, vb_bytes *eng, vb_bytes *rec, void **s
     if (!r) return vb_err_set(err, VB_ERR_RUNTIME, "dem: out of memory");
     *state = r;
     r->sc = sc;
-    r->p = params_of(sc);
+    r->p = vb_scene_dem_params(sc);
     r->wall0 = vb_wall_time();
     r->w = vb_dem_restore(eng, r->p.threads, err);
     if (!r->w) return err->code ? err->code : VB_ERR_RUNTIME;
@@ -296,7 +264,7 @@ static void dem_close(void *state) {
 /* The snapshot's own parameters against the scene's (all but the thread count, which a resumed
  * run may change): see cg_check. */
 static int dem_check(const vb_scene *sc, const vb_bytes *eng, vb_err *err) {
-    vb_dem_params s, want = params_of(sc);
+    vb_dem_params s, want = vb_scene_dem_params(sc);
     if (vb_dem_snapshot_params(eng, &s, err) != VB_OK)
         return vb_err_set(err, VB_ERR_INPUT,
                           "/checkpoint/engine is not a DEM snapshot of vibro %s, but the scene in /scene/text has engine = "

@@ -10,21 +10,7 @@
 
 #include "cli.h"
 #include "vibro/theory.h"
-
-/* Map the scene's theory section onto the solver's parameters (tolerances keep their defaults). */
-static vb_theory_params params_of(const vb_scene_theory *t) {
-    vb_theory_params p = vb_theory_params_default();
-    p.alpha = t->alpha;
-    p.delta = t->delta;
-    p.gamma = t->gamma;
-    p.tau_s = t->tau_s;
-    p.m = t->m;
-    p.sigma = t->sigma;
-    p.phi_min = t->phi_min;
-    p.phi_max = t->phi_max;
-    p.phi_step = t->phi_step;
-    return p;
-}
+#include "vibro/scene_params.h"
 
 static const char *stability_of(long s) { return s == 1 ? "stable" : (s == 0 ? "unstable" : "marginal"); }
 
@@ -91,7 +77,7 @@ static void fill_summary(cJSON *s, const vb_theory_table *t, const vb_scene_theo
 }
 
 int vb_run_theory(const vb_scene *sc, vb_run_ctx *ctx) {
-    vb_theory_params p = params_of(&sc->theory);
+    vb_theory_params p = vb_scene_theory_params(&sc->theory);
     vb_theory *th = vb_theory_create(&p, &ctx->err);
     if (!th) return ctx->err.code ? ctx->err.code : VB_ERR_RUNTIME;
     vb_theory_table tab;

@@ -340,7 +340,10 @@ vb_renderer *vb_render_create(const vb_render_params *p, vb_err *err) {
         return NULL;
     }
     r->p = *p;
-    snprintf(r->font_path, sizeof r->font_path, "%s", p->font_file ? p->font_file : VIBRO_FONT_FILE);
+    if (p->font_file)
+        snprintf(r->font_path, sizeof r->font_path, "%s", p->font_file);
+    else
+        vb_font_default_path(r->font_path, sizeof r->font_path);
     r->p.font_file = r->font_path;
     r->rgba = malloc((size_t)p->width * p->height * 4);
     if (!r->rgba) {

@@ -18,6 +18,10 @@ double vb_cyclic_gamut_excess(void);
 /* FreeType text, drawn on an RGB image with coverage blended in linear light. */
 typedef struct vb_font vb_font;
 vb_font *vb_font_open(const char *path, vb_err *err);
+/* The font used when vb_render_params.font_file is NULL: $VIBRO_FONT, else the copy an install
+ * put in <prefix>/share/vibro/fonts (found from the library's or the executable's location),
+ * else the build's VIBRO_FONT_FILE. Returns buf. */
+const char *vb_font_default_path(char *buf, size_t len);
 void vb_font_close(vb_font *f);
 /* Draw UTF-8 text with the baseline's left end at (x, y) pixels; size = pixel height of the em.
  * Returns the advance width in pixels. */

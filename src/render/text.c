@@ -1,9 +1,14 @@
 /* Text overlays with FreeType: glyphs are rendered once per (size, code point) into a cache and
  * composited with their coverage as alpha, in linear light (sRGB decoded, blended, re-encoded). */
+#define _GNU_SOURCE /* dladdr */
+#include <dlfcn.h>
 #include <ft2build.h>
 #include FT_FREETYPE_H
+#include <limits.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 #include "render_internal.h"
 
@@ -22,6 +27,45 @@ struct vb_font {
     int size;             /* pixel size currently set on face */
     glyph cache[CACHE_SLOTS];
 };
+
+/* dir of path (in place): "/a/b/c" -> "/a/b"; returns 0 if there is no slash. */
+static int cut_dir(char *path) {
+    char *slash = strrchr(path, '/');
+    if (!slash) return 0;
+    *slash = '\0';
+    return 1;
+}
+
+/* An object of this file: dladdr of its address names the binary or library holding it. */
+static const char font_anchor = 0;
+
+static int readable(const char *path) { return access(path, R_OK) == 0; }
+
+/* The installed copy lies at a fixed path relative to the binary (VIBRO_FONT_REL_BIN, from
+ * <prefix>/bin) and to the shared library (VIBRO_FONT_REL_LIB, from <prefix>/lib), so an
+ * installed prefix can be moved; a build tree has neither and uses the system font. */
+const char *vb_font_default_path(char *buf, size_t len) {
+    const char *env = getenv("VIBRO_FONT");
+    if (env && env[0]) {
+        snprintf(buf, len, "%s", env);
+        return buf;
+    }
+    char dir[PATH_MAX];
+    Dl_info info;
+    if (dladdr(&font_anchor, &info) && info.dli_fname && info.dli_fname[0] == '/') {
+        snprintf(dir, sizeof dir, "%s", info.dli_fname);
+        if (cut_dir(dir) && (size_t)snprintf(buf, len, "%s/%s", dir, VIBRO_FONT_REL_LIB) < len && readable(buf))
+            return buf;
+    }
+    ssize_t n = readlink("/proc/self/exe", dir, sizeof dir - 1);
+    if (n > 0) {
+        dir[n] = '\0';
+        if (cut_dir(dir) && (size_t)snprintf(buf, len, "%s/%s", dir, VIBRO_FONT_REL_BIN) < len && readable(buf))
+            return buf;
+    }
+    snprintf(buf, len, "%s", VIBRO_FONT_FILE);
+    return buf;
+}
 
 vb_font *vb_font_open(const char *path, vb_err *err) {
     vb_font *f = calloc(1, sizeof *f);

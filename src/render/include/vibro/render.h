@@ -64,7 +64,7 @@ typedef struct vb_render_params {
     double zmin, zmax;
     double elevation_deg;     ///< oblique view: camera elevation above the plane, degrees; default 35
     double azimuth_deg;       ///< oblique view: camera azimuth from the -y axis, degrees; default 25
-    const char *font_file;    ///< TrueType font; NULL = the build's VIBRO_FONT_FILE (DejaVu Sans)
+    const char *font_file;    ///< TrueType font; NULL = $VIBRO_FONT, else the installed copy, else the build's DejaVu Sans
     vb_gl_backend_kind backend; ///< default VB_GL_OSMESA
     int tune_malloc;          ///< call vb_render_tune_malloc() when creating; default 1
 } vb_render_params;

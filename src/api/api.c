@@ -212,6 +212,7 @@ static vb_render_params render_params(const vb_scene *sc) {
                 : !strcmp(rd->colour, "plain") ? VB_COLOUR_PLAIN
                                                : VB_COLOUR_ENERGY;
     rp.scale = !strcmp(rd->scale, "linear") ? VB_SCALE_LINEAR : VB_SCALE_LOG;
+    rp.theme = !strcmp(rd->theme, "light") ? VB_THEME_LIGHT : VB_THEME_DARK;
     rp.cmin = rd->cmin;
     rp.cmax = rd->cmax;
     rp.overlay = rd->overlay;

@@ -32,8 +32,8 @@ static const demo_scene scenes[] = {
      "output = { mp4 = \"cg_absorbing_vs_active.mp4\"; still = \"cg_absorbing_vs_active.png\"; still_t = 1100.0;"
      "  frame_dt = 8.0; fps = 25.0; crf = 28; };"
      "render = { view = \"top\"; colour = \"energy\"; scale = \"log\"; cmin = 1e-6; cmax = 0.2; width = 960; height = 540; };"
-     "panels = ( { name = \"cg_below_phic\"; label = \"phi = 0.04 < phi_c\"; set = (\"cg.phi=0.04\", \"cg.N=800\"); },"
-     "           { name = \"cg_above_phic\"; label = \"phi = 0.25 > phi_c\"; set = (\"cg.phi=0.25\", \"cg.N=5000\"); } );"},
+     "panels = ( { name = \"cg_below_phic\"; label = \"φ = 0.04 < φc: absorbing\"; set = (\"cg.phi=0.04\", \"cg.N=800\"); },"
+     "           { name = \"cg_above_phic\"; label = \"φ = 0.25 > φc: active\"; set = (\"cg.phi=0.25\", \"cg.N=5000\"); } );"},
     {"cg_continuous_vs_discontinuous",
      "movie: cg at phi = 0.15, tau_s = inf (active) against tau_s = 10 (collapses), sync colouring",
      "engine = \"cg\"; run = { label = \"cg_continuous_vs_discontinuous\"; duration = 600.0; sample_dt = 1.0; seed = 12; };"
@@ -41,8 +41,8 @@ static const demo_scene scenes[] = {
      "output = { mp4 = \"cg_continuous_vs_discontinuous.mp4\"; still = \"cg_continuous_vs_discontinuous.png\";"
      "  still_t = 300.0; frame_dt = 4.0; fps = 30.0; crf = 28; };"
      "render = { view = \"top\"; colour = \"sync\"; width = 960; height = 540; };"
-     "panels = ( { name = \"cg_tau_inf\"; label = \"tau_s = inf (no synchronization)\"; set = (\"cg.tau_s=inf\"); },"
-     "           { name = \"cg_tau_10\"; label = \"tau_s = 10\"; set = (\"cg.tau_s=10\"); } );"},
+     "panels = ( { name = \"cg_tau_inf\"; label = \"τₛ = ∞ (no synchronization)\"; set = (\"cg.tau_s=inf\"); },"
+     "           { name = \"cg_tau_10\"; label = \"τₛ = 10\"; set = (\"cg.tau_s=10\"); } );"},
     /* DEM at h = 1.88, A = 0.105 with a softened E = 2 GPa (7100 steps per drive period instead
      * of 45008): hot starts at phi = 0.1 reach the absorbing state within ~40 periods, at
      * phi = 0.5 they stay active (T_ss ~ 0.33 m (sigma f)^2). */
@@ -53,8 +53,8 @@ static const demo_scene scenes[] = {
      "output = { mp4 = \"dem_absorbing_vs_active.mp4\"; still = \"dem_absorbing_vs_active.png\"; still_t = 40.0;"
      "  frame_dt = 0.25; fps = 30.0; crf = 26; };"
      "render = { view = \"top\"; colour = \"energy\"; scale = \"log\"; cmin = 1e-5; cmax = 2.0; width = 960; height = 540; };"
-     "panels = ( { name = \"dem_phi010\"; label = \"phi = 0.1: absorbing\"; set = (\"dem.phi=0.1\", \"dem.N=200\"); },"
-     "           { name = \"dem_phi050\"; label = \"phi = 0.5: active\"; set = (\"dem.phi=0.5\", \"dem.N=1000\"); } );"},
+     "panels = ( { name = \"dem_phi010\"; label = \"φ = 0.1: absorbing\"; set = (\"dem.phi=0.1\", \"dem.N=200\"); },"
+     "           { name = \"dem_phi050\"; label = \"φ = 0.5: active\"; set = (\"dem.phi=0.5\", \"dem.N=1000\"); } );"},
     /* Synchronization: isolated grains at E = 1e8 Pa, h = 1.63 lock onto one period-1 orbit at
      * A = 0.115 (s = 0.98 in the isolated-grain map) and bounce aperiodically at A = 0.105
      * (s at the random floor); a dilute cell (phi = 0.05) soon stops meeting (absorbing after

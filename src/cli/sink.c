@@ -270,6 +270,7 @@ vb_sink *vb_sink_open(const vb_scene *sc, const char *out_dir, int force, vb_err
     rp.view = parse_view(rd->view);
     rp.colour = parse_colour(rd->colour);
     rp.scale = !strcmp(rd->scale, "linear") ? VB_SCALE_LINEAR : VB_SCALE_LOG;
+    rp.theme = !strcmp(rd->theme, "light") ? VB_THEME_LIGHT : VB_THEME_DARK;
     rp.cmin = rd->cmin;
     rp.cmax = rd->cmax;
     rp.overlay = rd->overlay;

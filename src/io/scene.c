@@ -162,6 +162,8 @@ static const field fields[] = {
     {"render.height", T_INT, OFF(render.height), 0, 16, 8192, 0, 0, 0, SEC_ANY, "pixels", NULL, "image height, even"},
     {"render.overlay", T_BOOL, OFF(render.overlay), 0, 0, 0, 0, 0, 0, SEC_ANY, "-", NULL,
      "draw time, phi, T, label, scale bar and colour bar"},
+    {"render.theme", T_ENUM, OFF(render.theme), SZ(render.theme), 0, 0, 0, 0, 0, SEC_ANY, "-", "dark|light",
+     "colours: dark (screens, movies) or light (print, slides); grains keep 3:1 contrast in both"},
 };
 static const int nfields = (int)(sizeof fields / sizeof fields[0]);
 _Static_assert(sizeof fields / sizeof fields[0] <= VB_SCENE_KEYS_MAX, "vb_scene.line needs a slot per key");
@@ -245,6 +247,7 @@ void vb_scene_defaults(vb_scene *sc, vb_engine_kind engine) {
     strcpy(sc->render.view, "top");
     strcpy(sc->render.colour, "energy");
     strcpy(sc->render.scale, "log");
+    strcpy(sc->render.theme, "dark");
     sc->render.width = 1280;
     sc->render.height = 720;
     sc->render.overlay = 1;

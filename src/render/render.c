@@ -23,6 +23,7 @@ vb_render_params vb_render_params_default(void) {
     p.view = VB_VIEW_TOP;
     p.colour = VB_COLOUR_ENERGY;
     p.scale = VB_SCALE_LOG;
+    p.theme = VB_THEME_DARK;
     p.cmin = 0.0;
     p.cmax = 0.0;
     p.overlay = 1;
@@ -51,6 +52,8 @@ int vb_render_params_check(const vb_render_params *p, vb_err *err) {
                           (int)p->colour);
     if ((unsigned)p->scale > VB_SCALE_LINEAR)
         return vb_err_set(err, VB_ERR_INPUT, "render.scale = %d: must be log (0) or linear (1)", (int)p->scale);
+    if ((unsigned)p->theme > VB_THEME_LIGHT)
+        return vb_err_set(err, VB_ERR_INPUT, "render.theme = %d: must be dark (0) or light (1)", (int)p->theme);
     if (!isfinite(p->cmin) || !isfinite(p->cmax))
         return vb_err_set(err, VB_ERR_INPUT, "render.cmin, cmax = %g, %g: must be finite (energy units)", p->cmin, p->cmax);
     if (p->scale == VB_SCALE_LOG && p->cmin < p->cmax && p->cmin <= 0.0)
@@ -465,14 +468,12 @@ static void eye_to_world(const mat4 *v, float e[9]) {
 
 /* ---- colours and layout constants --------------------------------------------------------- */
 
-static const unsigned char COL_BG[3] = {0x1e, 0x1e, 0x22};    /* around the panels */
-static const unsigned char COL_FLOOR[3] = {0x3a, 0x3a, 0x40}; /* cell interior behind grains */
-static const unsigned char COL_PLATE[3] = {0x9a, 0x9c, 0xa3}; /* side-view plates */
-static const unsigned char COL_TEXT[3] = {0xe8, 0xe8, 0xe8};
-static const unsigned char COL_PLAIN[3] = {0xc8, 0x9b, 0x5a};  /* plain grains: brass */
-static const unsigned char COL_NO_PHASE[3] = {0x80, 0x80, 0x80}; /* phase not defined yet */
-static const unsigned char COL_KICKED[3] = {0xf0, 0x8a, 0x24}; /* since < tau_s: collisions still kick */
-static const unsigned char COL_SYNCED[3] = {0x3d, 0x7e, 0xc9}; /* since >= tau_s: synchronized */
+/* The theme's colours (colour.c), for the renderer r or parameters p in scope. */
+#define THEME_R (vb_theme_get(r->p.theme))
+#define COL_BG (THEME_R->bg)
+#define COL_FLOOR (THEME_R->floor)
+#define COL_PLATE (THEME_R->plate)
+#define COL_TEXT (THEME_R->text)
 
 /* Eye-space direction towards the light: upper left, towards the viewer. */
 static const double LIGHT[3] = {-0.38, 0.48, 0.79};
@@ -623,15 +624,15 @@ static void grain_colour(const vb_render_params *p, const vb_frame *f, size_t i,
             t = e > 0.0 ? log(e / cr->lo) / log(cr->hi / cr->lo) : 0.0;
         else
             t = (e - cr->lo) / (cr->hi - cr->lo);
-        vb_colour_viridis(t, rgb);
+        vb_colour_energy(p->theme, t, rgb);
         break;
     }
     case VB_COLOUR_PHASE: /* phases need some drive periods of history; grey until then, said in the footer */
-        if (f->has_phase) vb_colour_cyclic(f->phase[i], rgb);
-        else memcpy(rgb, COL_NO_PHASE, 3);
+        if (f->has_phase) vb_colour_phase(p->theme, f->phase[i], rgb);
+        else memcpy(rgb, vb_theme_get(p->theme)->no_phase, 3);
         break;
-    case VB_COLOUR_SYNC: memcpy(rgb, f->since[i] < f->tau_s ? COL_KICKED : COL_SYNCED, 3); break;
-    case VB_COLOUR_PLAIN: memcpy(rgb, COL_PLAIN, 3); break;
+    case VB_COLOUR_SYNC: memcpy(rgb, f->since[i] < f->tau_s ? vb_theme_get(p->theme)->kicked : vb_theme_get(p->theme)->synced, 3); break;
+    case VB_COLOUR_PLAIN: memcpy(rgb, vb_theme_get(p->theme)->plain, 3); break;
     }
 }
 
@@ -1091,6 +1092,19 @@ static void fmt_num(char *buf, size_t len, double v) {
     snprintf(buf, len, "%.2f×10%s", m, ex);
 }
 
+/* The energy unit of an engine's frames (DESIGN.md section 2). */
+static const char *energy_unit(vb_frame_kind k) { return k == VB_FRAME_CG ? "mσ²/τ̂²" : "m(σf)²"; }
+
+/* "10⁻³" for 10^e. */
+static void fmt_decade(char *buf, size_t len, int e) {
+    static const char *sup[10] = {"⁰", "¹", "²", "³", "⁴", "⁵", "⁶", "⁷", "⁸", "⁹"};
+    char digits[16], ex[64] = "";
+    snprintf(digits, sizeof digits, "%d", e < 0 ? -e : e);
+    if (e < 0) strcat(ex, "⁻");
+    for (char *d = digits; *d; d++) strcat(ex, sup[*d - '0']);
+    snprintf(buf, len, "10%s", ex);
+}
+
 static double nice_length(double target) {
     double e = pow(10.0, floor(log10(target)));
     double m = target / e;
@@ -1117,14 +1131,14 @@ static void draw_header(vb_renderer *r, vb_image *img, const vb_frame *f, const 
         snprintf(lab, sizeof lab, "%g σ", len);
         x += px + S / 3 + vb_font_draw(r->font, img, lab, x + px + S / 3, base, S, COL_TEXT);
     }
-    char tb[48], tt[48], line[192];
+    char tb[48], tt[48], line[224];
     fmt_num(tt, sizeof tt, f->T);
     if (f->kind == VB_FRAME_CG) {
         snprintf(tb, sizeof tb, "%.2f τ̂", f->t);
     } else {
         snprintf(tb, sizeof tb, "%.2f periods", f->t);
     }
-    snprintf(line, sizeof line, "t = %s    φ = %.3f    T = %s", tb, f->phi, tt);
+    snprintf(line, sizeof line, "t = %s    φ = %.3f    T = %s %s", tb, f->phi, tt, energy_unit(f->kind));
     /* Right-aligned (second row with several panels); a smaller size when it would not fit. */
     if (n > 1) {
         base += (int)lrint(1.2 * S);
@@ -1140,16 +1154,20 @@ static void draw_header(vb_renderer *r, vb_image *img, const vb_frame *f, const 
     vb_font_draw(r->font, img, line, g->header.x + g->header.w - w, base, size, COL_TEXT);
 }
 
-static void draw_footer(vb_renderer *r, vb_image *img, int footer_h, const colour_range *cr, int no_phase) {
+/* unit: the energy unit of the panels, NULL when they mix engines. */
+static void draw_footer(vb_renderer *r, vb_image *img, int footer_h, const colour_range *cr, int no_phase,
+                        const char *unit) {
     const vb_render_params *p = &r->p;
     if (footer_h <= 0) return;
     int S = text_size(p);
     int y0 = p->height - footer_h;
     /* Bar centred, moved right (and shortened) when its label on the left would not fit. */
     int bw = p->width * 2 / 5, bh = S, bx = (p->width - bw) / 2, by = y0 + S / 2;
+    char energy_label[128];
+    snprintf(energy_label, sizeof energy_label, "kinetic energy ½m(vx² + vy²)%s%s%s%s", unit ? " [" : "",
+             unit ? unit : "", unit ? "]" : "", p->scale == VB_SCALE_LOG ? ", log scale" : "");
     const char *label = p->colour == VB_COLOUR_ENERGY
-                            ? (p->scale == VB_SCALE_LOG ? "kinetic energy ½m(vx² + vy²), log scale"
-                                                        : "kinetic energy ½m(vx² + vy²)")
+                            ? energy_label
                             : (no_phase ? "vertical phase (grey: not defined yet)" : "vertical phase");
     if (p->colour != VB_COLOUR_SYNC) {
         int need = vb_font_width(r->font, label, S) + 3 * S;
@@ -1166,10 +1184,10 @@ static void draw_footer(vb_renderer *r, vb_image *img, int footer_h, const colou
         int w1 = vb_font_width(r->font, l1, S), w2 = vb_font_width(r->font, l2, S);
         int total = sw + S / 2 + w1 + 2 * S + sw + S / 2 + w2;
         int x = (p->width - total) / 2, yb = y0 + footer_h / 2 + S / 3;
-        vb_image_fill(img, x, yb - sw + S / 8, sw, sw, COL_KICKED);
+        vb_image_fill(img, x, yb - sw + S / 8, sw, sw, THEME_R->kicked);
         x += sw + S / 2;
         x += vb_font_draw(r->font, img, l1, x, yb, S, COL_TEXT) + 2 * S;
-        vb_image_fill(img, x, yb - sw + S / 8, sw, sw, COL_SYNCED);
+        vb_image_fill(img, x, yb - sw + S / 8, sw, sw, THEME_R->synced);
         x += sw + S / 2;
         vb_font_draw(r->font, img, l2, x, yb, S, COL_TEXT);
         return;
@@ -1177,8 +1195,8 @@ static void draw_footer(vb_renderer *r, vb_image *img, int footer_h, const colou
     for (int i = 0; i < bw; i++) {
         double t = (i + 0.5) / bw;
         unsigned char c[3];
-        if (p->colour == VB_COLOUR_ENERGY) vb_colour_viridis(t, c);
-        else vb_colour_cyclic(2.0 * M_PI * t, c);
+        if (p->colour == VB_COLOUR_ENERGY) vb_colour_energy(p->theme, t, c);
+        else vb_colour_phase(p->theme, 2.0 * M_PI * t, c);
         vb_image_fill(img, bx + i, by, 1, bh, c);
     }
     if (p->colour == VB_COLOUR_ENERGY) {
@@ -1193,6 +1211,26 @@ static void draw_footer(vb_renderer *r, vb_image *img, int footer_h, const colou
     int wa = vb_font_width(r->font, a, S), wb = vb_font_width(r->font, b, S);
     vb_font_draw(r->font, img, a, bx - wa / 2, base, S, COL_TEXT);
     vb_font_draw(r->font, img, b, bx + bw - wb / 2, base, S, COL_TEXT);
+    /* Log scale: a tick at every power of ten inside the range, labelled where the label clears
+     * the end labels and the previous one (every k-th decade when they are dense). */
+    if (p->colour == VB_COLOUR_ENERGY && p->scale == VB_SCALE_LOG && cr->lo > 0.0 && cr->hi > cr->lo) {
+        int e0 = (int)ceil(log10(cr->lo) - 1e-9), e1 = (int)floor(log10(cr->hi) + 1e-9);
+        int th = S / 8 > 1 ? S / 8 : 1, every = 1;
+        double span = log(cr->hi / cr->lo);
+        while ((e1 - e0 + 1) / every > 1 && bw / ((double)(e1 - e0 + 1) / every) < 3.0 * S) every++;
+        int last_right = bx + wa / 2 + S / 2;
+        for (int e = e0; e <= e1; e++) {
+            int x = bx + (int)lrint(bw * log(pow(10.0, e) / cr->lo) / span);
+            vb_image_fill(img, x - th / 2, by + bh, th, S / 3, COL_TEXT);
+            if ((e - e0) % every) continue;
+            char d[32];
+            fmt_decade(d, sizeof d, e);
+            int wd = vb_font_width(r->font, d, S);
+            if (x - wd / 2 < last_right || x + wd / 2 > bx + bw - wb / 2 - S / 2) continue;
+            vb_font_draw(r->font, img, d, x - wd / 2, base, S, COL_TEXT);
+            last_right = x + wd / 2 + S / 2;
+        }
+    }
     int wl = vb_font_width(r->font, label, S);
     vb_font_draw(r->font, img, label, bx - wl - S * 2, by + bh - S / 8, S, COL_TEXT);
 }
@@ -1251,7 +1289,10 @@ int vb_render_panels(vb_renderer *r, const vb_frame *const *fr, int n, vb_image 
     for (int k = 0; k < n; k++) draw_header(r, out, fr[k], &g[k], n);
     int no_phase = 0;
     for (int k = 0; k < n; k++) no_phase |= !fr[k]->has_phase;
-    draw_footer(r, out, footer_h, &cr, r->p.colour == VB_COLOUR_PHASE && no_phase);
+    const char *unit = energy_unit(fr[0]->kind);
+    for (int k = 1; k < n; k++)
+        if (fr[k]->kind != fr[0]->kind) unit = NULL;
+    draw_footer(r, out, footer_h, &cr, r->p.colour == VB_COLOUR_PHASE && no_phase, unit);
     return VB_OK;
 }
 

@@ -12,8 +12,16 @@ unsigned char vb_linear_to_srgb8(double c);
 const float *vb_srgb_decode_table(void);
 /* Table of *n entries: index round(linear * (*n - 1)) -> sRGB byte. */
 const unsigned char *vb_srgb_encode_table(int *n);
-/* Largest excursion of the cyclic map outside [0, 1] in linear RGB before clamping (0 = in gamut). */
-double vb_cyclic_gamut_excess(void);
+/* Largest excursion of theme th's cyclic map outside [0, 1] in linear RGB before clamping (0 = in gamut). */
+double vb_cyclic_gamut_excess(vb_theme th);
+/* Contrast every grain colour keeps against its theme's floor: WCAG 2.1 SC 1.4.11 (non-text). */
+#define VB_MIN_CONTRAST 3.0
+/* WCAG 2.1 relative luminance of an sRGB colour, and the contrast ratio (Y1 + 0.05)/(Y2 + 0.05)
+ * of the lighter over the darker. */
+double vb_relative_luminance(const unsigned char rgb[3]);
+double vb_contrast_ratio(double y1, double y2);
+/* OKLab (Ottosson 2020) of an sRGB colour. */
+void vb_srgb_to_oklab(const unsigned char rgb[3], double lab[3]);
 
 /* FreeType text, drawn on an RGB image with coverage blended in linear light. */
 typedef struct vb_font vb_font;

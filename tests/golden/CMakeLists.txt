@@ -12,9 +12,9 @@ target_compile_definitions(test_golden PRIVATE VIBRO_GOLDEN_REF="${CMAKE_CURRENT
                                                VIBRO_GOLDEN_OUT="${CMAKE_CURRENT_BINARY_DIR}/out")
 vibro_add_cases(test_golden golden
   top_energy_log_cg top_energy_linear_dem top_sync_cg top_phase_dem top_plain_no_overlay
-  side_phase_dem side_energy_lab_window top_zoom_periodic oblique_energy_dem oblique_sync_cg two_panel_text
+  side_phase_dem side_phase_light top_energy_light side_energy_lab_window top_zoom_periodic oblique_energy_dem oblique_sync_cg two_panel_text
   shared_range render_errors mp4_roundtrip mp4_errors sink)
-vibro_add_cases(test_golden unit colour_maps png_roundtrip params_errors)
+vibro_add_cases(test_golden unit colour_maps colour_blind_phase contrast png_roundtrip params_errors)
 # Mesa's own small leaks must not fail sanitizer builds (tests/golden/lsan.supp).
 get_property(vb_golden_tests DIRECTORY PROPERTY TESTS)
 set_tests_properties(${vb_golden_tests} PROPERTIES

@@ -175,6 +175,21 @@ static void test_side_phase_dem(void) {
     one("side_phase_dem", p, dem_frame());
 }
 
+/* The light theme (render.theme = "light"): side view by phase and top view by energy. */
+static void test_side_phase_light(void) {
+    vb_render_params p = vb_render_params_default();
+    p.view = VB_VIEW_SIDE;
+    p.colour = VB_COLOUR_PHASE;
+    p.theme = VB_THEME_LIGHT;
+    one("side_phase_light", p, dem_frame());
+}
+
+static void test_top_energy_light(void) {
+    vb_render_params p = vb_render_params_default();
+    p.theme = VB_THEME_LIGHT;
+    one("top_energy_light", p, cg_frame());
+}
+
 static void test_side_energy_lab_window(void) {
     vb_render_params p = vb_render_params_default();
     p.view = VB_VIEW_SIDE;
@@ -616,20 +631,137 @@ static void test_colour_maps(void) {
         CHECK(y > prev);
         prev = y;
     }
-    /* The cyclic map is periodic and stays in the sRGB gamut without clamping. */
-    unsigned char a[3], b[3];
-    vb_colour_cyclic(0.7385, a);
-    vb_colour_cyclic(0.7385 + 2.0 * M_PI, b);
-    CHECK(!memcmp(a, b, 3));
-    vb_colour_cyclic(-2.385, a);
-    vb_colour_cyclic(-2.385 + 4.0 * M_PI, b);
-    CHECK(!memcmp(a, b, 3));
-    CHECK(vb_cyclic_gamut_excess() == 0.0);
+    /* The cyclic maps are periodic and stay in the sRGB gamut without clamping. */
+    for (int th = 0; th < 2; th++) {
+        unsigned char a[3], b[3];
+        vb_colour_phase((vb_theme)th, 0.7385, a);
+        vb_colour_phase((vb_theme)th, 0.7385 + 2.0 * M_PI, b);
+        CHECK(!memcmp(a, b, 3));
+        vb_colour_phase((vb_theme)th, -2.385, a);
+        vb_colour_phase((vb_theme)th, -2.385 + 4.0 * M_PI, b);
+        CHECK(!memcmp(a, b, 3));
+        CHECK(vb_cyclic_gamut_excess((vb_theme)th) == 0.0);
+    }
     /* sRGB transfer: the standard's breakpoints and a round trip. */
     CHECK_NEAR(vb_linear_to_srgb(0.0031308), 0.0031308 * 12.92, 1e-6);
     CHECK_NEAR(vb_srgb_to_linear(vb_linear_to_srgb(0.2385)), 0.2385, 1e-12);
     CHECK(vb_linear_to_srgb8(0.2159) == 128); /* sRGB code 128 is 0.21586 linear */
     CHECK(vb_linear_to_srgb8(0.2140) == 127);
+}
+
+/* ---- colour-vision deficiency and contrast ---------------------------------------------------
+ * Written here from the published definitions, independently of colour.c. */
+static double t_lin(unsigned char c) {
+    double v = c / 255.0;
+    return v <= 0.04045 ? v / 12.92 : pow((v + 0.055) / 1.055, 2.4);
+}
+
+/* OKLab of linear sRGB (Ottosson 2020). */
+static void t_oklab(const double rgb[3], double lab[3]) {
+    double l = cbrt(0.4122214708 * rgb[0] + 0.5363325363 * rgb[1] + 0.0514459929 * rgb[2]);
+    double m = cbrt(0.2119034982 * rgb[0] + 0.6806995451 * rgb[1] + 0.1073969566 * rgb[2]);
+    double s = cbrt(0.0883024619 * rgb[0] + 0.2817188376 * rgb[1] + 0.6299787005 * rgb[2]);
+    lab[0] = 0.2104542553 * l + 0.7936177850 * m - 0.0040720468 * s;
+    lab[1] = 1.9779984951 * l - 2.4285922050 * m + 0.4505937099 * s;
+    lab[2] = 0.0259040371 * l + 0.7827717662 * m - 0.8086757660 * s;
+}
+
+/* Machado, Oliveira & Fernandes, IEEE TVCG 15, 1291 (2009): dichromacy (severity 1.0) as a
+ * matrix on linear RGB; row 0 = normal vision. */
+static const double cvd[3][3][3] = {
+    {{1, 0, 0}, {0, 1, 0}, {0, 0, 1}},
+    {{0.367322, 0.860646, -0.227968}, {0.280085, 0.672501, 0.047413}, {-0.011820, 0.042940, 0.968881}}, /* deutan */
+    {{0.152286, 1.052583, -0.204868}, {0.114503, 0.786281, 0.099216}, {-0.003882, -0.048116, 1.051998}}};/* protan */
+
+static void t_seen(const unsigned char c[3], int kind, double lab[3]) {
+    double lin[3] = {t_lin(c[0]), t_lin(c[1]), t_lin(c[2])}, out[3];
+    for (int i = 0; i < 3; i++) {
+        out[i] = cvd[kind][i][0] * lin[0] + cvd[kind][i][1] * lin[1] + cvd[kind][i][2] * lin[2];
+        out[i] = out[i] < 0 ? 0 : out[i] > 1 ? 1 : out[i];
+    }
+    t_oklab(out, lab);
+}
+
+/* WCAG 2.1 relative luminance and contrast ratio. */
+static double t_lum(const unsigned char c[3]) { return 0.2126 * t_lin(c[0]) + 0.7152 * t_lin(c[1]) + 0.0722 * t_lin(c[2]); }
+static double t_contrast(const unsigned char a[3], const unsigned char b[3]) {
+    double x = t_lum(a), y = t_lum(b);
+    return x > y ? (x + 0.05) / (y + 0.05) : (y + 0.05) / (x + 0.05);
+}
+
+/* Grains at phases phi and phi + pi must look different to protanopes and deuteranopes too.
+ * Threshold: an OKLab distance of 0.15, about seven just-noticeable differences (OKLab's JND is
+ * about 0.02), since grains are small, shaded spheres; the earlier constant-lightness hue circle
+ * came down to 0.006 under deuteranopia (at 355 deg), which this test rejects. */
+#define OPPOSITE_PHASE_MIN_OKLAB 0.15
+
+static void test_colour_blind_phase(void) {
+    static const char *kinds[3] = {"normal", "deuteranopia", "protanopia"};
+    for (int th = 0; th < 2; th++) {
+        for (int kind = 0; kind < 3; kind++) {
+            double dmin = 1e9, at = 0;
+            for (int i = 0; i < 720; i++) {
+                double ph = 2.0 * M_PI * i / 720.0, la[3], lb[3];
+                unsigned char a[3], b[3];
+                vb_colour_phase((vb_theme)th, ph, a);
+                vb_colour_phase((vb_theme)th, ph + M_PI, b);
+                t_seen(a, kind, la);
+                t_seen(b, kind, lb);
+                double d = sqrt((la[0] - lb[0]) * (la[0] - lb[0]) + (la[1] - lb[1]) * (la[1] - lb[1]) +
+                                (la[2] - lb[2]) * (la[2] - lb[2]));
+                if (d < dmin) {
+                    dmin = d;
+                    at = 360.0 * i / 720.0;
+                }
+            }
+            printf("theme %s, %s: smallest OKLab distance between opposite phases %.3f (at %.1f deg)\n",
+                   th ? "light" : "dark", kinds[kind], dmin, at);
+            CHECK(dmin >= OPPOSITE_PHASE_MIN_OKLAB);
+        }
+    }
+}
+
+/* Every colour a grain can take, and the colour bar, keeps 3:1 against the theme's floor (WCAG
+ * 2.1 SC 1.4.11, non-text contrast); overlay text keeps 4.5:1 against the background (SC 1.4.3). */
+static void test_contrast(void) {
+    for (int th = 0; th < 2; th++) {
+        const vb_theme_colours *tc = vb_theme_get((vb_theme)th);
+        double emin = 1e9, pmin = 1e9;
+        unsigned char c[3];
+        for (int i = 0; i <= 1023; i++) {
+            vb_colour_energy((vb_theme)th, i / 1023.0, c);
+            emin = fmin(emin, t_contrast(c, tc->floor));
+            vb_colour_phase((vb_theme)th, 2.0 * M_PI * i / 1024.0, c);
+            pmin = fmin(pmin, t_contrast(c, tc->floor));
+        }
+        double t0, t1, vmin = 1e9;
+        vb_colour_energy_range((vb_theme)th, &t0, &t1);
+        for (int i = 0; i <= 1023; i++) {
+            vb_colour_viridis(i / 1023.0, c);
+            vmin = fmin(vmin, t_contrast(c, tc->floor));
+        }
+        printf("theme %s: energy map = viridis [%.3f, %.3f], smallest contrast %.2f:1 (whole viridis: %.2f:1); "
+               "phase map %.2f:1; plain %.2f, no phase %.2f, kicked %.2f, synced %.2f; text %.2f:1\n",
+               th ? "light" : "dark", t0, t1, emin, vmin, pmin,
+               t_contrast(tc->plain, tc->floor), t_contrast(tc->no_phase, tc->floor), t_contrast(tc->kicked, tc->floor),
+               t_contrast(tc->synced, tc->floor), t_contrast(tc->text, tc->bg));
+        CHECK(emin >= 3.0);
+        CHECK(pmin >= 3.0);
+        CHECK(t_contrast(tc->plain, tc->floor) >= 3.0);
+        CHECK(t_contrast(tc->no_phase, tc->floor) >= 3.0);
+        CHECK(t_contrast(tc->kicked, tc->floor) >= 3.0);
+        CHECK(t_contrast(tc->synced, tc->floor) >= 3.0);
+        CHECK(t_contrast(tc->text, tc->bg) >= 4.5);
+        CHECK(t_contrast(tc->text, tc->floor) >= 4.5);
+        /* the map keeps most of viridis and its monotonic lightness */
+        CHECK(t1 - t0 >= 0.5);
+        double prev = -1;
+        for (int i = 0; i <= 64; i++) {
+            vb_colour_energy((vb_theme)th, i / 64.0, c);
+            CHECK(t_lum(c) > prev);
+            prev = t_lum(c);
+        }
+    }
 }
 
 static void test_png_roundtrip(void) {
@@ -706,6 +838,8 @@ int main(int argc, char **argv) {
         {"top_phase_dem", test_top_phase_dem},
         {"top_plain_no_overlay", test_top_plain_no_overlay},
         {"side_phase_dem", test_side_phase_dem},
+        {"side_phase_light", test_side_phase_light},
+        {"top_energy_light", test_top_energy_light},
         {"side_energy_lab_window", test_side_energy_lab_window},
         {"top_zoom_periodic", test_top_zoom_periodic},
         {"oblique_energy_dem", test_oblique_energy_dem},
@@ -717,6 +851,8 @@ int main(int argc, char **argv) {
         {"mp4_errors", test_mp4_errors},
         {"sink", test_sink},
         {"colour_maps", test_colour_maps},
+        {"colour_blind_phase", test_colour_blind_phase},
+        {"contrast", test_contrast},
         {"png_roundtrip", test_png_roundtrip},
         {"params_errors", test_params_errors},
     };
@@ -729,7 +865,7 @@ int main(int argc, char **argv) {
         static const char *golden[] = {"test_golden", "top_energy_log_cg", "top_energy_linear_dem", "top_sync_cg",
                                        "top_phase_dem", "top_plain_no_overlay", "side_phase_dem",
                                        "side_energy_lab_window", "top_zoom_periodic", "oblique_energy_dem", "oblique_sync_cg",
-                                       "two_panel_text"};
+                                       "two_panel_text", "side_phase_light", "top_energy_light"};
         if (argc < 2) {
             argc = (int)(sizeof golden / sizeof *golden);
             argv = (char **)golden;

@@ -91,6 +91,7 @@ typedef struct vb_scene_render {
     double cmin, cmax;  ///< colour range (energy units); cmin >= cmax means automatic
     int width, height;  ///< image size, pixels (even)
     int overlay;        ///< draw time / phi / T text and colour bar
+    char theme[16];     ///< "dark" or "light"
 } vb_scene_render;
 
 /// One panel of a side-by-side run: the scene's own settings (or another scene file) with

@@ -45,12 +45,31 @@ typedef enum vb_colour_scale { VB_SCALE_LOG = 0, VB_SCALE_LINEAR = 1 } vb_colour
 
 typedef enum vb_gl_backend_kind { VB_GL_OSMESA = 0 } vb_gl_backend_kind;
 
+/// Colour theme: dark (screens, movies) or light (print, slides). Every grain colour of either
+/// has at least a 3:1 contrast against the theme's floor (WCAG 2.1 SC 1.4.11).
+typedef enum vb_theme { VB_THEME_DARK = 0, VB_THEME_LIGHT = 1 } vb_theme;
+
+/// The sRGB colours of a theme.
+typedef struct vb_theme_colours {
+    unsigned char bg[3];       ///< around the panels
+    unsigned char floor[3];    ///< the cell behind the grains
+    unsigned char plate[3];    ///< side-view plates, oblique-view frame
+    unsigned char text[3];     ///< overlays
+    unsigned char plain[3];    ///< plain grains
+    unsigned char no_phase[3]; ///< phase colouring before phases are defined
+    unsigned char kicked[3];   ///< sync colouring: since < tau_s (collisions still kick)
+    unsigned char synced[3];   ///< sync colouring: since >= tau_s (synchronized)
+} vb_theme_colours;
+/// The colours of theme th.
+const vb_theme_colours *vb_theme_get(vb_theme th);
+
 /// Renderer parameters; start from vb_render_params_default().
 typedef struct vb_render_params {
     int width, height;        ///< output size, pixels, even, in [16, 8192]; default 1280 x 720
     vb_view view;             ///< default VB_VIEW_TOP
     vb_colouring colour;      ///< default VB_COLOUR_ENERGY
     vb_colour_scale scale;    ///< energy scale; default VB_SCALE_LOG
+    vb_theme theme;           ///< colours of background, text and maps; default VB_THEME_DARK
     /// Energy range, energy units (m = 1). cmin >= cmax: automatic per image, from all panels'
     /// grains: linear [0, q99], log [q01, q99] with q = quantiles of the per-grain energies
     /// (zeros excluded for log). Default 0, 0 (automatic).
@@ -89,10 +108,16 @@ int vb_render_frame(vb_renderer *r, const vb_frame *f, vb_image *out, vb_err *er
 /// one shared colour range and colour bar.
 int vb_render_panels(vb_renderer *r, const vb_frame *const *frames, int n, vb_image *out, vb_err *err);
 
-/// Colour maps (sRGB bytes). t in [0, 1] (clamped).
+/// Colour maps (sRGB bytes). t in [0, 1] (clamped). Viridis itself, whole.
 void vb_colour_viridis(double t, unsigned char rgb[3]);
-/// Cyclic map of a phase (radians, any value; period 2 pi): a constant-lightness hue circle.
-void vb_colour_cyclic(double phase, unsigned char rgb[3]);
+/// The energy map of theme th: the part [t0, t1] of viridis with >= 3:1 contrast against the
+/// theme's floor, stretched over t in [0, 1] (clamped).
+void vb_colour_energy(vb_theme th, double t, unsigned char rgb[3]);
+/// The viridis interval [*t0, *t1] the energy map of th uses.
+void vb_colour_energy_range(vb_theme th, double *t0, double *t1);
+/// Cyclic map of a phase (radians, any value; period 2 pi) for theme th: colour-blind safe
+/// (after CET-CBC1), light at 0, yellow at pi/2, dark at pi, blue at 3 pi/2.
+void vb_colour_phase(vb_theme th, double phase, unsigned char rgb[3]);
 
 /// Make glibc keep freed memory instead of returning it to the kernel after every frame (llvmpipe
 /// frees and re-allocates its bins per frame, and page faults are slow): M_TRIM_THRESHOLD and

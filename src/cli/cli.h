@@ -86,6 +86,10 @@ void vb_progress_begin(vb_progress *p, const char *what, double total, int quiet
 void vb_progress_update(vb_progress *p, double done, const char *rate_label, double rate);
 void vb_progress_end(vb_progress *p);
 
+/* A usage error's tail on stderr: the usage lines of the command's help (up to its first blank
+ * line) and where the whole help is ("see 'vibro CMD --help'"). */
+void vb_usage_short(const char *usage, const char *cmd);
+
 /* Join out_dir and name into buf (name absolute: used as is). */
 /* An existing frame of the PNG sequence prefix ("dir/run" -> dir/run_NNNNNN.png, any NNNNNN):
  * 1 with its path in found, else 0. A run's sequence must not mix with another's. */

@@ -191,7 +191,7 @@ int vb_cmd_demo(int argc, char **argv) {
         }
     }
     if (bad) {
-        fputs(demo_usage, stderr);
+        vb_usage_short(demo_usage, "demo");
         return VB_ERR_INPUT;
     }
     if (list) {

@@ -59,7 +59,7 @@ int vb_cmd_render(int argc, char **argv) {
     }
     if (bad || optind != argc - 1) {
         if (!bad) fprintf(stderr, "vibro render: give exactly one trajectory file\n");
-        fputs(render_usage, stderr);
+        vb_usage_short(render_usage, "render");
         free(sets);
         return VB_ERR_INPUT;
     }
@@ -178,7 +178,10 @@ int vb_cmd_render(int argc, char **argv) {
                 cJSON_AddStringToObject(o, "mp4", sc.output.mp4);
                 cJSON_AddStringToObject(o, "png", sc.output.png);
                 cJSON_AddNumberToObject(o, "wall_s", vb_wall_time() - t0);
-                cJSON_AddNumberToObject(o, "status", rc);
+                /* as vibro run's: "ok", "interrupted" or "failed" (then "error") */
+                cJSON_AddStringToObject(o, "status", rc == VB_OK ? "ok" : rc == VB_ERR_CANCEL ? "interrupted" : "failed");
+                if (rc != VB_OK && rc != VB_ERR_CANCEL)
+                    cJSON_AddStringToObject(o, "error", e2.code ? e2.msg : err.code ? err.msg : "see the messages on stderr");
                 vb_json_print(o);
                 cJSON_Delete(o);
             }

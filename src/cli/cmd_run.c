@@ -14,7 +14,7 @@
 #include "vibro/h5read.h"
 
 static const char *run_usage =
-    "usage: vibro run SCENE [--set KEY=VALUE]... [-o DIR] [--json] [--force] [--quiet] [--print-scene]\n"
+    "usage: vibro run SCENE [--set KEY=VALUE]... [-o DIR] [--json] [--force] [--quiet] [--verbose] [--print-scene]\n"
     "       vibro run --resume RUN.h5 [--set run.duration=T]... [-o DIR] [--json] [--force] [--quiet]\n"
     "\n"
     "Run one scene file (libconfig syntax; see 'vibro help scene' for every key).\n"
@@ -35,7 +35,8 @@ static const char *run_usage =
     "  -o, --out DIR        directory for the outputs (created if missing; default .)\n"
     "      --json           print a one-line JSON summary on stdout at the end ('vibro help json')\n"
     "  -f, --force          overwrite existing output files\n"
-    "  -q, --quiet          no progress output\n"
+    "  -q, --quiet          no progress output and no summary line (errors and warnings stay)\n"
+    "  -v, --verbose        the summary line even with --quiet\n"
     "      --print-scene    print the resolved scene (defaults and overrides applied) and exit\n"
     "      --resume RUN.h5  continue the run of RUN.h5 from its checkpoint (see above)\n"
     "  -h, --help           this help\n"
@@ -457,16 +458,16 @@ int vb_cmd_run(int argc, char **argv) {
                                              {"json", no_argument, 0, 'j'},        {"force", no_argument, 0, 'f'},
                                              {"quiet", no_argument, 0, 'q'},       {"print-scene", no_argument, 0, 'P'},
                                              {"help", no_argument, 0, 'h'},        {"resume", required_argument, 0, 'R'},
-                                             {0, 0, 0, 0}};
+                                             {"verbose", no_argument, 0, 'v'},     {0, 0, 0, 0}};
     vb_run_opts o = {".", 0, 0, 0, NULL, NULL, NULL};
     const char *resume = NULL;
-    int print_scene = 0, out_given = 0;
+    int print_scene = 0, out_given = 0, verbose = 0;
     const char **sets = calloc((size_t)argc + 1, sizeof *sets);
     int nsets = 0, usage_errors = 0;
     optind = 1;
     opterr = 0;
     int c;
-    while ((c = getopt_long(argc, argv, "s:o:fqh", longopts, NULL)) != -1) {
+    while ((c = getopt_long(argc, argv, "s:o:fqvh", longopts, NULL)) != -1) {
         switch (c) {
         case 's': sets[nsets++] = optarg; break;
         case 'o':
@@ -476,6 +477,7 @@ int vb_cmd_run(int argc, char **argv) {
         case 'j': o.json = 1; break;
         case 'f': o.force = 1; break;
         case 'q': o.quiet = 1; break;
+        case 'v': verbose = 1; break;
         case 'P': print_scene = 1; break;
         case 'R': resume = optarg; break;
         case 'h':
@@ -499,10 +501,13 @@ int vb_cmd_run(int argc, char **argv) {
         usage_errors++;
     }
     if (usage_errors) {
-        fputs(run_usage, stderr);
+        vb_usage_short(run_usage, "run");
         free(sets);
         return VB_ERR_INPUT;
     }
+    /* --quiet: no progress and no summary line (warnings and errors stay); --verbose: the
+     * summary line again */
+    vb_log_set_level(o.quiet && !verbose ? VB_LOG_WARN : VB_LOG_INFO);
     if (resume) {
         int rc = run_resume(resume, sets, nsets, &o, print_scene, out_given);
         free(sets);

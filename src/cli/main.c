@@ -50,7 +50,7 @@ int main(int argc, char **argv) {
     mallopt(M_TRIM_THRESHOLD, 512 * 1024 * 1024);
     mallopt(M_TOP_PAD, 64 * 1024 * 1024);
     if (argc < 2) {
-        fputs(usage, stderr);
+        vb_usage_short(usage, NULL);
         return VB_ERR_INPUT;
     }
     const char *cmd = argv[1];
@@ -77,6 +77,7 @@ int main(int argc, char **argv) {
     }
     int rc = dispatch(argc - 1, argv + 1);
     if (rc != -1) return rc;
-    fprintf(stderr, "vibro: '%s' is not a vibro command\n\n%s", cmd, usage);
+    fprintf(stderr, "vibro: '%s' is not a vibro command\n", cmd);
+    vb_usage_short(usage, NULL);
     return VB_ERR_INPUT;
 }

@@ -64,6 +64,13 @@ void vb_progress_end(vb_progress *p) {
     if (p->tty && p->last_frac >= 0) fputc('\n', stderr);
 }
 
+void vb_usage_short(const char *usage, const char *cmd) {
+    const char *end = strstr(usage, "\n\n");
+    size_t n = end ? (size_t)(end - usage) + 1 : strlen(usage);
+    fwrite(usage, 1, n, stderr);
+    fprintf(stderr, "see 'vibro %s%s--help'\n", cmd ? cmd : "", cmd ? " " : "");
+}
+
 void vb_join_path(char *buf, size_t len, const char *dir, const char *name) {
     if (name[0] == '/' || !dir || !dir[0] || !strcmp(dir, "."))
         snprintf(buf, len, "%s", name);

@@ -61,8 +61,69 @@ case "$case_name" in
     expect_status 2 "$vibro" run --bogus x.cfg
     expect_err "--bogus"
     ;;
+  small_things)
+    # a usage error: the usage lines and where the help is, not the whole help
+    expect_status 2 "$vibro" run
+    expect_err "see 'vibro run --help'"
+    [ "$(wc -l < err.txt)" -le 4 ] || { echo "FAIL: a usage error printed $(wc -l < err.txt) lines"; cat err.txt; fail=1; }
+    grep -q -- "--print-scene    print" err.txt && { echo "FAIL: a usage error printed the whole help"; fail=1; }
+    expect_status 2 "$vibro" frobnicate
+    expect_err "see 'vibro --help'"
+    # vibro help CMD is vibro CMD --help
+    for sub in run render theory sweep syncmap demo; do
+      "$vibro" help $sub > a.txt 2>&1; "$vibro" $sub --help > b.txt 2>&1
+      cmp -s a.txt b.txt || { echo "FAIL: 'vibro help $sub' differs from 'vibro $sub --help'"; fail=1; }
+    done
+    # --quiet: nothing on stderr after a good run; --verbose brings the summary line back
+    cat > q.cfg <<'CFG'
+engine = "cg";
+run = { label = "q"; duration = 20.0; seed = 2; };
+cg = { N = 200; phi = 0.3; };
+output = { hdf5 = "q.h5"; trajectory = true; frame_dt = 10.0; };
+CFG
+    expect_status 0 "$vibro" run q.cfg --quiet --json
+    [ -s err.txt ] && { echo "FAIL: --quiet printed on stderr:"; cat err.txt; fail=1; }
+    cp out.txt cg.json
+    expect_status 0 "$vibro" run q.cfg --quiet --verbose --force
+    expect_err "cg q: t = 20"
+    # every key --json emits is documented in vibro help json
+    printf 'engine = "dem";\nrun = { label = "d"; duration = 1.0; };\ndem = { N = 40; E = 1e8; phase = true; };\n' > d.cfg
+    "$vibro" run d.cfg --quiet --json > dem.json 2> /dev/null
+    "$vibro" theory --phi 0.3 --json > theory.json 2> /dev/null
+    "$vibro" theory --phi 0.1:0.3:0.1 --json > theory_grid.json 2> /dev/null
+    "$vibro" render q.h5 --set output.png=fr/f --json --quiet > render.json 2> render.err
+    "$vibro" help json > json_help.txt
+    /usr/bin/python3 - cg.json dem.json theory.json theory_grid.json render.json <<'PY' || fail=1
+import json, re, sys
+doc = open("json_help.txt").read()
+words = set(re.findall(r"[A-Za-z_][A-Za-z_0-9]*", doc))
+bad = []
+def walk(o, where):
+    if isinstance(o, dict):
+        for k, v in o.items():
+            if k not in words:
+                bad.append("%s: %s" % (where, k))
+            walk(v, where)
+    elif isinstance(o, list):
+        for v in o:
+            walk(v, where)
+for f in sys.argv[1:]:
+    o = json.loads(open(f).read())
+    walk(o, f)
+    if f == "render.json":
+        assert o["status"] == "ok", o
+        assert o["frames"] == 3, o
+if bad:
+    print("FAIL: keys --json emits that 'vibro help json' does not document:", ", ".join(bad))
+    sys.exit(1)
+PY
+    ;;
   help_topics)
-    for t in scene json output units exit; do expect_status 0 "$vibro" help $t; done
+    for t in scene json output units exit keys; do expect_status 0 "$vibro" help $t; done
+    # the hidden topic keys lists exactly the keys that help scene documents
+    "$vibro" help keys | grep -v '^engine$' | sort > keys.txt
+    "$vibro" help scene | sed -n 's/^  \([a-z]*\.[a-z_A-Z0-9]*\) .*/\1/p' | sort > doc_keys.txt
+    cmp -s keys.txt doc_keys.txt || { echo "FAIL: 'vibro help keys' and 'vibro help scene' differ:"; diff keys.txt doc_keys.txt; fail=1; }
     "$vibro" help scene > scene_help.txt
     # every key named in the issue tracker's list is documented
     for k in cg.N cg.phi cg.alpha cg.delta cg.gamma cg.tau_s cg.seed dem.N dem.phi dem.h dem.A dem.f \

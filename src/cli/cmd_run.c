@@ -1,6 +1,7 @@
 /* vibro run: load a scene, apply --set overrides, validate everything, then run it. */
 #include <errno.h>
 #include <limits.h>
+#include <math.h>
 #include <getopt.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -192,6 +193,27 @@ int vb_run_precheck(const vb_scene *sc, vb_err *err) {
     return VB_OK;
 }
 
+/* /results holds every scalar of the JSON summary: what an engine driver did not write itself
+ * (e.g. T_ss_err_converged, engine, seed, frames) is added here; booleans as 0/1 integers, null
+ * as NaN, arrays and objects (theory rows, panels) stay in their own datasets and files. */
+static void results_from_summary(vb_h5 *h5, const cJSON *summary, const vb_scene *sc) {
+    hid_t file = vb_h5_file(h5);
+    const char *time_unit = sc->engine == VB_ENGINE_DEM ? "drive periods" : "tau-hat";
+    for (const cJSON *it = summary->child; it; it = it->next) {
+        if (!it->string || !strcmp(it->string, "hdf5")) continue; /* the file itself */
+        if (H5Aexists_by_name(file, "/results", it->string, H5P_DEFAULT) > 0) continue;
+        if (cJSON_IsBool(it))
+            vb_h5_attr_long(h5, "/results", it->string, cJSON_IsTrue(it) ? 1 : 0);
+        else if (cJSON_IsNumber(it))
+            vb_h5_attr_double(h5, "/results", it->string, it->valuedouble,
+                              !strcmp(it->string, "T_tau_int") ? time_unit : !strcmp(it->string, "dt_s") ? "s" : NULL);
+        else if (cJSON_IsNull(it))
+            vb_h5_attr_double(h5, "/results", it->string, NAN, NULL);
+        else if (cJSON_IsString(it))
+            vb_h5_attr_string(h5, "/results", it->string, it->valuestring);
+    }
+}
+
 static int dispatch(const vb_scene *sc, vb_run_ctx *ctx) {
     if (sc->npanels) return vb_drive_panels(sc, ctx);
     switch (sc->engine) {
@@ -260,6 +282,7 @@ int vb_run_scene(const vb_scene *sc, const vb_run_opts *o, cJSON **summary) {
         vb_h5_attr_string(ctx.h5, "/results", "status", status);
         if (rc != VB_OK && rc != VB_ERR_CANCEL) vb_h5_attr_string(ctx.h5, "/results", "error", ctx.err.msg);
         vb_h5_attr_double(ctx.h5, "/results", "wall_s", wall, "s");
+        results_from_summary(ctx.h5, ctx.summary, sc);
         vb_err e2;
         vb_err_clear(&e2);
         if (vb_h5_commit(ctx.h5, &e2) != VB_OK) {

@@ -83,12 +83,12 @@ output = { hdf5 = "q.h5"; trajectory = true; frame_dt = 10.0; };
 CFG
     expect_status 0 "$vibro" run q.cfg --quiet --json
     [ -s err.txt ] && { echo "FAIL: --quiet printed on stderr:"; cat err.txt; fail=1; }
-    cp out.txt cg.json
-    expect_status 0 "$vibro" run q.cfg --quiet --verbose --force
+    expect_status 0 "$vibro" run q.cfg --quiet --verbose --force --json
     expect_err "cg q: t = 20"
+    cp out.txt cg.json
     # every key --json emits is documented in vibro help json
     printf 'engine = "dem";\nrun = { label = "d"; duration = 1.0; };\ndem = { N = 40; E = 1e8; phase = true; };\n' > d.cfg
-    "$vibro" run d.cfg --quiet --json > dem.json 2> /dev/null
+    "$vibro" run d.cfg --quiet --json --set output.hdf5=d.h5 > dem.json 2> /dev/null
     "$vibro" theory --phi 0.3 --json > theory.json 2> /dev/null
     "$vibro" theory --phi 0.1:0.3:0.1 --json > theory_grid.json 2> /dev/null
     "$vibro" render q.h5 --set output.png=fr/f --json --quiet > render.json 2> render.err
@@ -110,11 +110,18 @@ def walk(o, where):
 for f in sys.argv[1:]:
     o = json.loads(open(f).read())
     walk(o, f)
+    h5 = {"cg.json": "q.h5", "dem.json": "d.h5"}.get(f)
+    if h5:  # /results holds every scalar of the summary
+        import h5py
+        attrs = h5py.File(h5, "r")["results"].attrs
+        for k, v in o.items():
+            if k != "hdf5" and not isinstance(v, (dict, list)) and k not in attrs:
+                bad.append("%s: %s missing in %s /results" % (f, k, h5))
     if f == "render.json":
         assert o["status"] == "ok", o
         assert o["frames"] == 3, o
 if bad:
-    print("FAIL: keys --json emits that 'vibro help json' does not document:", ", ".join(bad))
+    print("FAIL: keys --json emits that 'vibro help json' does not document, or /results lacks:", ", ".join(bad))
     sys.exit(1)
 PY
     ;;

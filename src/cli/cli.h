@@ -90,6 +90,12 @@ void vb_progress_end(vb_progress *p);
  * line) and where the whole help is ("see 'vibro CMD --help'"). */
 void vb_usage_short(const char *usage, const char *cmd);
 
+/* The unit of a JSON summary key of an engine's run (as its /results attribute states it),
+ * "-" for dimensionless numbers and counts, NULL when the key is unknown. */
+const char *vb_summary_unit(vb_engine_kind engine, const char *key);
+/* The unit of a scene key, as 'vibro help scene' states it (NULL when the key is unknown). */
+const char *vb_scene_key_unit(const vb_scene *sc, const char *key);
+
 /* Join out_dir and name into buf (name absolute: used as is). */
 /* An existing frame of the PNG sequence prefix ("dir/run" -> dir/run_NNNNNN.png, any NNNNNN):
  * 1 with its path in found, else 0. A run's sequence must not mix with another's. */

@@ -198,15 +198,13 @@ int vb_run_precheck(const vb_scene *sc, vb_err *err) {
  * as NaN, arrays and objects (theory rows, panels) stay in their own datasets and files. */
 static void results_from_summary(vb_h5 *h5, const cJSON *summary, const vb_scene *sc) {
     hid_t file = vb_h5_file(h5);
-    const char *time_unit = sc->engine == VB_ENGINE_DEM ? "drive periods" : "tau-hat";
     for (const cJSON *it = summary->child; it; it = it->next) {
         if (!it->string || !strcmp(it->string, "hdf5")) continue; /* the file itself */
         if (H5Aexists_by_name(file, "/results", it->string, H5P_DEFAULT) > 0) continue;
         if (cJSON_IsBool(it))
             vb_h5_attr_long(h5, "/results", it->string, cJSON_IsTrue(it) ? 1 : 0);
         else if (cJSON_IsNumber(it))
-            vb_h5_attr_double(h5, "/results", it->string, it->valuedouble,
-                              !strcmp(it->string, "T_tau_int") ? time_unit : !strcmp(it->string, "dt_s") ? "s" : NULL);
+            vb_h5_attr_double(h5, "/results", it->string, it->valuedouble, vb_summary_unit(sc->engine, it->string));
         else if (cJSON_IsNull(it))
             vb_h5_attr_double(h5, "/results", it->string, NAN, NULL);
         else if (cJSON_IsString(it))

@@ -370,7 +370,7 @@ static int write_table(const sweep *s, const vb_scene *base, int interrupted, do
             snprintf(path, sizeof path, "tables/sweep/%s", s->v[v].key);
             if (s->v[v].numeric) {
                 ROWS_D(s->v[v].num[s->pts[i].idx[v]]);
-                fail |= vb_h5_write_1d(h, path, col, nr, NULL);
+                fail |= vb_h5_write_1d(h, path, col, nr, vb_scene_key_unit(base, s->v[v].key));
             } else {
                 ROWS_L(s->pts[i].idx[v]);
                 fail |= vb_h5_write_1d_long(h, path, lcol, nr, "index into the attribute <key>.values");
@@ -392,7 +392,7 @@ static int write_table(const sweep *s, const vb_scene *base, int interrupted, do
         for (int k = 0; k < nk; k++) {
             ROWS_D(s->tk[i].summary ? vb_pool_num(cJSON_GetObjectItemCaseSensitive(s->tk[i].summary, keys[k])) : NAN);
             snprintf(path, sizeof path, "tables/sweep/%s", keys[k]);
-            fail |= vb_h5_write_1d(h, path, col, nr, NULL);
+            fail |= vb_h5_write_1d(h, path, col, nr, vb_summary_unit(base->engine, keys[k]));
         }
         /* the grid itself, for readers */
         char vk[1024] = "";

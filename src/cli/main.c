@@ -1,6 +1,7 @@
 /* vibro: simulator and headless renderer of vertically vibrated quasi-2D granular layers. */
 #include <malloc.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "cli.h"
@@ -44,6 +45,23 @@ static int dispatch(int argc, char **argv) {
     return -1;
 }
 
+/* Started by mpirun (Open MPI: OMPI_COMM_WORLD_SIZE; MPICH, Intel MPI, Slurm: PMI_SIZE) with more
+ * than one rank, yet not as `vibro sweep ... --mpi`: every rank would do the same work into the
+ * same files. Returns the rank count (0 when not under such a launch). */
+static long mpi_ranks_without_mpi(int argc, char **argv) {
+    const char *vars[2] = {"OMPI_COMM_WORLD_SIZE", "PMI_SIZE"};
+    long n = 0;
+    for (int k = 0; k < 2 && n <= 1; k++) {
+        const char *v = getenv(vars[k]);
+        if (v) n = strtol(v, NULL, 10);
+    }
+    if (n <= 1) return 0;
+    if (argc >= 2 && !strcmp(argv[1], "sweep"))
+        for (int i = 2; i < argc; i++)
+            if (!strcmp(argv[i], "--mpi")) return 0;
+    return n;
+}
+
 int main(int argc, char **argv) {
     /* The renderer (llvmpipe) frees and reallocates large buffers every frame; keep them in the
      * process instead of returning them to the kernel (page faults are slow on small VMs). */
@@ -67,6 +85,15 @@ int main(int argc, char **argv) {
     if (!strcmp(cmd, "--help") || !strcmp(cmd, "-h")) {
         fputs(usage, stdout);
         return 0;
+    }
+    long ranks = mpi_ranks_without_mpi(argc, argv);
+    if (ranks) {
+        fprintf(stderr,
+                "vibro: started as one of %ld MPI ranks, but only 'vibro sweep ... --mpi' shares work between ranks:\n"
+                "each rank would run the same %s and write the same files. Run it without mpirun, or spread a\n"
+                "sweep over the ranks: mpirun -np %ld vibro sweep SCENE --vary KEY=... --mpi\n",
+                ranks, cmd, ranks);
+        return VB_ERR_INPUT;
     }
     /* vibro help CMD: the command's own --help */
     if (!strcmp(cmd, "help") && argc >= 3 && strcmp(argv[2], "help") != 0) {

@@ -154,6 +154,10 @@ static pid_t launch(vb_pool *p, vb_pool_task *t, long i) {
         dup2(e, STDERR_FILENO);
         close(o);
         close(e);
+        /* a point is one process, not an MPI rank: vibro refuses to run as one of several
+         * ranks outside sweep --mpi (main.c), which these variables of the launch would say */
+        unsetenv("OMPI_COMM_WORLD_SIZE");
+        unsetenv("PMI_SIZE");
         execv(p->exe, argv);
         _exit(127);
     }

@@ -71,6 +71,55 @@ void vb_usage_short(const char *usage, const char *cmd) {
     fprintf(stderr, "see 'vibro %s%s--help'\n", cmd ? cmd : "", cmd ? " " : "");
 }
 
+const char *vb_summary_unit(vb_engine_kind engine, const char *key) {
+    /* T_ss_drift: in standard errors of the fitted slope, written "sigma" as in /results */
+    static const char *const any[][2] = {{"wall_s", "s"}, {"seed", "-"}, {"absorbing", "-"},
+                                         {"T_ss_err_converged", "-"}, {"T_ss_converged", "-"},
+                                         {"T_ss_drift", "sigma"}, {"frames", "-"}, {"box", "sigma"}};
+    static const char *const cg[][2] = {
+        {"T_ss", "m sigma^2/tau-hat^2"}, {"T_ss_err", "m sigma^2/tau-hat^2"}, {"T_final", "m sigma^2/tau-hat^2"},
+        {"T_ss_t_start", "tau-hat"}, {"T_tau_int", "tau-hat"}, {"t_absorbing", "tau-hat"}, {"t_end", "tau-hat"},
+        {"collisions", "-"}, {"events", "-"}, {"collisions_per_s", "1/s"}, {"collision_rate", "1/tau-hat"},
+        {"enskog_rate", "1/tau-hat"}, {"enskog_ratio", "-"}, {"pressure", "m/tau-hat^2"}, {"Z", "-"},
+        {"henderson_Z", "-"}, {"sync_fraction", "-"}, {"bytes_per_disk", "bytes"}};
+    static const char *const dem[][2] = {
+        {"T_ss", "m (sigma f)^2"}, {"T_ss_err", "m (sigma f)^2"}, {"T_final", "m (sigma f)^2"},
+        {"T_ss_t_start", "drive periods"}, {"T_tau_int", "drive periods"}, {"t_absorbing", "drive periods"},
+        {"t_end", "drive periods"}, {"s", "-"}, {"s_floor", "-"}, {"s_shuffled", "-"}, {"c", "-"},
+        {"c_period", "drive periods"}, {"floor_frac", "-"}, {"ceil_frac", "-"},
+        {"coll_rate", "collisions per grain per period"}, {"grain_steps_per_s", "1/s"}, {"steps", "-"},
+        {"steps_per_period", "-"}, {"dt_s", "s"}, {"threads", "-"}, {"e_gg_meas", "-"}, {"e_gw_meas", "-"}};
+    static const char *const th[][2] = {{"T_ss", "m sigma^2/tau-hat^2"}, {"T_ss_err", "m sigma^2/tau-hat^2"},
+                                        {"T_star", "m sigma^2/tau-hat^2"}, {"phi_star", "-"}, {"phi_c_mfp", "-"},
+                                        {"phi", "-"}, {"n_phi", "-"}, {"n_rows", "-"}, {"T_inf_closed_max_rel", "-"}};
+    for (size_t i = 0; i < sizeof any / sizeof any[0]; i++)
+        if (!strcmp(key, any[i][0])) return any[i][1];
+    const char *const(*t)[2] = engine == VB_ENGINE_CG ? cg : engine == VB_ENGINE_DEM ? dem : th;
+    size_t n = engine == VB_ENGINE_CG ? sizeof cg / sizeof cg[0] : engine == VB_ENGINE_DEM ? sizeof dem / sizeof dem[0]
+                                                                                          : sizeof th / sizeof th[0];
+    for (size_t i = 0; i < n; i++)
+        if (!strcmp(key, t[i][0])) return t[i][1];
+    return NULL;
+}
+
+typedef struct key_unit {
+    const char *key, *unit;
+} key_unit;
+
+static void find_unit(const char *key, int is_number, double num, const char *str, const char *unit, void *user) {
+    (void)is_number;
+    (void)num;
+    (void)str;
+    key_unit *k = user;
+    if (!strcmp(key, k->key)) k->unit = unit;
+}
+
+const char *vb_scene_key_unit(const vb_scene *sc, const char *key) {
+    key_unit k = {key, NULL};
+    vb_scene_visit(sc, find_unit, &k);
+    return k.unit;
+}
+
 void vb_join_path(char *buf, size_t len, const char *dir, const char *name) {
     if (name[0] == '/' || !dir || !dir[0] || !strcmp(dir, "."))
         snprintf(buf, len, "%s", name);

@@ -86,6 +86,23 @@ CFG
     expect_status 0 "$vibro" run q.cfg --quiet --verbose --force --json
     expect_err "cg q: t = 20"
     cp out.txt cg.json
+    # started by mpirun without sweep --mpi: refused before any work, with the remedy
+    expect_status 2 env OMPI_COMM_WORLD_SIZE=4 "$vibro" run q.cfg --force
+    expect_err "one of 4 MPI ranks"
+    expect_err "mpirun -np 4 vibro sweep SCENE --vary KEY=... --mpi"
+    expect_status 2 env PMI_SIZE=2 "$vibro" theory --phi 0.3
+    expect_err "one of 2 MPI ranks"
+    expect_status 0 env OMPI_COMM_WORLD_SIZE=1 "$vibro" theory --phi 0.3
+    # a sweep table carries units, as the run files do
+    printf 'engine = "cg";\nrun = { label = "sw"; duration = 10.0; };\ncg = { N = 100; phi = 0.3; };\n' > sw.cfg
+    expect_status 0 "$vibro" sweep sw.cfg --vary cg.phi=0.2,0.3 --vary cg.tau_s=inf,12.5 -o sw.h5 --quiet -j 1
+    /usr/bin/python3 - <<'PY' || fail=1
+import h5py
+g = h5py.File("sw.h5", "r")["tables/sweep"]
+missing = [k for k in g if "unit" not in g[k].attrs]
+assert not missing, "FAIL: sweep columns without a unit: %s" % missing
+assert g["T_ss"].attrs["unit"] == "m sigma^2/tau-hat^2" and g["cg.tau_s"].attrs["unit"] == "tau-hat", dict(g["cg.tau_s"].attrs)
+PY
     # every key --json emits is documented in vibro help json
     printf 'engine = "dem";\nrun = { label = "d"; duration = 1.0; };\ndem = { N = 40; E = 1e8; phase = true; };\n' > d.cfg
     "$vibro" run d.cfg --quiet --json --set output.hdf5=d.h5 > dem.json 2> /dev/null

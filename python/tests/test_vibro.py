@@ -154,7 +154,7 @@ output = { hdf5 = "d.h5"; };
 
 
 def test_errors_name_the_key():
-    with pytest.raises(vibro.VibroError, match=r"cg\.phi = 1\.3.*\(0, 0\.8\]"):
+    with pytest.raises(vibro.VibroError, match=r"cg\.phi = 1\.3: must be a number in .*0\.8\]"):
         vibro.Cell("cg", phi=1.3)
     with pytest.raises(vibro.VibroError, match="nosuchkey"):
         vibro.Cell("cg", nosuchkey=1)

@@ -45,13 +45,15 @@ typedef struct field {
 #define OFF(m) offsetof(vb_scene, m)
 #define SZ(m) sizeof(((vb_scene *)0)->m)
 #define BIG 1e300
+/* Keys that allow inf: finite values from here on are stored as inf. */
+#define INF_FROM 1e100
 
 /* Close packing of equal disks in the plane, pi / (2 sqrt 3). */
 #define PHI_HEX 0.9068996821171089
 
 static const field fields[] = {
     /* run */
-    {"run.duration", T_FLOAT, OFF(run.duration), 0, 0, 1e12, 1, 0, 0, SEC_ANY, "engine time (cg: tau-hat, dem: drive periods)", NULL,
+    {"run.duration", T_FLOAT, OFF(run.duration), 0, 1e-9, 1e12, 0, 0, 0, SEC_ANY, "engine time (cg: tau-hat, dem: drive periods)", NULL,
      "simulated time of the run"},
     {"run.seed", T_INT, OFF(run.seed), 0, 0, 4294967295.0, 0, 0, 0, SEC_ANY, "-", NULL, "master random seed"},
     {"run.sample_dt", T_FLOAT, OFF(run.sample_dt), 0, 0, 1e12, 1, 0, 0, SEC_ANY, "engine time", NULL,
@@ -100,7 +102,8 @@ static const field fields[] = {
     {"dem.g", T_FLOAT, OFF(dem.g), 0, 0, 1e4, 0, 0, 0, SEC_DEM, "m/s^2", NULL, "gravity"},
     {"dem.dt_per_tc", T_FLOAT, OFF(dem.dt_per_tc), 0, 10, 1e5, 0, 0, 0, SEC_DEM, "steps per contact time", NULL,
      "time step = t_c / dt_per_tc, t_c = Hertz contact time at the peak plate speed"},
-    {"dem.v0", T_FLOAT, OFF(dem.v0), 0, 0, 100, 0, 0, 0, SEC_DEM, "sigma f", NULL, "std of each initial velocity component"},
+    {"dem.v0", T_FLOAT, OFF(dem.v0), 0, 0, 30, 0, 0, 0, SEC_DEM, "sigma f", NULL,
+     "std of each initial velocity component (100 made impacts too fast for the time step at the defaults)"},
     {"dem.skin", T_FLOAT, OFF(dem.skin), 0, 0, 1, 1, 0, 0, SEC_DEM, "sigma", NULL, "Verlet skin of the neighbour list"},
     {"dem.max_overlap", T_FLOAT, OFF(dem.max_overlap), 0, 0, 0.2, 1, 0, 0, SEC_DEM, "sigma", NULL,
      "largest overlap tolerated before the run fails (raise it with a softer dem.E)"},
@@ -116,15 +119,15 @@ static const field fields[] = {
      "contact law and integration: vibro's own (second order in dt) or what LAMMPS 29Sep2021 computes for "
      "this cell (pair granular + fix wall/gran + fix nve/sphere, term by term; docs/dem_lammps.md)"},
     /* kinetic theory */
-    {"theory.phi_min", T_FLOAT, OFF(theory.phi_min), 0, 0, PHI_HEX, 1, 1, 0, SEC_THEORY, "-", NULL, "first packing fraction"},
-    {"theory.phi_max", T_FLOAT, OFF(theory.phi_max), 0, 0, PHI_HEX, 1, 1, 0, SEC_THEORY, "-", NULL, "last packing fraction"},
+    {"theory.phi_min", T_FLOAT, OFF(theory.phi_min), 0, 1e-6, PHI_HEX, 0, 1, 0, SEC_THEORY, "-", NULL, "first packing fraction"},
+    {"theory.phi_max", T_FLOAT, OFF(theory.phi_max), 0, 1e-6, PHI_HEX, 0, 1, 0, SEC_THEORY, "-", NULL, "last packing fraction"},
     {"theory.phi_step", T_FLOAT, OFF(theory.phi_step), 0, 0, 1, 1, 0, 0, SEC_THEORY, "-", NULL, "packing-fraction step"},
     {"theory.alpha", T_FLOAT, OFF(theory.alpha), 0, 0, 1, 0, 1, 0, SEC_THEORY, "-", NULL, "coefficient of restitution"},
     {"theory.delta", T_FLOAT, OFF(theory.delta), 0, 0, 1e6, 1, 0, 0, SEC_THEORY, "sigma/tau-hat", NULL, "velocity kick Delta"},
     {"theory.gamma", T_FLOAT, OFF(theory.gamma), 0, 0, 1e6, 0, 0, 0, SEC_THEORY, "1/tau-hat", NULL, "viscous drag rate"},
     {"theory.tau_s", T_FLOAT, OFF(theory.tau_s), 0, 0, BIG, 1, 0, 1, SEC_THEORY, "tau-hat", NULL, "synchronization time; \"inf\" allowed"},
     {"theory.m", T_FLOAT, OFF(theory.m), 0, 0, 1e12, 1, 0, 0, SEC_THEORY, "m", NULL, "grain mass"},
-    {"theory.sigma", T_FLOAT, OFF(theory.sigma), 0, 0, 1e12, 1, 0, 0, SEC_THEORY, "sigma", NULL, "grain diameter"},
+    {"theory.sigma", T_FLOAT, OFF(theory.sigma), 0, 1e-12, 1e12, 0, 0, 0, SEC_THEORY, "sigma", NULL, "grain diameter"},
     /* outputs */
     {"output.hdf5", T_STRING, OFF(output.hdf5), SZ(output.hdf5), 0, 0, 0, 0, 0, SEC_ANY, "path", NULL,
      "HDF5 results file, relative to -o DIR; \"\" = <label>.h5, \"none\" = no file"},
@@ -253,6 +256,23 @@ void vb_scene_defaults(vb_scene *sc, vb_engine_kind engine) {
     sc->render.overlay = 1;
 }
 
+int vb_scene_key_count(void) { return nfields; }
+
+int vb_scene_key_get(int i, vb_scene_key *k) {
+    if (i < 0 || i >= nfields) return -1;
+    const field *f = &fields[i];
+    static const vb_scene_key_type types[] = {VB_KEY_INT, VB_KEY_REAL, VB_KEY_BOOL, VB_KEY_STRING, VB_KEY_ENUM};
+    k->key = f->key;
+    k->type = types[f->type];
+    k->lo = f->lo;
+    k->hi = f->hi;
+    k->lo_open = f->lo_open;
+    k->hi_open = f->hi_open;
+    k->allow_inf = f->allow_inf;
+    k->engine = f->sec == SEC_CG ? VB_ENGINE_CG : f->sec == SEC_DEM ? VB_ENGINE_DEM : f->sec == SEC_THEORY ? VB_ENGINE_THEORY : -1;
+    return 0;
+}
+
 long vb_scene_seed(const vb_scene *sc) {
     if (sc->engine == VB_ENGINE_CG && sc->cg.seed >= 0) return sc->cg.seed;
     if (sc->engine == VB_ENGINE_DEM && sc->dem.seed >= 0) return sc->dem.seed;
@@ -378,7 +398,7 @@ static void describe_range(const field *f, char *buf, size_t n) {
     fmt_num(lo, sizeof lo, f->lo);
     const char *what = f->type == T_INT ? "an integer" : "a number";
     if (f->allow_inf) { /* no upper end: every finite value from lo on, and "inf" */
-        snprintf(buf, n, "%s in %c%s, inf] (\"inf\" allowed)", what, f->lo_open ? '(' : '[', lo);
+        snprintf(buf, n, "%s in %c%s, inf] (\"inf\" allowed; from 1e100 on taken as inf)", what, f->lo_open ? '(' : '[', lo);
         return;
     }
     fmt_num(hi, sizeof hi, f->hi);
@@ -417,7 +437,9 @@ static void store_number(vb_scene *sc, const field *f, double v) {
     } else if (f->type == T_BOOL) {
         *(int *)base = v != 0;
     } else {
-        *(double *)base = v;
+        /* a time beyond 1e100 is never reached: it is infinity (the theory's root bracketing
+         * failed at tau_s = 1e300, and the engines treat inf exactly) */
+        *(double *)base = f->allow_inf && v >= INF_FROM ? INFINITY : v;
     }
 }
 

@@ -291,7 +291,8 @@ static void scene_messages(void) {
     CHECK_STR_CONTAINS(find_msg(&e, "cg.alpha"), "cg.alpha = 1.0000000000000002: must be a number in [0, 1]");
     /* keys that allow infinity take every finite value too (1e308 was refused as outside "[0, inf]") */
     CHECK(load(&sc, "engine = \"cg\"; cg = { tau_s = 1e308; last_coll = 1.7976931348623157e308; };", &e) == 0);
-    CHECK(sc.cg.tau_s == 1e308);
+    CHECK(isinf(sc.cg.tau_s) && isinf(sc.cg.last_coll)); /* from 1e100 on: inf */
+    CHECK(load(&sc, "engine = \"cg\"; cg = { tau_s = 9.9e99; };", &e) == 0 && sc.cg.tau_s == 9.9e99);
     CHECK(load(&sc, "engine = \"cg\"; cg = { tau_s = -1e-300; };", &e) == 1);
     CHECK_STR_CONTAINS(find_msg(&e, "cg.tau_s"), "cg.tau_s = -1e-300: must be a number in [0, inf] (\"inf\" allowed)");
     CHECK(load(&sc, "engine = \"cg\"; render = { cmax = 1e301; };", &e) == 1);

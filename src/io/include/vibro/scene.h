@@ -164,6 +164,21 @@ typedef void (*vb_scene_visit_fn)(const char *key, int is_number, double num, co
 void vb_scene_visit(const vb_scene *sc, vb_scene_visit_fn fn, void *user);
 const char *vb_engine_name(vb_engine_kind k);
 
+/// One key of the schema that parses and validates scenes, for tests and tools that walk every key.
+typedef enum vb_scene_key_type { VB_KEY_INT, VB_KEY_REAL, VB_KEY_BOOL, VB_KEY_STRING, VB_KEY_ENUM } vb_scene_key_type;
+typedef struct vb_scene_key {
+    const char *key;        ///< "section.name"
+    vb_scene_key_type type;
+    double lo, hi;          ///< numeric range (hi ignored when allow_inf: every finite value from lo on)
+    int lo_open, hi_open;   ///< 1: the end itself is excluded
+    int allow_inf;          ///< the value "inf" is accepted
+    int engine;             ///< the engine whose scenes take the key (vb_engine_kind), -1 = every engine
+} vb_scene_key;
+/// Number of keys of the schema.
+int vb_scene_key_count(void);
+/// Key i (0 <= i < vb_scene_key_count()) into *k; returns 0, or -1 when i is out of range.
+int vb_scene_key_get(int i, vb_scene_key *k);
+
 #ifdef __cplusplus
 }
 #endif

@@ -294,7 +294,7 @@ static void scene_messages(void) {
     CHECK(isinf(sc.cg.tau_s) && isinf(sc.cg.last_coll)); /* from 1e100 on: inf */
     CHECK(load(&sc, "engine = \"cg\"; cg = { tau_s = 9.9e99; };", &e) == 0 && sc.cg.tau_s == 9.9e99);
     CHECK(load(&sc, "engine = \"cg\"; cg = { tau_s = -1e-300; };", &e) == 1);
-    CHECK_STR_CONTAINS(find_msg(&e, "cg.tau_s"), "cg.tau_s = -1e-300: must be a number in [0, inf] (\"inf\" allowed)");
+    CHECK_STR_CONTAINS(find_msg(&e, "cg.tau_s"), "cg.tau_s = -1e-300: must be a number in [0, inf] (\"inf\" allowed; from 1e100 on taken as inf)");
     CHECK(load(&sc, "engine = \"cg\"; render = { cmax = 1e301; };", &e) == 1);
     CHECK_STR_CONTAINS(find_msg(&e, "render.cmax"), "render.cmax = 1e+301: must be a number in [0, 1e+300]");
 }

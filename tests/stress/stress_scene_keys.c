@@ -46,6 +46,11 @@ static const kv base_theory[] = {{"output.hdf5", "\"r.h5\""}, {NULL, NULL}};
  * million-disk lattice (N = 1e5: 9 s); dem.dt_per_tc = 1e5: about 1e9 steps per drive period. */
 static const char *long_by_nature[] = {"run.duration", "cg.N", "dem.dt_per_tc", NULL};
 
+/* Largest values that may end in the DEM's impact guard (exit 1, the file kept with status
+ * "failed" and the last good state: cli.failure_state provokes it with dem.v0 = 60): grains this
+ * fast hit plates faster than the time step resolves. Accepted as that outcome, and said. */
+static const char *impact_guard[] = {"dem.v0", NULL};
+
 static int fails = 0;
 static double guard_s = CASE_GUARD_S;
 
@@ -178,7 +183,13 @@ static void one_case(const char *vibro, const char *work, const vb_scene_key *k,
     } else if (st < 0) {
         verdict = "FAIL: still running at the hang guard", bad = 1;
     } else {
-        verdict = st > 128 ? "FAIL: killed by a signal" : "FAIL: the run failed (exit 1)", bad = 1;
+        int guard = 0;
+        if (st == 1 && allowed)
+            for (const char **q = impact_guard; *q; q++) guard |= !strcmp(*q, k->key);
+        if (guard)
+            verdict = "failed in the DEM impact guard (exit 1, state kept; see impact_guard)";
+        else
+            verdict = st > 128 ? "FAIL: killed by a signal" : "FAIL: the run failed (exit 1)", bad = 1;
     }
     /* the first line of stderr says why it was refused or failed */
     char why[300] = "";

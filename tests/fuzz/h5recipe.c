@@ -161,7 +161,9 @@ hid_t recipe_build(const uint8_t *data, size_t n, unsigned *flags) {
                 hsize_t ch[3];
                 for (unsigned i = 0; i < rank; i++) ch[i] = dims[i] > 64 ? 64 : (dims[i] ? dims[i] : 1);
                 H5Pset_chunk(dcpl, (int)rank, ch);
-                if (store & 2) H5Pset_deflate(dcpl, 1);
+                /* deflating is the harness's own cost: only small datasets (a campaign input of
+                 * 2^20 deflated doubles took 0.6 s) */
+                if ((store & 2) && nelem <= RECIPE_MAX_DEFLATED) H5Pset_deflate(dcpl, 1);
             }
             hid_t p = lcpl();
             if (H5Lexists(f, path, H5P_DEFAULT) > 0) H5Ldelete(f, path, H5P_DEFAULT);

@@ -9,7 +9,8 @@
  *   u8 type    0 f64, 1 f32, 2 i64, 3 i32, 4 u8, 5 i8, 6 u64, 7 variable-length string,
  *              8 fixed-length string (size = data length), 9 u16 (others: taken modulo 10)
  *   u8 rank    0..3 (modulo 4; 0 = scalar)
- *   u8 store   bit 0 chunked (+ bit 1 deflate), bit 2 leave the data unwritten (the fill value)
+ *   u8 store   bit 0 chunked (+ bit 1 deflate, up to RECIPE_MAX_DEFLATED elements), bit 2 leave
+ *              the data unwritten (the fill value)
  *   u16 n, path (n bytes, made absolute)    [attribute: u16 n, name]
  *   rank x u32 dims
  *   u32 n, data (n bytes): numbers are copied into the elements (zero padded); strings: every
@@ -25,6 +26,8 @@
 /* Largest number of elements of one dataset whose data the recipe writes, and of a declared
  * (unwritten) one: bounds the harness's memory. */
 #define RECIPE_MAX_WRITTEN (1u << 20)
+/* Largest dataset (elements) stored deflated. */
+#define RECIPE_MAX_DEFLATED (1u << 16)
 
 /* Build the file of the recipe (data[1..n)); returns an open file id (read-write, in memory), or
  * -1 when HDF5 refuses even an empty file. *flags gets byte 0 (0 when n == 0). */

@@ -46,8 +46,9 @@ static int dispatch(int argc, char **argv) {
 }
 
 /* Started by mpirun (Open MPI: OMPI_COMM_WORLD_SIZE; MPICH, Intel MPI, Slurm: PMI_SIZE) with more
- * than one rank, yet not as `vibro sweep ... --mpi`: every rank would do the same work into the
- * same files. Returns the rank count (0 when not under such a launch). */
+ * than one rank, yet not as `vibro sweep ... --mpi` or `vibro transition ... --mpi` (the commands
+ * that deal their runs out to the ranks): every rank would do the same work into the same files.
+ * Returns the rank count (0 when not under such a launch). */
 static long mpi_ranks_without_mpi(int argc, char **argv) {
     const char *vars[2] = {"OMPI_COMM_WORLD_SIZE", "PMI_SIZE"};
     long n = 0;
@@ -56,7 +57,7 @@ static long mpi_ranks_without_mpi(int argc, char **argv) {
         if (v) n = strtol(v, NULL, 10);
     }
     if (n <= 1) return 0;
-    if (argc >= 2 && !strcmp(argv[1], "sweep"))
+    if (argc >= 2 && (!strcmp(argv[1], "sweep") || !strcmp(argv[1], "transition")))
         for (int i = 2; i < argc; i++)
             if (!strcmp(argv[i], "--mpi")) return 0;
     return n;
@@ -89,9 +90,9 @@ int main(int argc, char **argv) {
     long ranks = mpi_ranks_without_mpi(argc, argv);
     if (ranks) {
         fprintf(stderr,
-                "vibro: started as one of %ld MPI ranks, but only 'vibro sweep ... --mpi' shares work between ranks:\n"
-                "each rank would run the same %s and write the same files. Run it without mpirun, or spread a\n"
-                "sweep over the ranks: mpirun -np %ld vibro sweep SCENE --vary KEY=... --mpi\n",
+                "vibro: started as one of %ld MPI ranks, but only 'vibro sweep|transition ... --mpi' shares work\n"
+                "between ranks: each rank would run the same %s and write the same files. Run it without\n"
+                "mpirun, or spread a sweep over the ranks: mpirun -np %ld vibro sweep SCENE --vary KEY=... --mpi\n",
                 ranks, cmd, ranks);
         return VB_ERR_INPUT;
     }

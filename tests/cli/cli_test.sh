@@ -4,35 +4,7 @@
 set -u
 vibro=$1
 case_name=$2
-work=$(mktemp -d /tmp/vibro-cli-XXXXXX)
-trap 'rm -rf "$work"' EXIT
-cd "$work"
-fail=0
-expect_status() { # expect_status WANT CMD...
-  local want=$1; shift
-  "$@" >out.txt 2>err.txt
-  local got=$?
-  if [ "$got" -ne "$want" ]; then
-    echo "FAIL: '$*' exited $got, expected $want"; cat err.txt; fail=1
-  fi
-}
-expect_err() { # expect_err TEXT: stderr contains TEXT
-  if ! grep -qF -- "$1" err.txt; then echo "FAIL: stderr lacks: $1"; echo "--- stderr:"; cat err.txt; fail=1; fi
-}
-expect_out() {
-  if ! grep -qF -- "$1" out.txt; then echo "FAIL: stdout lacks: $1"; echo "--- stdout:"; cat out.txt; fail=1; fi
-}
-signal_when() { # signal_when SIG CONDITION CMD...: run CMD, send SIG once the shell test CONDITION
-  # holds (polled while CMD runs: e.g. a file the run writes exists); its status in st. The signal
-  # follows the run's own progress, never a wall-clock delay.
-  local sig=$1 cond=$2; shift 2
-  "$@" > out.txt 2> err.txt &
-  local pid=$!
-  while kill -0 $pid 2> /dev/null && ! eval "$cond"; do sleep 0.02; done
-  kill -"$sig" $pid 2> /dev/null
-  wait $pid 2> /dev/null
-  st=$?
-}
+source "$(dirname "$0")/lib.sh" cli
 expect_no_files() { # nothing but our own files in the directory
   local extra
   extra=$(ls -A | grep -vE '^(out.txt|err.txt|.*\.cfg)$' || true)

@@ -5,24 +5,7 @@
 set -u
 vibro=$1
 case_name=$2
-work=$(mktemp -d /tmp/vibro-scene-XXXXXX)
-trap 'rm -rf "$work"' EXIT
-cd "$work"
-fail=0
-expect_status() { # expect_status WANT CMD...
-  local want=$1; shift
-  "$@" >out.txt 2>err.txt
-  local got=$?
-  if [ "$got" -ne "$want" ]; then
-    echo "FAIL: '$*' exited $got, expected $want"; cat err.txt; fail=1
-  fi
-}
-expect_err() { # stderr contains TEXT
-  if ! grep -qF -- "$1" err.txt; then echo "FAIL: stderr lacks: $1"; echo "--- stderr:"; cat err.txt; fail=1; fi
-}
-expect_out() {
-  if ! grep -qF -- "$1" out.txt; then echo "FAIL: stdout lacks: $1"; echo "--- stdout:"; cat out.txt; fail=1; fi
-}
+source "$(dirname "$0")/lib.sh" scene
 expect_empty_dir() { # the output directory does not exist or is empty
   if [ -d "$1" ] && [ -n "$(ls -A "$1")" ]; then echo "FAIL: files were written in $1: $(ls -A "$1")"; fail=1; fi
 }

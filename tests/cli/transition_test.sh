@@ -5,18 +5,8 @@
 set -u
 vibro=$1
 case_name=$2
-work=$(mktemp -d /tmp/vibro-tr-XXXXXX)
-trap 'rm -rf "$work"' EXIT
-cd "$work"
-fail=0
+source "$(dirname "$0")/lib.sh" tr
 PY=/usr/bin/python3
-expect_status() { # expect_status WANT CMD...
-  local want=$1; shift
-  "$@" >out.txt 2>err.txt
-  local got=$?
-  if [ "$got" -ne "$want" ]; then echo "FAIL: '$*' exited $got, expected $want"; tail -n 30 err.txt; fail=1; fi
-}
-expect_err() { grep -qF -- "$1" err.txt || { echo "FAIL: stderr lacks: $1"; tail -n 20 err.txt; fail=1; }; }
 # json KEY: a value of the JSON object on the last line of out.txt
 json() { "$PY" -c "import json,sys; d=json.loads(open('out.txt').read().strip().splitlines()[-1]); print(d['$1'])"; }
 # in_range X LO HI

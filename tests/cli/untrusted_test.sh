@@ -11,10 +11,7 @@ py=/usr/bin/python3
 if ! $py -c 'import h5py, numpy' 2> /dev/null; then
   echo "SKIP: /usr/bin/python3 has no h5py/numpy (Debian python3-h5py python3-numpy)"; exit 0
 fi
-work=$(mktemp -d /tmp/vibro-untrusted-XXXXXX)
-trap 'rm -rf "$work"' EXIT
-cd "$work"
-fail=0
+source "$(dirname "$0")/lib.sh" untrusted
 expect_refused() { # expect_refused TEXT CMD...: exit 2, TEXT in stderr, no output file
   local text=$1; shift
   rm -rf outdir

@@ -275,23 +275,6 @@ char *vb_h5_read_string(hid_t file, const char *path) {
     return out;
 }
 
-int vb_h5_read_bytes(hid_t file, const char *path, vb_bytes *b) {
-    if (H5Lexists(file, path, H5P_DEFAULT) <= 0) return -1;
-    hid_t d = H5Dopen2(file, path, H5P_DEFAULT);
-    if (d < 0) return -1;
-    hid_t s = H5Dget_space(d);
-    hsize_t n = 0;
-    int rc = H5Sget_simple_extent_ndims(s) == 1 && H5Sget_simple_extent_dims(s, &n, NULL) == 1 ? 0 : -1;
-    unsigned char *buf = rc == 0 ? malloc(n ? (size_t)n : 1) : NULL;
-    if (!buf) rc = -1;
-    if (rc == 0 && n && H5Dread(d, H5T_NATIVE_UCHAR, H5S_ALL, H5S_ALL, H5P_DEFAULT, buf) < 0) rc = -1;
-    if (rc == 0) rc = vb_bytes_put(b, buf, (size_t)n);
-    free(buf);
-    H5Sclose(s);
-    H5Dclose(d);
-    return rc;
-}
-
 int vb_h5_write_2d(vb_h5 *h, const char *path, const double *data, size_t rows, size_t cols, const char *unit) {
     hsize_t d[2] = {rows, cols};
     return write_nd(h, path, H5T_NATIVE_DOUBLE, data, 2, d, unit);

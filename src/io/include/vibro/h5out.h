@@ -53,8 +53,6 @@ int vb_h5md_append(vb_h5 *h, const vb_frame *f, long step);
 /// Reading a results file (opened with H5Fopen): the variable-length string dataset at path
 /// (e.g. "/scene/text"), or NULL; the caller frees it.
 char *vb_h5_read_string(hid_t file, const char *path);
-/// The uint8 dataset at path appended to b; 0, or -1 (missing, unreadable, out of memory).
-int vb_h5_read_bytes(hid_t file, const char *path, vb_bytes *b);
 
 /// Flush, close and rename into place. Returns VB_OK or VB_ERR_RUNTIME. Frees h.
 int vb_h5_commit(vb_h5 *h, vb_err *err);

@@ -129,6 +129,20 @@ static int scene_for_quality(vb_scene *sc, const demo_scene *d, int paper) {
 }
 
 /* A number for the table, or "-" where it does not apply (absent or non-finite). */
+/* The table's first column: s cut and padded to w characters (UTF-8 code points, so that the
+ * panel labels' symbols, phi and tau_s, neither break the alignment nor get cut inside a
+ * character), then one space. */
+static void put_col(const char *s, int w) {
+    int n = 0;
+    const char *c = s;
+    for (; *c; c++) {
+        if (((unsigned char)*c & 0xC0) == 0x80) continue;
+        if (n == w) break;
+        n++;
+    }
+    printf("%.*s%*s ", (int)(c - s), s, w - n, "");
+}
+
 static const char *cell(char *buf, size_t n, const char *fmt, double v) {
     if (isfinite(v))
         snprintf(buf, n, fmt, v);
@@ -229,13 +243,15 @@ int vb_cmd_demo(int argc, char **argv) {
         if (rcs[i] != VB_OK && worst == VB_OK) worst = rcs[i];
     }
     printf("\nvibro demo (%s quality) in %s, %.0f s\n\n", paper ? "paper" : "draft", o.out_dir, vb_wall_time() - t0);
-    printf("%-20s %-7s %-11s %-12s %-10s %-9s %s\n", "scene", "engine", "status", "T_ss", "T_ss_err", "absorbing", "other");
+    put_col("scene", 32);
+    printf("%-7s %-11s %-12s %-10s %-9s %s\n", "engine", "status", "T_ss", "T_ss_err", "absorbing", "other");
     for (int i = 0; i < nsc; i++) {
         if (!want[i]) continue;
         cJSON *panels = res[i] ? cJSON_GetObjectItem(res[i], "panels") : NULL;
         if (cJSON_IsArray(panels)) {
             cJSON *st = cJSON_GetObjectItem(res[i], "status");
-            printf("%-20s %-7s %-11s movie %s/%s.mp4\n", scenes[i].name, vb_engine_name(sc[i].engine),
+            put_col(scenes[i].name, 32);
+            printf("%-7s %-11s movie %s/%s.mp4\n", vb_engine_name(sc[i].engine),
                    cJSON_IsString(st) ? st->valuestring : "not run", o.out_dir, sc[i].run.label);
             cJSON *pp;
             cJSON_ArrayForEach(pp, panels) {
@@ -245,8 +261,9 @@ int vb_cmd_demo(int argc, char **argv) {
                     snprintf(other, sizeof other, "s=%.3g (floor %.2g) c=%.3g", num(pp, "s"), num(pp, "s_floor"), num(pp, "c"));
                 else
                     snprintf(other, sizeof other, "%.3g coll/s", num(pp, "collisions_per_s"));
-                printf("  %-18.18s %-7s %-11s %-12.5g %-10.3g %-9s %s\n", cJSON_IsString(lb) ? lb->valuestring : "",
-                       vb_engine_name(sc[i].engine), "", num(pp, "T_ss"), num(pp, "T_ss_err"),
+                printf("  ");
+                put_col(cJSON_IsString(lb) ? lb->valuestring : "", 30);
+                printf("%-7s %-11s %-12.5g %-10.3g %-9s %s\n", vb_engine_name(sc[i].engine), "", num(pp, "T_ss"), num(pp, "T_ss_err"),
                        cJSON_IsBool(ab) ? (cJSON_IsTrue(ab) ? "yes" : "no") : "-", other);
             }
             cJSON_Delete(res[i]);
@@ -265,7 +282,8 @@ int vb_cmd_demo(int argc, char **argv) {
         else
             snprintf(other, sizeof other, "s=%.3g  %.3g grain-steps/s", num(r, "s"), num(r, "grain_steps_per_s"));
         char t1[32], t2[32];
-        printf("%-20s %-7s %-11s %-12s %-10s %-9s %s\n", scenes[i].name, vb_engine_name(sc[i].engine),
+        put_col(scenes[i].name, 32);
+        printf("%-7s %-11s %-12s %-10s %-9s %s\n", vb_engine_name(sc[i].engine),
                cJSON_IsString(st) ? st->valuestring : "not run", cell(t1, sizeof t1, "%.5g", num(r, "T_ss")),
                cell(t2, sizeof t2, "%.3g", num(r, "T_ss_err")),
                cJSON_IsBool(ab) ? (cJSON_IsTrue(ab) ? "yes" : "no") : "-", other);

@@ -394,11 +394,11 @@ CFG
     "$vibro" sweep sw.cfg --vary cg.phi=0.3 -o sw.h5 > out.txt 2> err.txt &
     spid=$!
     child=""
-    while kill -0 $spid 2> /dev/null && [ -z "$child" ]; do child=$(pgrep -P $spid); sleep 0.02; done
+    wait_for $spid 'child=$(pgrep -P $spid); [ -n "$child" ]'
     # the child is a running 'vibro run' once its results file exists
-    while kill -0 $spid 2> /dev/null && ! ls sw.h5.runs/*/swc.h5.tmp-* > /dev/null 2>&1; do sleep 0.02; done
+    wait_for $spid 'ls sw.h5.runs/*/swc.h5.tmp-* > /dev/null 2>&1'
     kill -STOP $spid; kill -SEGV $child
-    while kill -0 $child 2> /dev/null && [ "$(ps -o stat= -p $child | cut -c1)" != Z ]; do sleep 0.02; done
+    wait_for $child '[ "$(ps -o stat= -p $child | cut -c1)" = Z ]'
     kill -TERM $spid; kill -CONT $spid
     wait $spid
     st=$?
@@ -425,7 +425,7 @@ CFG
     printf 'engine = "cg";\nrun = { duration = 1e6; sample_dt = 1.0; seed = 1; };\ncg = { N = 300; phi = 0.3; };\noutput = { hdf5 = "r.h5"; };\n' > in.cfg
     "$vibro" run in.cfg --quiet > outA.txt 2> errA.txt &
     a=$!
-    while kill -0 $a 2> /dev/null && ! ls r.h5.tmp-$a > /dev/null 2>&1; do sleep 0.02; done
+    wait_for $a 'ls r.h5.tmp-$a > /dev/null 2>&1'
     expect_status 0 "$vibro" run in.cfg --quiet --set run.duration=20
     kill -INT $a; wait $a; st=$?
     [ $st -eq 1 ] || { echo "FAIL: the second run to end exited $st, expected 1"; cat errA.txt; fail=1; }
@@ -437,7 +437,7 @@ CFG
     printf 'engine = "cg";\nrun = { duration = 1e5; sample_dt = 1.0; seed = 1; };\ncg = { N = 200; phi = 0.3; };\noutput = { hdf5 = "none"; mp4 = "m.mp4"; frame_dt = 0.5; };\nrender = { width = 160; height = 120; };\n' > mv.cfg
     "$vibro" run mv.cfg --quiet > outA.txt 2> errA.txt &
     a=$!
-    while kill -0 $a 2> /dev/null && ! [ -s m.mp4.part ]; do sleep 0.02; done
+    wait_for $a '[ -s m.mp4.part ]'
     mv m.mp4.part m.mp4.partA  # the other run below writes its own m.mp4.part
     expect_status 0 "$vibro" run mv.cfg --quiet --set run.duration=2
     before=$(md5sum < m.mp4)
@@ -461,7 +461,7 @@ CFG
     rm f/r_000005.png
     "$vibro" run p.cfg --quiet --set run.duration=1e5 > outA.txt 2> errA.txt &
     a=$!
-    while kill -0 $a 2> /dev/null && ! [ -e f/r_000000.png ]; do sleep 0.02; done
+    wait_for $a '[ -e f/r_000000.png ]'
     (set -o noclobber; for i in $(seq -f %06g 0 2000); do echo other 2> /dev/null > f/r_$i.png; done) 2> /dev/null
     wait $a; st=$?
     [ $st -eq 1 ] || { echo "FAIL: exit status $st, expected 1"; cat errA.txt; fail=1; }
@@ -489,7 +489,7 @@ CFG
     # temporary file, which the error names (exit 1)
     "$vibro" run in.cfg --quiet --force --set run.duration=1e6 > outA.txt 2> errA.txt &
     a=$!
-    while kill -0 $a 2> /dev/null && ! ls r.h5.tmp-$a > /dev/null 2>&1; do sleep 0.02; done
+    wait_for $a 'ls r.h5.tmp-$a > /dev/null 2>&1'
     mkdir r.h5
     kill -INT $a; wait $a; st=$?
     [ $st -eq 1 ] || { echo "FAIL: exit status $st, expected 1"; cat errA.txt; fail=1; }

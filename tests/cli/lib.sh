@@ -19,13 +19,18 @@ expect_err() { # expect_err TEXT: stderr contains TEXT
 expect_out() { # expect_out TEXT: stdout contains TEXT
   if ! grep -qF -- "$1" out.txt; then echo "FAIL: stdout lacks: $1"; echo "--- stdout:"; cat out.txt; fail=1; fi
 }
+wait_for() { # wait_for PID CONDITION: return once the shell test CONDITION holds or PID has
+  # ended; CONDITION is polled (every 20 ms), so the wait follows the run's own progress
+  local pid=$1 cond=$2
+  while kill -0 "$pid" 2> /dev/null && ! eval "$cond"; do sleep 0.02; done
+}
 signal_when() { # signal_when SIG CONDITION CMD...: run CMD, send SIG once the shell test CONDITION
   # holds (polled while CMD runs: e.g. a file the run writes exists); its status in st. The signal
   # follows the run's own progress, never a wall-clock delay.
   local sig=$1 cond=$2; shift 2
   "$@" > out.txt 2> err.txt &
   local pid=$!
-  while kill -0 $pid 2> /dev/null && ! eval "$cond"; do sleep 0.02; done
+  wait_for $pid "$cond"
   kill -"$sig" $pid 2> /dev/null
   wait $pid 2> /dev/null
   st=$?

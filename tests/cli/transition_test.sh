@@ -79,7 +79,7 @@ transition_resume)
   cp out.txt straight.json
   "$vibro" "${args[@]}" -o t.h5 --json > out.txt 2> err.txt &
   pid=$!
-  while kill -0 $pid 2> /dev/null && ! grep -q "transition: 2/" err.txt; do sleep 0.02; done
+  wait_for $pid 'grep -q "transition: 2/" err.txt'
   kill -INT $pid
   wait $pid
   st=$?

@@ -49,15 +49,29 @@ static const char *json_help =
     "    T_inf_closed_max_rel (tau_s = inf: largest relative gap between bracketed roots and eq. 8);\n"
     "    with a single phi also phi, T_ss (largest stable root), T_ss_err = 0 and absorbing\n"
     "panels (scenes with side-by-side panels): \"panels\": one object per panel with its engine's keys\n"
-    "\n"
+    "\n";
+static const char *json_help_commands =
     "vibro render: frames (rendered), mp4, png (the outputs, \"\" when not written), wall_s, status\n"
     "    (as vibro run's, with error when \"failed\")\n"
     "vibro sweep: command (\"sweep\"), scene, status, n_points, n_done, n_failed, wall_s, hdf5,\n"
     "    points: one object per point: point (its index), the varied keys and their values, seed,\n"
     "    status, summary (the run's own object)\n"
+    "vibro transition: command (\"transition\"), scene, key (the varied scene key), status, order\n"
+    "    (\"continuous\", \"discontinuous (hysteresis)\", \"discontinuous (jump)\", \"undecided\" or\n"
+    "    \"none\"), phi_c and phi_c_err (the hot starts' bracket midpoint and half width, in the key's\n"
+    "    unit), phi_c_cold and phi_c_cold_err (the same from cold starts; null when the cold outcome\n"
+    "    never changes), x_absorbing and x_active (the hot bracket's absorbing and active ends),\n"
+    "    T_below, T_above, T_above_err (T_ss over seeds at those ends), fisher_p (smallest p of the\n"
+    "    hot/cold bistability test; 1 when none was tested) and x_bistable (its value), n_bistable\n"
+    "    (values with p < 0.05), x0 and x0_err (onset of the directed-percolation fit; null when not\n"
+    "    fitted), evidence (the reasons for the order, in words), n_runs (runs in the scan),\n"
+    "    n_runs_now (launched by this process; fewer on a resumed scan), n_unconverged (runs whose\n"
+    "    T_ss did not converge after the extensions), rounds, wall_s, hdf5\n"
     "vibro syncmap: engine (\"syncmap\"), status, seed, wall_s, points_per_s, n_points, n_done, grains,\n"
     "    periods, hdf5 (null without one), rows: one object per (A, h) point: A, h, s, s_err,\n"
-    "    s_floor, s_shuffled, c, c_period, periodic, floor_rate, ceil_rate\n";
+    "    s_floor, s_shuffled, c, c_period (as in vibro run), jitter (the largest group's median\n"
+    "    repeat error, sigma; null without a group), periodic (fraction of periodic grains),\n"
+    "    floor_rate, ceil_rate (plate contacts per grain per period)\n";
 
 static const char *output_help =
     "HDF5 output layout (one file per run, h5dump / h5py readable):\n"
@@ -141,7 +155,7 @@ int vb_cmd_help(int argc, char **argv) {
     }
     const char *t = argv[1];
     if (!strcmp(t, "scene")) vb_scene_help(stdout);
-    else if (!strcmp(t, "json")) fputs(json_help, stdout);
+    else if (!strcmp(t, "json")) fputs(json_help, stdout), fputs(json_help_commands, stdout);
     else if (!strcmp(t, "output")) fputs(output_help, stdout);
     else if (!strcmp(t, "units")) fputs(units_help, stdout);
     else if (!strcmp(t, "exit")) fputs(exit_help, stdout);

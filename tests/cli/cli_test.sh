@@ -67,7 +67,8 @@ CFG
     expect_status 0 env OMPI_COMM_WORLD_SIZE=1 "$vibro" theory --phi 0.3
     # a sweep table carries units, as the run files do
     printf 'engine = "cg";\nrun = { label = "sw"; duration = 10.0; };\ncg = { N = 100; phi = 0.3; };\n' > sw.cfg
-    expect_status 0 "$vibro" sweep sw.cfg --vary cg.phi=0.2,0.3 --vary cg.tau_s=inf,12.5 -o sw.h5 --quiet -j 1
+    expect_status 0 "$vibro" sweep sw.cfg --vary cg.phi=0.2,0.3 --vary cg.tau_s=inf,12.5 -o sw.h5 --quiet --json -j 1
+    cp out.txt sweep.json
     /usr/bin/python3 - <<'PY' || fail=1
 import h5py
 g = h5py.File("sw.h5", "r")["tables/sweep"]
@@ -81,24 +82,15 @@ PY
     "$vibro" theory --phi 0.3 --json > theory.json 2> /dev/null
     "$vibro" theory --phi 0.1:0.3:0.1 --json > theory_grid.json 2> /dev/null
     "$vibro" render q.h5 --set output.png=fr/f --json --quiet > render.json 2> render.err
+    "$vibro" syncmap --A 0.1 --h 1.6 --grains 4 --periods 2 --json --quiet > syncmap.json 2> /dev/null
     "$vibro" help json > json_help.txt
-    /usr/bin/python3 - cg.json dem.json theory.json theory_grid.json render.json <<'PY' || fail=1
-import json, re, sys
-doc = open("json_help.txt").read()
-words = set(re.findall(r"[A-Za-z_][A-Za-z_0-9]*", doc))
+    "$vibro" help keys > json_keys.txt
+    /usr/bin/python3 "$(dirname "$0")/json_documented.py" json_help.txt --keys json_keys.txt cg.json dem.json theory.json theory_grid.json render.json sweep.json syncmap.json || fail=1
+    /usr/bin/python3 - cg.json dem.json render.json <<'PY' || fail=1
+import json, sys
 bad = []
-def walk(o, where):
-    if isinstance(o, dict):
-        for k, v in o.items():
-            if k not in words:
-                bad.append("%s: %s" % (where, k))
-            walk(v, where)
-    elif isinstance(o, list):
-        for v in o:
-            walk(v, where)
 for f in sys.argv[1:]:
     o = json.loads(open(f).read())
-    walk(o, f)
     h5 = {"cg.json": "q.h5", "dem.json": "d.h5"}.get(f)
     if h5:  # /results holds every scalar of the summary
         import h5py
@@ -110,7 +102,7 @@ for f in sys.argv[1:]:
         assert o["status"] == "ok", o
         assert o["frames"] == 3, o
 if bad:
-    print("FAIL: keys --json emits that 'vibro help json' does not document, or /results lacks:", ", ".join(bad))
+    print("FAIL: /results lacks keys the JSON summary has:", ", ".join(bad))
     sys.exit(1)
 PY
     ;;

@@ -59,6 +59,9 @@ transition_continuous)
   f=$(ls -d t.h5.runs/hot_0.25_s1)
   h5dump -a /results/T_ss_converged "$f/run.h5" > /dev/null || { echo "FAIL: no /results/T_ss_converged in a run's file"; fail=1; }
   cat out.txt
+  # every key of the verdict is documented in vibro help json
+  "$vibro" help json > json_help.txt
+  "$PY" "$(dirname "$0")/json_documented.py" json_help.txt out.txt || fail=1
   "$PY" "$(dirname "$0")/../../tools/transition_plot.py" t.h5 -o t.png || { echo "FAIL: the plot"; fail=1; }
   [ -s t.png ] || { echo "FAIL: no t.png"; fail=1; }
   ;;

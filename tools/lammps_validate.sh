@@ -8,11 +8,19 @@
 #   tools/lammps_validate.sh                      # the table of docs/dem_lammps.md
 #   POINTS="1.88:0.105:0.3" SEEDS="1 2" PERIODS=100 N=1000 tools/lammps_validate.sh
 #
-# E (default 200e9 Pa): Young's modulus of all three codes. NOLMP=1: vibro only (no LAMMPS runs). DTPC (default 30): steps per contact time t_c (dem.dt_per_tc) of all three codes.
+# E (default 200e9 Pa): Young's modulus of all three codes. NOLMP=1: vibro only (no LAMMPS runs).
+# DTPC (default 30): steps per contact time t_c (dem.dt_per_tc) of all three codes; raised by
+# less than 1e-4 where needed so that a drive period is a multiple of 4 steps (below).
 # Environment: VIBRO, STATE (dem_lammps_state), LMP (default /usr/bin/lmp), WORK (default
-# build/lammps_validate); runs already in WORK are reused (delete them to redo). LAMMPS' plates
-# move as lo + A (1 - cos 2 pi n dt / T) from lo = -A: the grains join its fixes after a quarter
-# period (in.vibro_T), where that is vibro's A sin 2 pi t at t = 0.
+# build/lammps_validate); runs already in WORK are reused (delete them to redo).
+# LAMMPS' plates move as lo + A (1 - cos 2 pi (n - n0) / spp) with lo = -A, n0 the step at which
+# fix wall/gran is defined; in.vibro_T sets the step to n0 + spp / 4 right after, so its single
+# run starts where vibro's A sin(2 pi t) stands at t = 0. (A frozen quarter period in a first
+# run command, as this script once did, makes fix wall/gran convert its tsuji restitution a
+# second time: 20 times the plate damping. ctest test_lammps.pipeline checks this start.)
+# Cost: lmp did ~6e5 grain-steps per CPU-second here (docs/dem_lammps.md), vibro ~2-3x that;
+# the full table (5 points x 3 seeds x N = 1000 x 200 periods at steel) is 15 lmp runs of
+# 9e9 grain-steps each: about 4 h per lmp run on one idle core.
 set -eu
 cd "$(dirname "$0")/.."
 VIBRO=${VIBRO:-build/src/cli/vibro}
@@ -35,18 +43,27 @@ for pt in $POINTS; do
   h=${pt%%:*}; rest=${pt#*:}; A=${rest%%:*}; phi=${rest#*:}
   for s in $SEEDS; do
     tag="h${h}_A${A}_phi${phi}_s${s}_N${N}_P${PERIODS}_dt$DTPC$( [ "$E" = 200e9 ] || echo "_E$E")"
+    # steps per period a multiple of 4 (the quarter-period start of in.vibro_T): raise dt_per_tc
+    # by about one step per period at a time
+    dtpc=$DTPC
+    for try in 1 2 3 4 5 6; do
+      set -- $("$STATE" /dev/null $N $phi $h $A $s $V0 $dtpc $E)
+      [ $(($2 % 4)) = 0 ] && break
+      dtpc=$(calc "$dtpc * (1 + 1.0 / $2)")
+    done
+    [ $(($2 % 4)) = 0 ] || { echo "lammps_validate.sh: no dt_per_tc near $DTPC gives a multiple of 4 steps per period" >&2; exit 1; }
     for mode in vibro lammps; do
       out="$WORK/${mode}_$tag.h5"
       [ -s "$out" ] && continue
       nice "$VIBRO" run scenes/dem_active.cfg --set run.label="${mode}_$tag" --set dem.N=$N --set dem.h=$h \
         --set dem.A=$A --set dem.phi=$phi --set run.seed=$s --set run.duration=$PERIODS --set run.sample_dt=0.25 \
-        --set dem.phase=false --set run.threads=1 --set dem.dt_per_tc=$DTPC --set dem.E=$E --set dem.contact=\"$mode\" \
+        --set dem.phase=false --set run.threads=1 --set dem.dt_per_tc=$dtpc --set dem.E=$E --set dem.contact=\"$mode\" \
         --set output.hdf5=\"${mode}_$tag.h5\" -o "$WORK" --force --quiet
     done
     log="$WORK/lmp_$tag.log"
     if [ "$NOLMP" != 1 ] && ! grep -q "Loop time" "$log" 2>/dev/null; then
       data="$WORK/lmp_$tag.data"
-      set -- $("$STATE" "$data" $N $phi $h $A $s $V0 $DTPC $E)
+      set -- $("$STATE" "$data" $N $phi $h $A $s $V0 $dtpc $E)
       dt=$1 spp=$2
       nice env OMP_NUM_THREADS=1 "$LMP" -nocite -screen none -log "$log" -in tests/bench/lammps/in.vibro_T \
         -var model tests/bench/lammps/model.lmp -var data "$data" -var E $E -var nu 0.3 -var e 0.9 -var mu 0.3 \

@@ -9,6 +9,8 @@
  * kept_fraction  one grain hits the still floor obliquely without spin; the fraction of the
  *                contact point's tangential velocity it keeps: the LAMMPS mode against lmp at
  *                t_c/30 and t_c/480, vibro's default mode against its own t_c/480 value.
+ * pipeline       tools/lammps_validate.sh's start and LAMMPS input (in.vibro_T) against the LAMMPS
+ *                mode, 12000 steps of a 100-grain cell with plate impacts.
  *
  * Exits 77 (ctest: skipped) when lmp is not installed. */
 #include "check.h"
@@ -259,6 +261,100 @@ static void test_trajectory(void) {
     vb_dem_destroy(w);
 }
 
+/* The validation pipeline's own start and LAMMPS input (tools/lammps_validate.sh): the cell that
+ * tests/bench/dem_lammps_state writes (vb_dem_params_default with N, phi, h, A, seed, v0; here
+ * N = 100, phi = 0.3, h = 1.88, A = 0.105, seed 1, v0 = 1 sigma f), run by
+ * tests/bench/lammps/in.vibro_T with the variables the script passes (plates at lo = -A, the
+ * timestep set to a quarter period) and by vibro's LAMMPS mode from t = 0, as `vibro run` starts.
+ * In.vibro_T once ran a frozen quarter period first, and fix wall/gran converted its tsuji
+ * restitution again at the second run's init: the first plate contact (step 862) then got 2.86 N
+ * instead of 0.175 N. Compared every PIPE_EVERY steps through PIPE_STEPS steps with plate
+ * contacts, against LAMMPS' own one-ulp separation as in `trajectory`. */
+enum { PIPE_STEPS = 12000, PIPE_EVERY = 388 }; /* 388 divides the quarter period, 11252 steps */
+
+static void test_pipeline(void) {
+    vb_dem_params p = vb_dem_params_default();
+    p.N = 100, p.phi = 0.3, p.h = 1.88, p.A = 0.105, p.seed = 1, p.v0 = 1.0, p.threads = 1;
+    p.contact = VB_DEM_CONTACT_LAMMPS;
+    vb_err err;
+    vb_dem *w = vb_dem_create(&p, &err);
+    CHECK(w != NULL);
+    if (!w) return;
+    long spp = vb_dem_steps_per_period(w);
+    CHECK(spp % 4 == 0 && (spp / 4) % PIPE_EVERY == 0);
+    size_t n = vb_dem_n(w);
+    vb_dem_grain *g = malloc(n * sizeof *g), *gl = malloc(n * sizeof *gl), *gp = malloc(n * sizeof *gp);
+    vb_dem_info info;
+    vb_dem_get_info(w, &info);
+    char data[256], datap[256], dump[256], dumpp[256], extra[1024];
+    snprintf(data, sizeof data, "/tmp/vibro_test_lammps_%d_pipe.data", (int)getpid());
+    snprintf(datap, sizeof datap, "/tmp/vibro_test_lammps_%d_pipe_p.data", (int)getpid());
+    snprintf(dump, sizeof dump, "/tmp/vibro_test_lammps_%d_pipe.dump", (int)getpid());
+    snprintf(dumpp, sizeof dumpp, "/tmp/vibro_test_lammps_%d_pipe_p.dump", (int)getpid());
+    CHECK(dem_lammps_write_data(w, &p, 0.0, data) == 0);
+    CHECK(perturb_data(data, datap) == 0);
+    const char *fmt = "-var data %s -var dump %s -var dumpevery %d -var every %ld -var steps %d -var start %ld";
+    snprintf(extra, sizeof extra, fmt, data, dump, PIPE_EVERY, spp / 4, PIPE_STEPS, spp / 4);
+    CHECK(run_lmp(&p, info.dt_s, "../bench/lammps/in.vibro_T", -p.A, p.h - p.A, extra, "pipe") == 0);
+    snprintf(extra, sizeof extra, fmt, datap, dumpp, PIPE_EVERY, spp / 4, PIPE_STEPS, spp / 4);
+    CHECK(run_lmp(&p, info.dt_s, "../bench/lammps/in.vibro_T", -p.A, p.h - p.A, extra, "pipep") == 0);
+    FILE *fl = fopen(dump, "r"), *fp = fopen(dumpp, "r");
+    CHECK(fl && fp);
+    double worst[3] = {0, 0, 0}, worst_p[3] = {0, 0, 0};
+    int frames = 0;
+    long last = spp / 4;
+    if (fl && fp) {
+        long st;
+        while ((st = read_frame(fl, &p, n, gl)) >= 0) {
+            CHECK(read_frame(fp, &p, n, gp) == st);
+            CHECK(st >= last);
+            if (st > last) CHECK(vb_dem_step(w, st - last, &err) == VB_OK);
+            last = st;
+            CHECK(vb_dem_get_grains(w, g) == 0);
+            double dv[3], dp[3];
+            deviation(g, gl, n, vb_dem_box(w), dv);
+            deviation(gp, gl, n, vb_dem_box(w), dp);
+            /* round-off only. Measured through 12000 steps: x 7.4e-10 sigma, v 3.0e-9, w 1.7e-9
+             * (relative). Positions first drift linearly by ~1e-15 sigma per step: a grain at
+             * x ~ 8 sigma moving at a constant 2e-5 sigma per step rounds the same way each step,
+             * in vibro's units otherwise than in LAMMPS' (LAMMPS against its one-ulp copy has the
+             * same rounding, so that drift does not show there); after ~8000 steps a contact
+             * sequence amplifies it, as it amplifies LAMMPS' own one-ulp separation (x 3.5e-11
+             * -> 7.4e-10 against 1.2e-11 -> 3.5e-11). Bounds 10-30 x the measured values; the
+             * doubled plate damping gave 0.065 sigma f at step 862. */
+            CHECK(dv[0] < 1e-8);
+            CHECK(dv[1] < 1e-7 && dv[2] < 1e-7);
+            for (int k = 0; k < 3; k++) {
+                worst[k] = fmax(worst[k], dv[k]);
+                worst_p[k] = fmax(worst_p[k], dp[k]);
+            }
+            printf("step %5ld  vibro-LAMMPS: x %.2e sigma  v %.2e  w %.2e   LAMMPS-LAMMPS(last digit): x %.2e  v %.2e  "
+                   "w %.2e\n",
+                   st - spp / 4, dv[0], dv[1], dv[2], dp[0], dp[1], dp[2]);
+            frames++;
+        }
+    }
+    if (fl) fclose(fl);
+    if (fp) fclose(fp);
+    vb_dem_counts c;
+    vb_dem_get_counts(w, &c);
+    printf("%d frames over %d steps: %ld grain-grain contacts, %ld floor and %ld ceiling impacts\n", frames, PIPE_STEPS,
+           c.collisions_gg, c.impacts_floor, c.impacts_ceil);
+    printf("largest deviation vibro-LAMMPS: x %.3e sigma, v %.3e, w %.3e (relative); LAMMPS against itself with "
+           "one digit changed: x %.3e, v %.3e, w %.3e\n",
+           worst[0], worst[1], worst[2], worst_p[0], worst_p[1], worst_p[2]);
+    CHECK(last - spp / 4 >= PIPE_STEPS - PIPE_EVERY);
+    CHECK(c.impacts_floor >= 10 && c.impacts_ceil >= 1);
+    remove(data);
+    remove(datap);
+    remove(dump);
+    remove(dumpp);
+    free(g);
+    free(gl);
+    free(gp);
+    vb_dem_destroy(w);
+}
+
 /* One grain on the still floor: approach speed V = 0.66 sigma f (the peak plate speed of the
  * paper's A = 0.105), tangential speed 0.2 V, no spin, no gravity. Returns the kept fraction
  * (vx - R wy)_after / (vx - R wy)_before of vibro in `mode` at dt = t_c / dt_per_tc, and, when
@@ -344,6 +440,7 @@ int main(int argc, char **argv) {
     static const check_case cases[] = {
         {"trajectory", test_trajectory},
         {"kept_fraction", test_kept_fraction},
+        {"pipeline", test_pipeline},
     };
     return check_main(argc, argv, cases, (int)(sizeof cases / sizeof cases[0]));
 }

@@ -1,5 +1,5 @@
 # The vibro executable: argument parsing, scene loading, engine drivers, progress, exit codes.
-set(VIBRO_CLI_SOURCES main.c util.c cmd_run.c cmd_help.c cmd_demo.c drive.c pool.c transition.c)
+set(VIBRO_CLI_SOURCES main.c util.c outpath.c cmd_run.c cmd_help.c cmd_demo.c drive.c pool.c transition.c)
 # Engine drivers and subcommands that modules contribute (each defines its vb_run_* / vb_cmd_*).
 foreach(src run_theory.c cmd_theory.c cmd_sweep.c cmd_transition.c run_cg.c run_dem.c sink.c cmd_render.c cmd_syncmap.c)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${src})

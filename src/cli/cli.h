@@ -48,11 +48,6 @@ int vb_run_precheck(const vb_scene *sc, vb_err *err);
  * estimated memory of the run. */
 int vb_cg_scene_check(const vb_scene *sc, double *bytes, vb_err *err);
 int vb_dem_scene_check(const vb_scene *sc, double *bytes, vb_err *err);
-/* Path of the scene's HDF5 file into buf; returns 0 when the scene writes none. */
-int vb_scene_h5_path(const vb_scene *sc, const char *out_dir, char *buf, size_t len);
-/* Path of the periodic checkpoint file of run.checkpoint_every, <results file>.checkpoint.h5;
- * returns 0 when the scene writes no HDF5 file. */
-int vb_scene_checkpoint_path(const vb_scene *sc, const char *out_dir, char *buf, size_t len);
 /* Run a validated scene: create outputs, dispatch to the engine driver, commit outputs (also
  * after a runtime error or Ctrl-C, with the status recorded), fill *summary (caller frees with
  * cJSON_Delete; may be NULL). Returns a vb_status. */

@@ -11,6 +11,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include "outpath.h"
 #include "runner.h"
 #include "vibro/h5read.h"
 
@@ -44,38 +45,6 @@ static const char *run_usage =
     "\n"
     "Exit status: 0 success, 1 runtime failure, 2 bad usage or bad input (nothing written),\n"
     "130 interrupted (the outputs hold what was produced).\n";
-
-static int mkdir_p(const char *dir) {
-    char buf[1024];
-    snprintf(buf, sizeof buf, "%s", dir);
-    for (char *p = buf + 1; *p; p++) {
-        if (*p == '/') {
-            *p = '\0';
-            if (mkdir(buf, 0777) != 0 && errno != EEXIST) return -1;
-            *p = '/';
-        }
-    }
-    if (mkdir(buf, 0777) != 0 && errno != EEXIST) return -1;
-    return 0;
-}
-
-int vb_scene_h5_path(const vb_scene *sc, const char *out_dir, char *buf, size_t len) {
-    if (!strcmp(sc->output.hdf5, "none")) return 0;
-    char name[600];
-    if (sc->output.hdf5[0])
-        snprintf(name, sizeof name, "%s", sc->output.hdf5);
-    else
-        snprintf(name, sizeof name, "%s.h5", sc->run.label[0] ? sc->run.label : "vibro");
-    vb_join_path(buf, len, out_dir, name);
-    return 1;
-}
-
-int vb_scene_checkpoint_path(const vb_scene *sc, const char *out_dir, char *buf, size_t len) {
-    char h5[1200];
-    if (!vb_scene_h5_path(sc, out_dir, h5, sizeof h5)) return 0;
-    snprintf(buf, len, "%s.checkpoint.h5", h5);
-    return 1;
-}
 
 /* Check a path's parent relative to a directory that may not exist yet (it will be created). */
 static int check_one(const char *path, const vb_run_opts *o, vb_err *err) {
@@ -243,7 +212,7 @@ int vb_run_scene(const vb_scene *sc, const vb_run_opts *o, cJSON **summary) {
         fprintf(stderr, "vibro: %s\n", ctx.err.msg);
         return ctx.err.code;
     }
-    if (mkdir_p(o->out_dir) != 0) {
+    if (vb_mkdir_p(o->out_dir) != 0) {
         fprintf(stderr, "vibro: -o %s: cannot create directory: %s\n", o->out_dir, strerror(errno));
         return VB_ERR_INPUT;
     }

@@ -5,6 +5,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "outpath.h"
 #include "runner.h"
 #include "vibro/h5read.h"
 #ifdef VIBRO_HAVE_SINK

@@ -17,7 +17,7 @@ target_link_libraries(fuzz_traj PRIVATE vb_io)
 
 # the checkpoint reader of `vibro run --resume`, with the engines' runners of the executable
 set(cli ${PROJECT_SOURCE_DIR}/src/cli)
-add_executable(fuzz_checkpoint fuzz_checkpoint.c h5recipe.c ${cli}/run_cg.c ${cli}/run_dem.c ${cli}/drive.c ${cli}/util.c)
+add_executable(fuzz_checkpoint fuzz_checkpoint.c h5recipe.c ${cli}/run_cg.c ${cli}/run_dem.c ${cli}/drive.c ${cli}/outpath.c ${cli}/util.c)
 vibro_target_defaults(fuzz_checkpoint)
 target_include_directories(fuzz_checkpoint PRIVATE ${cli})
 target_compile_definitions(fuzz_checkpoint PRIVATE VIBRO_HAVE_RUN_CG VIBRO_HAVE_RUN_DEM)

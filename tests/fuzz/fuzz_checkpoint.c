@@ -18,18 +18,6 @@
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
 
-/* drive.c (linked for vb_runner_for) names output files through these two functions of
- * cmd_run.c, which is not linked (it needs the frame sink and the renderer). The harness writes
- * no file and never reaches those paths of drive.c: "no HDF5 output". */
-int vb_scene_h5_path(const vb_scene *sc, const char *out_dir, char *buf, size_t len) {
-    (void)sc, (void)out_dir, (void)buf, (void)len;
-    return 0;
-}
-int vb_scene_checkpoint_path(const vb_scene *sc, const char *out_dir, char *buf, size_t len) {
-    (void)sc, (void)out_dir, (void)buf, (void)len;
-    return 0;
-}
-
 /* Largest scene the harness restores (grains): keeps an input's work and memory small. */
 #define MAX_GRAINS 5000
 

@@ -4,9 +4,30 @@
 
 #include "vibro/dem.h"
 
+#include <math.h>
 #include <pthread.h>
 #include <stdatomic.h>
 #include <gsl/gsl_rng.h>
+
+/* Constants of the model and of the engine. */
+static const double TWO_PI = 6.283185307179586;
+static const double GRAIN_R = 0.5;          /* sphere radius, sigma */
+static const double INV_INERTIA = 10.0;     /* I = (2/5) m (sigma/2)^2 = 0.1 in reduced units */
+static const double DT_PER_TC_MIN = 10.0;   /* fewer steps per contact: restitution error above 1 %
+                                               and fast impacts near the leapfrog bound dt < 2/omega */
+/* Fewest steps a Hertz contact may last: t_c(v) = t_c(v_tc) (v_tc / v)^(1/5), so impacts faster
+ * than v_tc (n / DEM_MIN_CONTACT_STEPS)^5 (n = t_c(v_tc) / dt) stop the run. Head-on impacts at
+ * e = 0.9 over five positions of the first contact step (tests/stress/stress_robust_dem.c):
+ * 4 to 5 steps keep e within 6 % (the documented degradation), 2.9 to 3.2 steps within 8 %,
+ * 2.5 steps and fewer give e > 1 (energy created). 3.5 leaves a factor 2.6 in speed before that. */
+static const double DEM_MIN_CONTACT_STEPS = 3.5;
+static const double PHI_MAX = 0.8;          /* initial states are built up to this packing */
+static const long CHUNK_STEPS = 2000;       /* steps between cancellation polls */
+static const long DEM_SORT_EVERY = 16;      /* neighbour-list builds between spatial re-sorts */
+#ifdef _OPENMP
+static const long AUTO_GRAINS_PER_THREAD = 3000;
+#endif
+
 
 /* Per-grain double fields, one array each (structure of arrays), all in one block so that a
  * checkpoint is a single memcpy. Velocities and spins are stored at half steps (leapfrog form
@@ -68,7 +89,7 @@ typedef struct dem_slot {
 
 enum { DEM_FLAG_MOVED = 1, DEM_FLAG_ERR = 2 };
 
-/* Barrier of the threads of a step (dem.c). */
+/* Barrier of the threads of a step (dem_threads.c). */
 typedef struct dem_barrier {
     _Alignas(64) _Atomic int count; /* written at every barrier: a cache line of its own */
     _Atomic unsigned gen;
@@ -81,7 +102,7 @@ typedef struct dem_barrier {
  * floor, ceiling: fewer than DEM_MIN_CONTACT_STEPS steps per Hertz contact). */
 enum { BAD_NONE, BAD_FLOOR, BAD_CEIL, BAD_NAN, BAD_PAIR, BAD_VEL, BAD_FAST_PAIR, BAD_FAST_FLOOR, BAD_FAST_CEIL };
 
-/* Inputs and outputs of one chunk of steps run by the team (dem.c team_body). */
+/* Inputs and outputs of one chunk of steps run by the team (dem_step.c dem_team_body). */
 typedef struct dem_job {
     long nsteps;
     double zlim;
@@ -91,7 +112,7 @@ typedef struct dem_job {
     double fail_val;
 } dem_job;
 
-/* Scratch of a neighbour-list build shared by the team (dem.c rebuild_team). */
+/* Scratch of a neighbour-list build shared by the team (dem_neighbour.c dem_rebuild_team). */
 typedef struct dem_rebuild {
     int *oi;                  /* saved contacts: i, j */
     double *oh;               /* their histories */
@@ -138,7 +159,7 @@ struct vb_dem {
     double v_ref, nref_gg, nref_gw; /* Hertz contact time in steps at speed v_ref (sigma f) */
     double vlim;              /* runaway speed: a radius per step, sigma f */
     int rot, tan_gg, tan_gw;  /* rotation integrated; tangential forces on */
-    int lmp;                  /* VB_DEM_CONTACT_LAMMPS: LAMMPS' terms (dem.c, "LAMMPS mode") */
+    int lmp;                  /* VB_DEM_CONTACT_LAMMPS: LAMMPS' terms (dem_contact.h, dem.c) */
     int nthreads;
     vb_dem_info info;
 
@@ -184,5 +205,55 @@ struct vb_dem {
 int dem_init_state(vb_dem *w, gsl_rng *rng, vb_err *err);
 /* dem_contact.c */
 double dem_hertz_tau(void);
+
+/* dem_params.c: the whole parameter struct against its ranges (VB_OK or VB_ERR_INPUT). */
+int dem_validate(const vb_dem_params *p, vb_err *err);
+
+/* dem_neighbour.c: the pair list's storage, and the neighbour-list build (by the threads of a
+ * team, or by one: dem_rebuild). -1 when out of memory. */
+int dem_pairs_reserve(dem_pairs *P, size_t cap);
+void dem_pairs_free(dem_pairs *P);
+int dem_pairs_copy(dem_pairs *dst, const dem_pairs *src);
+int dem_rebuild_team(vb_dem *w, int tid, int nt, dem_barrier *bar);
+int dem_rebuild_alone(vb_dem *w);
+
+/* dem_step.c */
+/* Full-step accelerations (gravity, plates, pairs in pair order) into a (6 n). */
+void dem_total_accel(const vb_dem *w, double *a);
+/* Per-thread buffers sized for the pair list and the grains; -1 when out of memory. */
+int dem_slots_reserve(vb_dem *w);
+/* Forces at the current state without moving (creation, set_grain, set_step). */
+void dem_forces_in_place(vb_dem *w);
+/* Stored half-step velocities to full-step ones (sign +1) or back (-1); -1 when out of memory. */
+int dem_shift_velocities(vb_dem *w, double sign);
+/* The step loop of one chunk, run by thread tid of the team. */
+void dem_team_body(vb_dem *w, int tid);
+
+/* dem_threads.c */
+void dem_barrier_init(dem_barrier *b, int n);
+void dem_barrier_wait(dem_barrier *b);
+void dem_barrier_wait_serial(dem_barrier *b);
+void dem_pool_start(vb_dem *w);
+void dem_pool_stop(vb_dem *w);
+void dem_pool_wake(vb_dem *w);
+
+/* The team's barrier; none for a team of one. */
+static inline void team_barrier(dem_barrier *b) {
+    if (b) dem_barrier_wait(b);
+}
+
+/* The same after a serial stage. */
+static inline void team_barrier_serial(dem_barrier *b) {
+    if (b) dem_barrier_wait_serial(b);
+}
+
+/* Plate height and velocity at a step. */
+static inline void plate_at(const vb_dem *w, long step, double *zb, double *vw) {
+    /* exact phase: the argument is reduced with integers, so it stays exact over long runs */
+    double ph = TWO_PI * (double)(step % w->spp) / (double)w->spp;
+    *zb = w->A * sin(ph);
+    *vw = TWO_PI * w->A * cos(ph);
+}
+
 
 #endif

@@ -76,8 +76,8 @@ for pt in points:
             tag = "h%s_A%s_phi%s_s%s%s" % (h, A, phi, s, suffix)
             if code == "lmp":
                 p = os.path.join(work, "lmp_%s.log" % tag)
-                if not os.path.exists(p):
-                    continue
+                if not os.path.exists(p) or not os.path.exists(p[:-4] + ".spp"):
+                    continue  # not run, or still running
                 steps, T = lammps_series(p)
                 if len(steps) < 2:
                     continue

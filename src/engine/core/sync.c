@@ -306,8 +306,14 @@ int vb_sync_measure(vb_sync *s, vb_sync_result *r) {
         s->phase[i] = th < 0 ? th + 2 * M_PI : th;
         re += cos(th);
         im += sin(th);
-        /* shuffled control: history shifted by o samples rotates the phase by -2 pi o / (P S) */
-        long o = (long)(next_rand(&s->rng) % (uint64_t)s->m);
+        /* shuffled control: the history shifted by a random whole number k of drive periods,
+         * o = k S samples, rotates the phase by -2 pi (k mod P) / P. A period-1 orbit keeps its
+         * phase (s_shuffled = s: locked to the drive), grains sharing one slot of a period-n orbit
+         * are scattered over its n slots and aperiodic grains over the window, so s_shuffled
+         * falls to the floor there. (A uniform offset over the window, as before, rotated every
+         * phase by an independent uniform angle: the floor for any data, a control that could
+         * not fail.) */
+        long o = (long)(next_rand(&s->rng) % (uint64_t)s->p.window) * S;
         double ths = th - 2.0 * M_PI * (double)(o % (P * S)) / (double)(P * S);
         rs += cos(ths);
         is += sin(ths);

@@ -80,7 +80,11 @@ static void sync_shared_orbit(void) {
         CHECK_NEAR(r.s, 1.0, 1e-12);
         CHECK(r.c == 1.0 && r.groups == 1 && r.c_period == P);
         CHECK(r.period_count[P] == (int)n && r.periodic == 1.0);
-        CHECK(r.s_shuffled < FLOOR_FACTOR * r.s_floor);
+        /* the control shifts each history by a random whole number of drive periods: a period-1
+         * orbit keeps every phase (s_shuffled = s), one slot of a period-2 or -4 orbit is spread
+         * over the P slots (the floor) */
+        if (P == 1) CHECK_NEAR(r.s_shuffled, r.s, 1e-12);
+        else CHECK(r.s_shuffled < FLOOR_FACTOR * r.s_floor);
         CHECK_REL(r.s_floor, sqrt(M_PI / (4.0 * n)), 1e-15);
     }
     free(shift);
@@ -117,6 +121,7 @@ static void sync_aperiodic(void) {
     scenario sc = {0, NULL};
     vb_sync_result r = run(n, &sc);
     CHECK(r.s < FLOOR_FACTOR * r.s_floor);
+    CHECK(r.s_shuffled < FLOOR_FACTOR * r.s_floor);
     CHECK(r.periodic < 0.01);
     fprintf(stderr, "  aperiodic: c = %g (%g grains), groups %d, s = %g\n", r.c, r.c * n, r.groups, r.s);
     /* two logistic orbits (Lyapunov exponent ln 2) stay within tol_z / 0.3 = 0.067 in x over

@@ -19,7 +19,10 @@
 ///    have unrelated phases. So s = |<exp(i theta)>| is 1 for a synchronized layer and falls to
 ///    the random-phase floor sqrt(pi/(4N)) for both kinds of asynchrony;
 ///  - a shuffled control: s recomputed after shifting each grain's history by its own random
-///    time offset (uniform over the window), which must sit at the floor;
+///    whole number of drive periods (uniform over the window). It equals s for grains locked to
+///    the drive on a period-1 orbit and falls to the floor for grains that share one slot of a
+///    period-n orbit (n > 1) or are aperiodic: s - s_shuffled is the synchrony that whole-period
+///    shifts destroy. (A uniform random time offset would put it at the floor for any data.)
 ///  - the jitter of the largest group: the median over its members of the repeat error at the
 ///    group's period. It measures how far the numerical step (and an unfinished transient) keep
 ///    grains off their orbit; the measures are trustworthy while it stays well below tol_z.

@@ -132,6 +132,9 @@ static char **run_argv(void *ctx, long i) {
         a[k++] = strdup("output.trajectory=false");
         a[k++] = strdup("--set");
         a[k++] = strdup("output.hdf5=run.h5");
+        /* an absorbed DEM run has its outcome: the rest of run.duration would change nothing */
+        a[k++] = strdup("--set");
+        a[k++] = strdup("run.stop_absorbed=true");
     }
     a[k++] = strdup("--set");
     a[k++] = fmt("run.duration=%.10g", r->target);

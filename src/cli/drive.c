@@ -40,6 +40,7 @@ typedef struct lane {
     double t;      /* time reached */
     int done;
     int ready;     /* the engine exists (open / resume succeeded): it has a state to save */
+    int stopped;   /* ended before run.duration by run.stop_absorbed */
 } lane;
 
 static int emit(lane *l, vb_err *err) {
@@ -163,6 +164,8 @@ static int drive_lanes(const vb_scene *movie, lane *ln, int n, vb_run_ctx *ctx) 
                 if (target > l->t) rc = l->ops->advance(l->st, target, &ctx->err);
                 l->t = target;
                 if (target >= dur) l->done = 1;
+                if (rc == VB_OK && !l->done && l->sc->run.stop_absorbed && l->ops->absorbed && l->ops->absorbed(l->st))
+                    l->done = l->stopped = 1;
             }
             /* a panel that has ended shows its final state in the frames that follow */
             if (rc == VB_OK && frame_now && tk <= dur * (1 + FRAME_EPS))
@@ -190,6 +193,9 @@ static int drive_lanes(const vb_scene *movie, lane *ln, int n, vb_run_ctx *ctx) 
         }
         vb_progress_update(&pr, done, label, rate);
         if (tk >= tmax * (1 - FRAME_EPS)) break;
+        int all_done = 1;
+        for (int i = 0; i < n; i++) all_done &= ln[i].done;
+        if (all_done) break; /* every lane stopped early (run.stop_absorbed) */
     }
     vb_progress_end(&pr);
     free(set);
@@ -223,6 +229,10 @@ static int drive_lanes(const vb_scene *movie, lane *ln, int n, vb_run_ctx *ctx) 
             rc = frc;
         }
         if (ln[i].summary) cJSON_AddNumberToObject(ln[i].summary, "frames", (double)ln[i].frames);
+        if (ln[i].sc->run.stop_absorbed && ln[i].ops->absorbed) {
+            if (ln[i].summary) cJSON_AddBoolToObject(ln[i].summary, "stopped_absorbing", ln[i].stopped);
+            if (ln[i].h5) vb_h5_attr_long(ln[i].h5, "/results", "stopped_absorbing", ln[i].stopped);
+        }
     }
 #ifdef VIBRO_HAVE_SINK
     if (sink) {

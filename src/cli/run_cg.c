@@ -357,6 +357,6 @@ static int cg_check(const vb_scene *sc, const vb_bytes *eng, vb_err *err) {
 }
 
 const vb_runner_ops vb_runner_cg = {"cg",      cg_open,  cg_advance, cg_frame,  cg_rate,
-                                    cg_finish, cg_close, cg_save,    cg_resume, cg_check};
+                                    cg_finish, cg_close, cg_save,    cg_resume, cg_check, NULL};
 
 int vb_run_cg(const vb_scene *sc, vb_run_ctx *ctx) { return vb_drive(sc, ctx); }

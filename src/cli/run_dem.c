@@ -214,6 +214,7 @@ static int dem_finish(void *state, int status, vb_h5 *h5, cJSON *summary, vb_err
         add_number_or_null(s, "coll_rate", res.coll_rate);
         cJSON_AddNumberToObject(s, "grain_steps_per_s", gsps);
         cJSON_AddNumberToObject(s, "steps", (double)vb_dem_steps(r->w));
+        cJSON_AddNumberToObject(s, "t_end", vb_dem_time(r->w));
         cJSON_AddNumberToObject(s, "steps_per_period", (double)info.steps_per_period);
         cJSON_AddNumberToObject(s, "dt_s", info.dt_s);
         cJSON_AddNumberToObject(s, "threads", vb_dem_threads(r->w));
@@ -318,7 +319,13 @@ static int dem_check(const vb_scene *sc, const vb_bytes *eng, vb_err *err) {
     return VB_OK;
 }
 
-const vb_runner_ops vb_runner_dem = {"dem",      dem_open,  dem_advance, dem_frame,  dem_rate,
-                                     dem_finish, dem_close, dem_save,    dem_resume, dem_check};
+static int dem_absorbed(void *state) {
+    const dem_run *r = state;
+    double ta;
+    return vb_dem_obs_absorbing(r->obs, r->p.T_absorb, &ta);
+}
+
+const vb_runner_ops vb_runner_dem = {"dem",      dem_open,  dem_advance, dem_frame,  dem_rate,    dem_finish,
+                                     dem_close,  dem_save,  dem_resume,  dem_check,  dem_absorbed};
 
 int vb_run_dem(const vb_scene *sc, vb_run_ctx *ctx) { return vb_drive(sc, ctx); }

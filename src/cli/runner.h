@@ -34,6 +34,9 @@ typedef struct vb_runner_ops {
     /* Before anything is created for a resume: does the snapshot eng belong to the scene sc (its
      * engine, N, box and every parameter that shapes the dynamics)? VB_OK or VB_ERR_INPUT. */
     int (*check)(const vb_scene *sc, const vb_bytes *eng, vb_err *err);
+    /* Is the run absorbing now, so that run.stop_absorbed may end it? NULL: the engine needs no
+     * early stop (cg jumps an absorbed layer to the end exactly). */
+    int (*absorbed)(void *state);
 } vb_runner_ops;
 
 extern const vb_runner_ops vb_runner_cg;

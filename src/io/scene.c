@@ -64,6 +64,10 @@ static const field fields[] = {
     {"run.checkpoint_every", T_FLOAT, OFF(run.checkpoint_every), 0, 0, 1e9, 0, 0, 0, SEC_ANY, "s (wall clock)", NULL,
      "write <results file>.checkpoint.h5 this often during the run, for `vibro run --resume` after a hard "
      "kill (a job's time limit, a node failure); removed when the run ends; 0 = never"},
+    {"run.stop_absorbed", T_BOOL, OFF(run.stop_absorbed), 0, 0, 0, 0, 0, 0, SEC_ANY, "-", NULL,
+     "end the run as soon as it is absorbing instead of at run.duration (dem: T has stayed below dem.T_absorb "
+     "for max(2 periods, 10 % of the run so far), the criterion of /results/absorbing; /results/stopped_absorbing "
+     "and t_end say so; cg needs no stop: an absorbed layer is jumped to the end exactly)"},
     {"run.label", T_STRING, OFF(run.label), SZ(run.label), 0, 0, 0, 0, 0, SEC_ANY, "-", NULL,
      "label of the run: output file stem, panel title (empty: the scene file stem)"},
     /* coarse-grained engine */

@@ -505,6 +505,36 @@ CFG
     h5dump -a /results/t_end odir/s.h5 | grep -q '(0): 60$' || { echo "FAIL: odir/s.h5 is not the continuation of the checkpoint file (t_end 60)"; fail=1; }
     [ -e s.h5 ] && { echo "FAIL: the continuation was written to ./s.h5"; fail=1; }
     ;;
+  stop_absorbed)
+    # run.stop_absorbed ends a DEM run once the absorbing criterion holds: the same T(t), sample
+    # for sample, as the full run up to where it stopped, the same absorbing verdict and
+    # t_absorbing; a run that is still active runs to run.duration and says it did not stop
+    printf 'engine = "dem";\nrun = { label = "d"; duration = 60.0; };\ndem = { N = 60; E = 1e8; phi = 0.1; };\n' > d.cfg
+    expect_status 0 "$vibro" run d.cfg --quiet --json --set output.hdf5=full.h5
+    cp out.txt full.json
+    expect_status 0 "$vibro" run d.cfg --quiet --json --set output.hdf5=stop.h5 --set run.stop_absorbed=true
+    cp out.txt stop.json
+    expect_status 0 "$vibro" run d.cfg --quiet --json --set output.hdf5=active.h5 --set run.stop_absorbed=true --set run.duration=3 --set dem.phi=0.4
+    cp out.txt active.json
+    /usr/bin/python3 - <<'PY' || fail=1
+import json, h5py, numpy as np
+full, stop, act = (json.load(open(f + ".json")) for f in ("full", "stop", "active"))
+assert full["absorbing"] and stop["absorbing"], (full["absorbing"], stop["absorbing"])
+assert "stopped_absorbing" not in full, full
+assert stop["stopped_absorbing"] is True and 0 < stop["t_end"] < 60, stop
+assert stop["t_absorbing"] == full["t_absorbing"], (stop["t_absorbing"], full["t_absorbing"])
+# the criterion: T below dem.T_absorb for max(2 periods, 10 % of the run so far), checked at
+# each of the 400 progress chunks (0.15 periods): stopped within one chunk of it holding
+span = stop["t_end"] - stop["t_absorbing"]
+assert max(2.0, 0.1 * stop["t_end"]) <= span <= max(2.0, 0.1 * stop["t_end"]) + 0.15 + 0.1, (span, stop["t_end"])
+f, s = h5py.File("full.h5", "r"), h5py.File("stop.h5", "r")
+n = len(s["timeseries/T"])
+assert 0 < n < len(f["timeseries/T"]), (n, len(f["timeseries/T"]))
+assert np.array_equal(f["timeseries/T"][:n], s["timeseries/T"][:]), "T(t) differs from the full run's"
+assert s["results"].attrs["stopped_absorbing"] == 1 and s["results"].attrs["t_end"] == stop["t_end"]
+assert act["stopped_absorbing"] is False and act["t_end"] == 3 and not act["absorbing"], act
+PY
+    ;;
   *) echo "unknown case $case_name"; exit 2 ;;
 esac
 exit $fail

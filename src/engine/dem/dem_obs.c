@@ -239,21 +239,24 @@ static double mean_last(const vb_series *s, int m) {
     return sum / (double)(s->n - k0);
 }
 
+int vb_dem_obs_absorbing(const vb_dem_obs *o, double T_absorb, double *t_absorbing) {
+    const vb_series *T = &o->T;
+    *t_absorbing = NAN;
+    if (!T->n) return 0;
+    size_t k = T->n;
+    while (k > 0 && T->y[k - 1] < T_absorb) k--;
+    if (k == T->n) return 0;
+    double ta = T->t[k], span = T->t[T->n - 1] - ta, total = T->t[T->n - 1] - T->t[0];
+    *t_absorbing = ta;
+    return span >= ABSORB_MIN_PERIODS && span >= ABSORB_MIN_SHARE * total;
+}
+
 void vb_dem_obs_result(const vb_dem_obs *o, double transient, double T_absorb, vb_dem_result *r) {
     memset(r, 0, sizeof *r);
     const vb_series *T = &o->T;
     vb_steady_state(T->t, T->y, T->n, transient, &r->T);
     r->T_final = T->n ? T->y[T->n - 1] : NAN;
-    r->t_absorbing = NAN;
-    if (T->n) {
-        size_t k = T->n;
-        while (k > 0 && T->y[k - 1] < T_absorb) k--;
-        if (k < T->n) {
-            double ta = T->t[k], span = T->t[T->n - 1] - ta, total = T->t[T->n - 1] - T->t[0];
-            r->t_absorbing = ta;
-            r->absorbing = span >= ABSORB_MIN_PERIODS && span >= ABSORB_MIN_SHARE * total;
-        }
-    }
+    r->absorbing = vb_dem_obs_absorbing(o, T_absorb, &r->t_absorbing);
     double t0 = r->T.ok ? r->T.t_start : 0;
     r->floor_frac = mean_after(&o->floor_frac, t0);
     r->ceil_frac = mean_after(&o->ceil_frac, t0);

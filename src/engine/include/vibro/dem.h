@@ -275,6 +275,9 @@ typedef struct vb_dem_result {
     double c;             ///< synchronized fraction (mean of the last measurements)
     int c_period;         ///< orbit period of the largest group at the last measurement (0 = aperiodic)
 } vb_dem_result;
+/// Is the run absorbing at its last sample (the criterion of vb_dem_result.absorbing)?
+/// *t_absorbing: first time from which T stays below T_absorb (NAN if T is not below it now).
+int vb_dem_obs_absorbing(const vb_dem_obs *o, double T_absorb, double *t_absorbing);
 /// transient: periods discarded (< 0: automatic, MSER-5); T_absorb in m (sigma f)^2.
 void vb_dem_obs_result(const vb_dem_obs *o, double transient, double T_absorb, vb_dem_result *r);
 

@@ -21,6 +21,7 @@ typedef struct vb_scene_run {
     double transient;  ///< time discarded before steady-state averages; < 0: automatic detection
     int threads;       ///< worker threads (0 = all cores)
     double checkpoint_every; ///< wall-clock seconds between checkpoint files (0 = none)
+    int stop_absorbed; ///< end the run once it is absorbing (dem: the criterion of /results/absorbing holds)
     char label[128];   ///< scene label used in output names, panels and logs
 } vb_scene_run;
 

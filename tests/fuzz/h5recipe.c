@@ -138,6 +138,13 @@ hid_t recipe_build(const uint8_t *data, size_t n, unsigned *flags) {
         int unwritten = (store & 4) != 0;
         if (!unwritten && nelem > RECIPE_MAX_WRITTEN) continue;
         hid_t t = type_of(code, len);
+        /* bytes a write costs: a variable-length string stores its data once per element */
+        size_t es = code % 10 == 7 ? (size_t)len + 1 + sizeof(char *) : H5Tget_size(t);
+        int too_big = nelem > RECIPE_MAX_BYTES / (es ? es : 1);
+        if (too_big && (!unwritten || op == 1)) {
+            H5Tclose(t);
+            continue;
+        }
         hid_t s = rank ? H5Screate_simple((int)rank, dims, NULL) : H5Screate(H5S_SCALAR);
         hid_t obj = -1;
         int is_attr = op == 1;

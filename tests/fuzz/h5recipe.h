@@ -26,6 +26,11 @@
 /* Largest number of elements of one dataset whose data the recipe writes, and of a declared
  * (unwritten) one: bounds the harness's memory. */
 #define RECIPE_MAX_WRITTEN (1u << 20)
+/* Largest number of bytes the recipe writes into one dataset or attribute (what a write costs:
+ * the element buffer plus its copy in the file image). The element count alone did not bound it:
+ * a fixed-length string's element is as long as the record's data, and 786 432 elements of
+ * 1710 bytes took 2.7 GB (findings/traj-oom-b8c8e930). */
+#define RECIPE_MAX_BYTES ((size_t)8 << 20)
 /* Largest dataset (elements) stored deflated. */
 #define RECIPE_MAX_DEFLATED (1u << 16)
 

@@ -327,13 +327,17 @@ CFG
     for d in r1 r2 r3; do [ -e $d ] && { echo "FAIL: $d was created by a refused resume"; fail=1; }; done
     ;;
   failure_state)
-    # a DEM step that fails (impacts far too fast for the step): exit 1, the file kept with
-    # status "failed" and /state holding every grain at the last good checkpoint, whose time the
-    # message names; a cg run that ends normally has its final state in /state too
+    # a DEM step that fails: exit 1, the file kept with status "failed" and /state holding every
+    # grain at the last good checkpoint, whose time the message names; a cg run that ends normally
+    # has its final state in /state too. The failure: soft elastic grains (E = 1e6 Pa, e = 1)
+    # between plates moving at up to 2 pi A = 6.3 sigma f. Validation allows for the start's
+    # fastest plate impact (at rest, plus the fall and the plate's speed: a head-on Hertz overlap
+    # of 0.164 sigma < max_overlap = 0.17); a grain the floor throws at the ceiling then meets it
+    # faster (its overlap reaches 0.2 sigma at t = 0.2 periods), which only the run's guard sees.
     cat > df.cfg <<'CFG'
 engine = "dem";
 run = { label = "dfail"; duration = 5.0; sample_dt = 0.25; seed = 3; };
-dem = { N = 200; phi = 0.2; E = 1e8; v0 = 60.0; phase = false; };
+dem = { N = 200; phi = 0.2; A = 1.0; e_gw = 1.0; e_gg = 1.0; v0 = 0.0; max_overlap = 0.17; E = 1e6; phase = false; };
 CFG
     expect_status 1 "$vibro" run df.cfg --quiet
     expect_err "state restored to the last good checkpoint at t = "

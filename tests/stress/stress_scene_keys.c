@@ -46,10 +46,17 @@ static const kv base_theory[] = {{"output.hdf5", "\"r.h5\""}, {NULL, NULL}};
  * million-disk lattice (N = 1e5: 9 s); dem.dt_per_tc = 1e5: about 1e9 steps per drive period. */
 static const char *long_by_nature[] = {"run.duration", "cg.N", "dem.dt_per_tc", NULL};
 
-/* Largest values that may end in the DEM's impact guard (exit 1, the file kept with status
- * "failed" and the last good state: cli.failure_state provokes it with dem.v0 = 60): grains this
- * fast hit plates faster than the time step resolves. Accepted as that outcome, and said. */
-static const char *impact_guard[] = {"dem.v0", NULL};
+/* Values inside the ranges that once passed validation and then failed at run time (exit 1 in
+ * the DEM's guards, after the output existed): they must now run or be refused up front.
+ * dem.v0 = 100 (its largest value, probed with the ends): grains that fast overlap the plates by
+ * 0.0204 sigma > max_overlap = 0.02 at their first impacts. dem.f = 1e-3 Hz: gravity in drive
+ * units is g / (sigma f^2) = 3.9e9 sigma f^2, grains fall onto the plates at 8e4 sigma f, faster
+ * than the step resolves (a contact of fewer than 3.5 steps). And their neighbours that run:
+ * dem.f = 1.5e-3 Hz, dem.v0 = 50 (60 is refused: a start overlap of 0.022 sigma is likely). */
+static const struct {
+    const char *key;
+    double v;
+} inner[] = {{"dem.f", 1e-3}, {"dem.f", 1.5e-3}, {"dem.v0", 60}, {"dem.v0", 50}, {NULL, 0}};
 
 static int fails = 0;
 static double guard_s = CASE_GUARD_S;
@@ -183,13 +190,7 @@ static void one_case(const char *vibro, const char *work, const vb_scene_key *k,
     } else if (st < 0) {
         verdict = "FAIL: still running at the hang guard", bad = 1;
     } else {
-        int guard = 0;
-        if (st == 1 && allowed)
-            for (const char **q = impact_guard; *q; q++) guard |= !strcmp(*q, k->key);
-        if (guard)
-            verdict = "failed in the DEM impact guard (exit 1, state kept; see impact_guard)";
-        else
-            verdict = st > 128 ? "FAIL: killed by a signal" : "FAIL: the run failed (exit 1)", bad = 1;
+        verdict = st > 128 ? "FAIL: killed by a signal" : "FAIL: the run failed (exit 1)", bad = 1;
     }
     /* the first line of stderr says why it was refused or failed */
     char why[300] = "";
@@ -241,6 +242,8 @@ int main(int argc, char **argv) {
             one_case(vibro, work, &k, hi_in, 1, &ncase);
             one_case(vibro, work, &k, hi_out, 0, &ncase);
         }
+        for (int q = 0; inner[q].key; q++)
+            if (!strcmp(inner[q].key, k.key)) one_case(vibro, work, &k, inner[q].v, 1, &ncase);
     }
     rmdir(work);
     printf("%s: %d keys, %d cases, %d failed\n", section, nkeys, ncase, fails);

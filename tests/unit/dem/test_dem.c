@@ -399,6 +399,9 @@ static uint64_t run_hash_x(int threads, long N, double phi, long steps, int soft
     if (soft) {
         p.E = 1e8;
         p.skin = 0.02;
+        /* validation allows for the start's fastest head-on impact (4.2 v0 per grain for 400
+         * grains: an overlap of 0.022 sigma at this E); the guard's level leaves the trajectory be */
+        p.max_overlap = 0.05;
     }
     p.N = N;
     p.phi = phi;
@@ -458,6 +461,7 @@ static void test_snapshot_resume(void) {
     p.phi = 0.6;
     p.E = 1e8;
     p.skin = 0.02;
+    p.max_overlap = 0.05; /* as run_hash_x */
     p.v0 = 1.3;
     p.seed = 2385;
     p.threads = 1;

@@ -74,8 +74,10 @@ typedef struct vb_dem vb_dem;
 #define VB_DEM_PHI_MIN 0.01
 
 /// Everything vb_dem_create checks before it allocates: each field's range, the box, the time
-/// step (at most 2e9 steps per drive period, a contact shorter than a period) and the initial
-/// lattice (vb_dem_phi_max). VB_OK or VB_ERR_INPUT with a message naming the fields.
+/// step (at most 2e9 steps per drive period, a contact shorter than a period), the initial
+/// lattice (vb_dem_phi_max) and the start's fastest impacts (the fastest of N Gaussian components
+/// of std v0 at the 1 % tail, plus a fall across the gap and the plate's peak speed 2 pi A: a
+/// head-on Hertz overlap within max_overlap, a contact of at least 3.5 steps). VB_OK or VB_ERR_INPUT with a message naming the fields.
 int vb_dem_params_validate(const vb_dem_params *p, vb_err *err);
 /// Largest packing fraction whose lattice start fits N grains in the square periodic box with
 /// every pair at least sigma apart (above phi = 0.45 the lattice is the only start): 0.8 for

@@ -243,6 +243,12 @@ static int drive_lanes(const vb_scene *movie, lane *ln, int n, vb_run_ctx *ctx) 
         if (src != VB_OK && (rc == VB_OK || rc == VB_ERR_CANCEL)) {
             ctx->err = e2;
             rc = src;
+        } else if (src != VB_OK) {
+            /* the run stopped on the movie's failed write: the close says where its frames are */
+            const char *kept = strstr(e2.msg, "the partial movie ");
+            size_t k = strlen(ctx->err.msg);
+            if (kept && !strstr(ctx->err.msg, "the partial movie "))
+                snprintf(ctx->err.msg + k, sizeof ctx->err.msg - k, "; %s", kept);
         }
     }
 #endif

@@ -52,6 +52,7 @@ static int dem_open(const vb_scene *sc, void **state, vb_err *err) {
     r->sc = sc;
     r->p = vb_scene_dem_params(sc);
     r->wall0 = vb_wall_time();
+    vb_log(VB_LOG_INFO, "dem %s: start-up: placing %ld grains and calibrating the damping", sc->run.label, r->p.N);
     r->w = vb_dem_create(&r->p, err);
     if (!r->w) return err->code ? err->code : VB_ERR_RUNTIME;
     vb_dem_obs_params op = vb_dem_obs_params_default();

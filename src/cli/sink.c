@@ -364,14 +364,18 @@ int vb_sink_close(vb_sink *s, vb_err *err) {
     pthread_join(s->thread, NULL);
     int rc = s->failed ? s->err.code : VB_OK;
     if (rc && err) *err = s->err;
-    /* A render failure still finishes the movie with the frames written; a writer failure makes
-     * the writer drop its partial file itself. */
+    /* A render failure still finishes the movie with the frames written; after a writer failure
+     * the writer keeps its partial file (path.part) and its message names it. */
     vb_err e2;
     vb_err_clear(&e2);
     int rc2 = s->writer ? vb_writer_close(s->writer, 0, &e2) : VB_OK;
     if (rc == VB_OK && rc2 != VB_OK) {
         rc = rc2;
         if (err) *err = e2;
+    } else if (rc != VB_OK && err) {
+        const char *kept = strstr(e2.msg, "the partial movie ");
+        size_t n = strlen(err->msg);
+        if (kept && !strstr(err->msg, "the partial movie ")) snprintf(err->msg + n, sizeof err->msg - n, "; %s", kept);
     }
     free_sink(s);
     return rc;

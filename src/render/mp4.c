@@ -242,6 +242,17 @@ int vb_mp4_close(vb_mp4 *m, int abandon, vb_err *err) {
     int rc = VB_OK;
     vb_err local;
     vb_err *e = err ? err : &local;
+    if (abandon == VB_MP4_KEEP) {
+        /* after a failed frame: finish what can be finished (the trailer makes the frames
+         * written playable), keep the partial file under its temporary name, say so */
+        vb_err ignored;
+        if (drain(m, NULL, &ignored) == VB_OK) av_write_trailer(m->fmt);
+        if (m->fmt->pb) avio_closep(&m->fmt->pb);
+        vb_err_set(e, VB_ERR_RUNTIME, "the partial movie %s is kept (%ld frames encoded; not renamed to %s)",
+                   m->part, m->frames, m->path);
+        free_all(m);
+        return VB_OK;
+    }
     if (!abandon) {
         rc = drain(m, NULL, e);
         if (rc == VB_OK) {

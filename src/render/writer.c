@@ -182,10 +182,14 @@ int vb_writer_close(vb_writer *w, int abandon, vb_err *err) {
     if (rc && err) *err = w->err;
     vb_err e2;
     vb_err_clear(&e2);
-    int rc2 = vb_mp4_close(w->mp4, abandon || w->failed, &e2);
+    int keep = !abandon && w->failed;
+    int rc2 = vb_mp4_close(w->mp4, abandon ? 1 : keep ? VB_MP4_KEEP : 0, &e2);
     if (rc == VB_OK && rc2 != VB_OK) {
         rc = rc2;
         if (err) *err = e2;
+    } else if (keep && w->mp4 && err) {
+        size_t n = strlen(err->msg);
+        snprintf(err->msg + n, sizeof err->msg - n, "; %s", e2.msg);
     }
     free_writer(w);
     return rc;

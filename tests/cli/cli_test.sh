@@ -415,6 +415,41 @@ CFG
     [ -n "$tmp" ] && [ -s "$tmp" ] || { echo "FAIL: the temporary file '$tmp' named is not there"; ls -l; fail=1; }
     [ -e r.h5 ] && { echo "FAIL: r.h5 in place after a failed write"; fail=1; }
     ;;
+  dem_startup_signal)
+    # SIGINT while the DEM builds its initial state (2e5 grains: placement and the damping
+    # calibration take about a second), sent once the run says it is in start-up: exit 130, no
+    # crash, the results file "interrupted" with a checkpoint of the state as built (the engine
+    # does not poll during its creation, so the first step sees the signal: t = 0), from which
+    # --resume runs on to the same numbers as a straight run (phase = false: the phase tracker's
+    # history, 8 kB per grain, would make the checkpoint 1.6 GB before compression)
+    printf 'engine = "dem";\nrun = { duration = 0.001; sample_dt = 0.001; seed = 1; threads = 1; };\ndem = { N = 200000; phi = 0.3; phase = false; };\noutput = { hdf5 = "big.h5"; };\n' > d.cfg
+    signal_when INT 'grep -q "start-up: placing 200000 grains" err.txt' "$vibro" run d.cfg --verbose --json
+    [ $st -eq 130 ] || { echo "FAIL: exit status $st after SIGINT in DEM start-up, expected 130"; cat err.txt; fail=1; }
+    expect_out '"status":"interrupted"'
+    [ -f big.h5 ] || { echo "FAIL: big.h5 missing"; ls; fail=1; }
+    h5dump -a /results/status big.h5 | grep -q '"interrupted"' || { echo "FAIL: /results/status is not interrupted"; fail=1; }
+    h5dump -a /checkpoint/t big.h5 | grep -q '(0): 0$' \
+      || { echo "FAIL: the checkpoint is not the state as built (t = 0): the signal came after start-up"; h5dump -a /checkpoint/t big.h5; fail=1; }
+    expect_status 0 "$vibro" run --resume big.h5 -o res --quiet
+    expect_status 0 "$vibro" run d.cfg -o straight --quiet
+    for d in /timeseries/T /state/z /state/vz; do
+      h5diff res/big.h5 straight/big.h5 $d $d > /dev/null || { echo "FAIL: $d of the resumed run differs from the straight run"; fail=1; }
+    done
+    ;;
+  movie_write_failure)
+    # a frame of the movie cannot be written (a file size limit: writes fail with EFBIG, as on a
+    # full disk) in the middle of the run: exit 1, status "failed", and the frames written so far
+    # kept in m.mp4.part, which the message names (before, the partial movie was deleted)
+    printf 'engine = "cg";\nrun = { duration = 1e5; sample_dt = 1.0; seed = 1; };\ncg = { N = 2000; phi = 0.3; };\noutput = { hdf5 = "none"; mp4 = "m.mp4"; frame_dt = 0.5; };\nrender = { width = 320; height = 240; };\n' > mv.cfg
+    (trap '' XFSZ; ulimit -f 100; exec "$vibro" run mv.cfg --quiet --json) > out.txt 2> err.txt
+    st=$?
+    [ $st -eq 1 ] || { echo "FAIL: exit status $st after a failed frame write, expected 1"; cat err.txt; fail=1; }
+    expect_out '"status":"failed"'
+    expect_err "mp4 m.mp4: writing a packet failed: File too large; the partial movie m.mp4.part is kept ("
+    expect_err "frames encoded; not renamed to m.mp4)"
+    [ -s m.mp4.part ] || { echo "FAIL: m.mp4.part was not kept"; ls -l; fail=1; }
+    [ -e m.mp4 ] && { echo "FAIL: an incomplete m.mp4 was put in place"; fail=1; }
+    ;;
   concurrent)
     # two runs on one output, both started before either wrote it: the one that ends second does
     # not replace the other's results; it fails (exit 1), keeps its temporary file and names it

@@ -50,10 +50,15 @@ typedef struct vb_mp4 vb_mp4;
 vb_mp4 *vb_mp4_open(const vb_mp4_params *p, vb_err *err);
 /// Encode one frame (RGB8, the movie's size); frame i gets pts i in a time base of 1/fps.
 int vb_mp4_write(vb_mp4 *m, const vb_image *img, vb_err *err);
-/// Flush the encoder, write the trailer, rename into place, free m. With abandon != 0 (after a
-/// failure) the partial file is removed instead. When the trailer, the close or the rename
-/// fails, path.part is kept and the error names it. Returns the first error met.
+/// Flush the encoder, write the trailer, rename into place, free m. With abandon = 1 the partial
+/// file is removed instead (nothing of a run: a movie that never started). With abandon =
+/// VB_MP4_KEEP (after a failed frame) the encoder is flushed and the trailer written where that
+/// still works, path.part is kept under that name (not renamed: the movie is incomplete) and err
+/// gets a sentence naming it. When the trailer, the close or the rename fails, path.part is kept
+/// and the error names it. Returns the first error met.
 int vb_mp4_close(vb_mp4 *m, int abandon, vb_err *err);
+/// vb_mp4_close's abandon value that keeps the partial file.
+#define VB_MP4_KEEP 2
 /// Frames encoded so far.
 long vb_mp4_frames(const vb_mp4 *m);
 
@@ -78,7 +83,8 @@ vb_writer *vb_writer_open(const vb_writer_params *p, int width, int height, vb_e
 /// writer thread's error if it has failed.
 int vb_writer_push(vb_writer *w, const vb_image *img, vb_err *err);
 /// Write everything queued, finish the files, join the thread, free w. abandon != 0: remove the
-/// partial movie instead of finishing it. Returns the first error met.
+/// partial movie instead of finishing it. After a failed write the partial movie is kept as
+/// path.part and the error (the failed write's) names it. Returns the first error met.
 int vb_writer_close(vb_writer *w, int abandon, vb_err *err);
 /// Images written so far (by the writer thread).
 long vb_writer_written(const vb_writer *w);

@@ -26,13 +26,16 @@
 #define DEM_BYTES_PER_GRAIN 672.0
 #define DEM_BYTES_PER_GRAIN_OVER_PHI 4.5
 #define DEM_BYTES_PER_GRAIN_THREAD 8.0
+/* dem.skip: the scheduler's arrays (act, sb, wake, pwake, mstep, lists, adjacency, pair stamps,
+ * heap and the rollback copy), counted from their sizes at about 4 pairs per grain. */
+#define DEM_BYTES_PER_GRAIN_SKIP 176.0
 
 int vb_dem_scene_check(const vb_scene *sc, double *bytes, vb_err *err) {
     vb_dem_params p = vb_scene_dem_params(sc);
     if (vb_dem_params_validate(&p, err) != VB_OK) return err->code;
     double threads = p.threads > 0 ? p.threads : 1;
     *bytes += (double)p.N * (DEM_BYTES_PER_GRAIN + DEM_BYTES_PER_GRAIN_OVER_PHI / p.phi +
-                             DEM_BYTES_PER_GRAIN_THREAD * threads);
+                             DEM_BYTES_PER_GRAIN_THREAD * threads + (p.skip ? DEM_BYTES_PER_GRAIN_SKIP : 0));
     return VB_OK;
 }
 
@@ -317,6 +320,9 @@ static int dem_check(const vb_scene *sc, const vb_bytes *eng, vb_err *err) {
         return vb_err_set(err, VB_ERR_INPUT, "/checkpoint/engine was made with dem.%s = %d, /scene/text has %d: %s",
                           s.phase != want.phase ? "phase" : "sort", s.phase != want.phase ? s.phase : s.sort,
                           s.phase != want.phase ? want.phase : want.sort, tail);
+    if (s.skip != want.skip)
+        return vb_err_set(err, VB_ERR_INPUT, "/checkpoint/engine was made with dem.skip = %d, /scene/text has %d: %s",
+                          s.skip, want.skip, tail);
     return VB_OK;
 }
 

@@ -118,6 +118,10 @@ static const field fields[] = {
     {"dem.sort", T_BOOL, OFF(dem.sort), 0, 0, 0, 0, 0, 0, SEC_DEM, "-", NULL,
      "re-sort the grains into cell order at every neighbour-list build (speed only: memory locality, "
      "one strip of the box per thread; the trajectory changes only by round-off in the order of force sums)"},
+    {"dem.skip", T_BOOL, OFF(dem.skip), 0, 0, 0, 0, 0, 0, SEC_DEM, "-", NULL,
+     "free-flight skipping: grains touching nothing advance in one jump to the first step a contact could "
+     "begin (the same contacts on the same steps; the trajectory differs from the stepped one by round-off, "
+     "which the dynamics amplifies; one thread; off by default, docs/accuracy.md)"},
     {"dem.contact", T_ENUM, OFF(dem.contact), SZ(dem.contact), 0, 0, 0, 0, 0, SEC_DEM, "-", "vibro|lammps",
      "contact law and integration: vibro's own (second order in dt) or what LAMMPS 29Sep2021 computes for "
      "this cell (pair granular + fix wall/gran + fix nve/sphere, term by term; docs/dem_lammps.md)"},
@@ -233,6 +237,7 @@ void vb_scene_defaults(vb_scene *sc, vb_engine_kind engine) {
     sc->dem.seed = -1; /* run.seed */
     sc->dem.phase = 1; /* scenes measure synchronization unless told not to */
     sc->dem.sort = dp.sort;
+    sc->dem.skip = dp.skip;
     strcpy(sc->dem.contact, "vibro");
 
     vb_theory_params tp = vb_theory_params_default();

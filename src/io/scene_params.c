@@ -55,6 +55,7 @@ vb_dem_params vb_scene_dem_params(const vb_scene *sc) {
     if (cores > 0 && p.threads > cores) p.threads = (int)cores;
     p.phase = d->phase;
     p.sort = d->sort;
+    p.skip = d->skip;
     p.contact = !strcmp(d->contact, "lammps") ? VB_DEM_CONTACT_LAMMPS : VB_DEM_CONTACT_VIBRO;
     return p;
 }

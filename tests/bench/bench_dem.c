@@ -39,10 +39,12 @@ static const char *default_input(void) {
     return buf;
 }
 
+static double bench_phi = 0.3; /* of the LAMMPS data file (write_data) */
+
 static vb_dem_params bench_params(long N, int threads) {
     vb_dem_params p = vb_dem_params_default();
     p.N = N;
-    p.phi = 0.3;
+    p.phi = bench_phi;
     p.h = 1.88;
     p.A = 0.105;
     p.threads = threads;
@@ -82,6 +84,46 @@ static double time_vibro(long N, int threads, double E, int contact, long warm, 
     }
     double el = vb_wall_time() - t0;
     *cpu = cpu_time() - c0;
+    vb_dem_destroy(w);
+    return el;
+}
+
+/* Free-flight skipping (dem.skip) at packing fraction phi: warm periods from the start, then
+ * periods timed (wall time returned, CPU time into *cpu); *steps_pg: grain-steps actually taken
+ * per grain per period in the timed window, *flights_pg: free flights begun per grain per
+ * period, *T: T at the end. */
+static double time_skip(long N, double phi, double warm, double periods, double *steps_pg, double *flights_pg,
+                        double *T, double *cpu) {
+    vb_dem_params p = bench_params(N, 1);
+    p.phi = phi;
+    p.skip = 1;
+    vb_err err;
+    vb_dem *w = vb_dem_create(&p, &err);
+    if (!w) {
+        fprintf(stderr, "bench_dem: %s\n", err.msg);
+        exit(1);
+    }
+    long spp = vb_dem_steps_per_period(w);
+    if (vb_dem_run_until(w, warm, &err) != VB_OK) {
+        fprintf(stderr, "bench_dem: %s\n", err.msg);
+        exit(1);
+    }
+    vb_dem_counts c0, c1;
+    vb_dem_get_counts(w, &c0);
+    double t0 = vb_wall_time(), q0 = cpu_time();
+    /* in steps of 1/32 period, as the observables of a run stop it */
+    for (int k = 1; k <= (int)(32 * periods); k++)
+        if (vb_dem_run_until(w, warm + k / 32.0, &err) != VB_OK) {
+            fprintf(stderr, "bench_dem: %s\n", err.msg);
+            exit(1);
+        }
+    double el = vb_wall_time() - t0;
+    *cpu = cpu_time() - q0;
+    vb_dem_get_counts(w, &c1);
+    *steps_pg = (double)(c1.grain_steps - c0.grain_steps) / (double)N / periods;
+    *flights_pg = (double)(c1.flights - c0.flights) / (double)N / periods;
+    *T = vb_dem_temperature(w);
+    (void)spp;
     vb_dem_destroy(w);
     return el;
 }
@@ -190,15 +232,17 @@ static double median(double *v, int n) {
 
 int main(int argc, char **argv) {
     const char *csv = NULL, *input = default_input(), *lmp = "/usr/bin/lmp";
-    int reps = 3, quick = 0;
+    int reps = 3, quick = 0, skip_only = 0;
     for (int a = 1; a < argc; a++) {
         if (!strcmp(argv[a], "--csv") && a + 1 < argc) csv = argv[++a];
         else if (!strcmp(argv[a], "--lammps-input") && a + 1 < argc) input = argv[++a];
         else if (!strcmp(argv[a], "--lmp") && a + 1 < argc) lmp = argv[++a];
         else if (!strcmp(argv[a], "--reps") && a + 1 < argc) reps = atoi(argv[++a]);
         else if (!strcmp(argv[a], "--quick")) quick = 1;
+        else if (!strcmp(argv[a], "--skip-only")) skip_only = 1;
         else {
-            fprintf(stderr, "usage: bench_dem [--csv FILE] [--lammps-input FILE] [--lmp PATH] [--reps R] [--quick]\n");
+            fprintf(stderr, "usage: bench_dem [--csv FILE] [--lammps-input FILE] [--lmp PATH] [--reps R] [--quick] "
+                            "[--skip-only]\n");
             return 2;
         }
     }
@@ -215,7 +259,7 @@ int main(int argc, char **argv) {
     len += (size_t)snprintf(out + len, sizeof out - len,
                             "engine,N,threads,steps,wall_s,grain_steps_per_s,ratio_vs_lammps,ratio_vs_1thread,cpu_s,"
                             "grain_steps_per_cpu_s,cpu_ratio_vs_lammps,load_avg\n");
-    for (int s = 0; s < 2; s++) {
+    for (int s = 0; s < 2 && !skip_only; s++) {
         long N = sizes[s];
         double t1[20], t2[20], tl[20], tm[20], c1[20], c2[20], cl[20], cm[20];
         vb_dem_info info;
@@ -251,6 +295,69 @@ int main(int argc, char **argv) {
     /* The soft material of the run-time-versus-error study (E = 1e8 Pa, a documented speed
      * option): 23x fewer steps per period, so grains cross the skin within ~40 steps and the
      * neighbour-list build, shared by the threads, is a fifth of the work. vibro only. */
+    /* Free-flight skipping (dem.skip = true) at N = 1000, phi = 0.1 / 0.3 / 0.5: effective
+     * grain-steps per second (N x the stepped engine's steps over the wall time) beside the
+     * stepped engine and LAMMPS on the same cell, interleaved. The skipping run starts from the
+     * same state, leaves the hot start for `warm` periods untimed, then runs `per` periods
+     * stopped every 1/32 period (as a run's observables stop it). Columns reused: steps = the
+     * stepped-engine steps of the timed window; ratio_vs_1thread = speed over the stepped engine
+     * (one thread). Extra row "skip-cost": steps = grain-steps taken per grain per period (of
+     * 45 008), wall_s = flights begun per grain per period, grain_steps_per_s = the scheduler's
+     * CPU time per flight, s (the skipping run's CPU time less its grain-steps at the stepped
+     * engine's CPU cost per grain-step, over its flights), cpu_s = T at the end. */
+    {
+        const double phis[3] = {0.1, 0.3, 0.5};
+        const double warm = quick ? 2.0 : 10.0, per = quick ? 1.0 : 4.0;
+        const long N = 1000, steps_v1 = quick ? 10000 : 40000, steps_l1 = quick ? 5000 : 20000;
+        for (int f = 0; f < 3; f++) {
+            double ts[20], tv[20], tl[20], cs[20], cv[20], cl[20], spg[20], fpg[20], Tend[20];
+            bench_phi = phis[f];
+            long spp = 0;
+            for (int r = 0; r < reps; r++) {
+                ts[r] = time_skip(N, phis[f], warm, per, &spg[r], &fpg[r], &Tend[r], &cs[r]);
+                vb_dem_info info;
+                tv[r] = time_vibro(N, 1, 0, VB_DEM_CONTACT_VIBRO, 2000, steps_v1, &info, &cv[r]);
+                spp = info.steps_per_period;
+                tl[r] = have_lmp ? time_lammps(lmp, input, N, steps_l1, &cl[r]) : -1;
+            }
+            double msk = median(ts, reps), mv = median(tv, reps), ml = have_lmp ? median(tl, reps) : -1;
+            double qs = median(cs, reps), qv = median(cv, reps), ql = have_lmp ? median(cl, reps) : NAN;
+            double ms = median(spg, reps), mf = median(fpg, reps), mT = median(Tend, reps);
+            double ge = (double)N * (double)spp * per; /* effective grain-steps of the timed window */
+            double gv = (double)N * (double)steps_v1, gl = (double)N * (double)steps_l1;
+            double rs = ge / msk, rv = gv / mv, rl = ml > 0 ? gl / ml : NAN;
+            double load = NAN;
+            if (getloadavg(&load, 1) != 1) load = NAN;
+            /* the scheduler's cost per flight: the CPU time the run took beyond its grain-steps at
+             * the stepped engine's CPU cost per grain-step (CPU, not wall: the other jobs of a
+             * shared machine change it less) */
+            double step_cost = qv / gv, sched = (qs - ms * (double)N * per * step_cost) / (mf * (double)N * per);
+            len += (size_t)snprintf(out + len, sizeof out - len, "lammps-phi%.1f,%ld,1,%ld,%.4g,%.4g,1,,%.4g,%.4g,1,%.2f\n",
+                                    phis[f], N, steps_l1, ml, rl, ql, gl / ql, load);
+            len += (size_t)snprintf(out + len, sizeof out - len, "vibro-phi%.1f,%ld,1,%ld,%.4g,%.4g,%.3f,1,%.4g,%.4g,%.3f,%.2f\n",
+                                    phis[f], N, steps_v1, mv, rv, rv / rl, qv, gv / qv, (gv / qv) / (gl / ql), load);
+            len += (size_t)snprintf(out + len, sizeof out - len,
+                                    "vibro-skip-phi%.1f,%ld,1,%ld,%.4g,%.4g,%.3f,%.3f,%.4g,%.4g,%.3f,%.2f\n", phis[f], N,
+                                    (long)(spp * per), msk, rs, rs / rl, rs / rv, qs, ge / qs, (ge / qs) / (gl / ql), load);
+            len += (size_t)snprintf(out + len, sizeof out - len, "skip-cost-phi%.1f,%ld,1,%.1f,%.4g,%.4g,,,%.4g,,,%.2f\n",
+                                    phis[f], N, ms, mf, sched, mT, load);
+            fprintf(stderr,
+                    "bench_dem: phi = %.1f, N = %ld: skipping %.3g effective grain-steps/s = %.1fx LAMMPS (%.3g), %.1fx the "
+                    "stepped engine (%.3g); %.1f steps and %.2f flights per grain per period, %.2g s per flight; T = %.3g\n",
+                    phis[f], N, rs, rs / rl, rl, rs / rv, rv, ms, mf, sched, mT);
+        }
+        bench_phi = 0.3;
+    }
+    if (skip_only) {
+        fputs(out, stdout);
+        if (csv) {
+            FILE *o = fopen(csv, "w");
+            if (!o) return 1;
+            fputs(out, o);
+            fclose(o);
+        }
+        return 0;
+    }
     {
         const long N = 20000, steps = quick ? 4000 : 20000;
         double t1[20], t2[20], c1[20], c2[20];

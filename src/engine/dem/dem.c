@@ -199,6 +199,11 @@ vb_dem *vb_dem_create(const vb_dem_params *p, vb_err *err) {
     }
     bind_fields(w);
     for (size_t q = 0; q < w->n; q++) w->id[q] = w->slot[q] = (int)q;
+    if (p->skip && dem_ff_alloc(w) != 0) {
+        vb_dem_destroy(w);
+        vb_err_set(err, VB_ERR_RUNTIME, "DEM: out of memory for %zu grains", (size_t)p->N);
+        return NULL;
+    }
     if (w->nthreads > 1) dem_pool_start(w);
 
     gsl_rng *rng = gsl_rng_alloc(gsl_rng_mt19937);
@@ -269,6 +274,9 @@ void vb_dem_destroy(vb_dem *w) {
     free(w->ck.touch);
     free(w->ck.id);
     dem_pairs_free(&w->ck.pairs);
+    free(w->ck.ff_act);
+    free(w->ck.ff_sb);
+    dem_ff_free(w);
     free(w);
 }
 
@@ -287,11 +295,13 @@ double vb_dem_floor(const vb_dem *w) {
 }
 void vb_dem_get_info(const vb_dem *w, vb_dem_info *info) { *info = w->info; }
 
-/* Full-step velocities and spins of every grain, v(t) = v(t - dt/2) + a(t) dt / 2, into a
- * malloc'd array of 6 n (vx, vy, vz, wx, wy, wz blocks); NULL when out of memory. */
+/* Full-step velocities and spins of every grain, v(t) = v(t - dt/2) + a(t) dt / 2, and the
+ * positions at the current step, into a malloc'd array of 9 n (vx, vy, vz, wx, wy, wz, x, y, z
+ * blocks; a free grain of dem.skip evaluated on its flight, without stepping it); NULL when out
+ * of memory. */
 static double *full_velocities(const vb_dem *w) {
     size_t n = w->n;
-    double *a = malloc(6 * n * sizeof *a);
+    double *a = malloc(9 * n * sizeof *a);
     if (!a) return NULL;
     dem_total_accel(w, a);
     double h = 0.5 * w->dt;
@@ -300,15 +310,26 @@ static double *full_velocities(const vb_dem *w) {
         double *ac = a + (size_t)c * n;
         for (size_t i = 0; i < n; i++) ac[i] = v[c][i] + (c < 3 || w->rot ? h * ac[i] : 0);
     }
+    memcpy(a + 6 * n, w->x, n * sizeof(double));
+    memcpy(a + 7 * n, w->y, n * sizeof(double));
+    memcpy(a + 8 * n, w->z, n * sizeof(double));
+    if (w->ff.on)
+        for (size_t i = 0; i < n; i++) {
+            if (w->ff.act[i]) continue;
+            double st[6];
+            dem_ff_state(w, i, st);
+            for (int c = 0; c < 3; c++) a[(size_t)(6 + c) * n + i] = st[c];
+            for (int c = 0; c < 3; c++) a[(size_t)c * n + i] = st[3 + c] + h * (c == 2 ? -w->g : 0.0);
+        }
     return a;
 }
 
 /* Grain stored at i from the full-step velocities v of full_velocities. */
 static void grain_at(const vb_dem *w, const double *v, size_t i, vb_dem_grain *gr) {
     size_t n = w->n;
-    gr->x = w->x[i];
-    gr->y = w->y[i];
-    gr->z = w->z[i];
+    gr->x = v[6 * n + i];
+    gr->y = v[7 * n + i];
+    gr->z = v[8 * n + i];
     gr->vx = v[i];
     gr->vy = v[n + i];
     gr->vz = v[2 * n + i];
@@ -340,6 +361,7 @@ int vb_dem_set_grain(vb_dem *w, size_t gid, const vb_dem_grain *gr, vb_err *err)
     double vals[] = {gr->x, gr->y, gr->z, gr->vx, gr->vy, gr->vz, gr->wx, gr->wy, gr->wz};
     for (size_t k = 0; k < sizeof vals / sizeof vals[0]; k++)
         if (!isfinite(vals[k])) return vb_err_set(err, VB_ERR_INPUT, "DEM set_grain: component %zu is not finite", k);
+    dem_ff_flush(w); /* every grain stored at the current step (dem.skip) */
     /* the new position must pass the step's overlap checks (a grain on another's centre has no
      * contact normal); checked before anything changes */
     double zb, vw;
@@ -396,6 +418,7 @@ int vb_dem_set_grain(vb_dem *w, size_t gid, const vb_dem_grain *gr, vb_err *err)
 
 int vb_dem_set_step(vb_dem *w, long step, vb_err *err) {
     if (step < 0) return vb_err_set(err, VB_ERR_INPUT, "DEM set_step: step = %ld: must be >= 0", step);
+    dem_ff_flush(w); /* every grain stored at the current step (dem.skip) */
     double zb, vw;
     plate_at(w, step, &zb, &vw);
     for (size_t i = 0; i < w->n; i++) {
@@ -438,22 +461,24 @@ double vb_dem_total_energy(const vb_dem *w) {
         double s = 0, r = 0;
         for (int c = 0; c < 3; c++) s += v[(size_t)c * n + i] * v[(size_t)c * n + i];
         for (int c = 3; c < 6; c++) r += v[(size_t)c * n + i] * v[(size_t)c * n + i];
-        e += 0.5 * s + 0.5 / INV_INERTIA * r + w->g * w->z[i];
-        double df = GRAIN_R - (w->z[i] - zb), dc = GRAIN_R - (zb + w->h - w->z[i]);
+        double z = v[8 * n + i];
+        e += 0.5 * s + 0.5 / INV_INERTIA * r + w->g * z;
+        double df = GRAIN_R - (z - zb), dc = GRAIN_R - (zb + w->h - z);
         if (df > 0) e += 0.4 * w->K_gw * df * df * sqrt(df);
         if (dc > 0) e += 0.4 * w->K_gw * dc * dc * sqrt(dc);
     }
-    free(v);
     const dem_pairs *P = &w->pairs;
+    const double *x = v + 6 * n, *y = v + 7 * n, *z = v + 8 * n;
     for (size_t k = 0; k < P->n; k++) {
         int i = P->i[k], j = P->j[k];
-        double dx = w->x[i] - w->x[j] + P->sx[k], dy = w->y[i] - w->y[j] + P->sy[k], dz = w->z[i] - w->z[j];
+        double dx = x[i] - x[j] + P->sx[k], dy = y[i] - y[j] + P->sy[k], dz = z[i] - z[j];
         double r = sqrt(dx * dx + dy * dy + dz * dz);
         if (r < 1.0) {
             double d = 1.0 - r;
             e += 0.4 * w->K_gg * d * d * sqrt(d);
         }
     }
+    free(v);
     return e;
 }
 
@@ -469,6 +494,8 @@ void vb_dem_get_counts(const vb_dem *w, vb_dem_counts *c) {
     c->impacts_ceil = w->nimp_ceil;
     c->rebuilds = w->rebuilds;
     c->pairs = w->pairs.n;
+    c->grain_steps = w->ff.grain_steps;
+    c->flights = w->ff.flights;
 }
 
 void vb_dem_touch_fractions(vb_dem *w, double *floor_frac, double *ceil_frac) {
@@ -508,10 +535,11 @@ int vb_dem_fill_frame(const vb_dem *w, vb_frame *f) {
     size_t n = w->n;
     for (size_t i = 0; i < n; i++) {
         size_t o = (size_t)w->id[i]; /* frames list the grains by the caller's index */
-        double x = w->x[i] - L * floor(w->x[i] / L), y = w->y[i] - L * floor(w->y[i] / L);
+        double xi = v[6 * n + i], yi = v[7 * n + i];
+        double x = xi - L * floor(xi / L), y = yi - L * floor(yi / L);
         f->x[o] = x < L ? x : 0;
         f->y[o] = y < L ? y : 0;
-        f->z[o] = w->z[i];
+        f->z[o] = v[8 * n + i];
         f->vx[o] = v[i];
         f->vy[o] = v[n + i];
         f->vz[o] = v[2 * n + i];
@@ -559,6 +587,17 @@ int vb_dem_snapshot(const vb_dem *w, vb_bytes *b, vb_err *err) {
     const double *d[] = {P->sx, P->sy, P->hx, P->hy, P->hz, P->fx, P->fy, P->fz, P->tx, P->ty, P->tz};
     for (size_t k = 0; k < sizeof d / sizeof d[0]; k++) vb_bytes_put(b, d[k], P->n * sizeof(double));
     vb_bytes_put(b, P->c, P->n);
+    if (w->ff.on) {
+        /* the free-flight scheduler's state: which grains fly, from where, until when */
+        const dem_ff *F = &w->ff;
+        long cnt[2] = {F->grain_steps, F->flights};
+        vb_bytes_put(b, F->act, w->n);
+        vb_bytes_put(b, F->sb, w->n * sizeof(long));
+        vb_bytes_put(b, F->wake, w->n * sizeof(long));
+        vb_bytes_put(b, F->pwake, w->n * sizeof(long));
+        vb_bytes_put(b, F->mstep, w->n * sizeof(long));
+        vb_bytes_put(b, cnt, sizeof cnt);
+    }
     return b->fail ? vb_err_set(err, VB_ERR_RUNTIME, "DEM snapshot: out of memory") : VB_OK;
 }
 
@@ -604,6 +643,18 @@ vb_dem *vb_dem_restore(vb_bytes *b, int threads, vb_err *err) {
         for (size_t k = 0; k < sizeof d / sizeof d[0] && !bad; k++) bad = vb_bytes_get(b, d[k], P->n * sizeof(double));
         bad = bad || vb_bytes_get(b, P->c, P->n);
     }
+    if (!bad && w->ff.on) {
+        dem_ff *F = &w->ff;
+        long cnt[2];
+        bad = vb_bytes_get(b, F->act, w->n) || vb_bytes_get(b, F->sb, w->n * sizeof(long)) ||
+              vb_bytes_get(b, F->wake, w->n * sizeof(long)) || vb_bytes_get(b, F->pwake, w->n * sizeof(long)) ||
+              vb_bytes_get(b, F->mstep, w->n * sizeof(long)) || vb_bytes_get(b, cnt, sizeof cnt);
+        if (!bad) {
+            F->grain_steps = cnt[0];
+            F->flights = cnt[1];
+            F->dirty = 1;
+        }
+    }
     if (bad) {
         vb_dem_destroy(w);
         vb_err_set(err, VB_ERR_INPUT, "DEM restore: the snapshot is truncated or does not match its parameters");
@@ -625,6 +676,9 @@ vb_dem *vb_dem_restore(vb_bytes *b, int threads, vb_err *err) {
     }
     for (size_t k = 0; k < P->n && !bad; k++)
         bad = P->i[k] < 0 || (size_t)P->i[k] >= w->n || P->j[k] < 0 || (size_t)P->j[k] >= w->n;
+    /* a free grain's flight starts at or before the snapshot's step */
+    for (size_t q = 0; q < w->n && !bad && w->ff.on; q++)
+        bad = w->ff.act[q] > 1 || (!w->ff.act[q] && (w->ff.sb[q] > v[0] || w->ff.sb[q] < 0 || w->ff.wake[q] <= v[0]));
     if (bad || w->step < 0) {
         vb_dem_destroy(w);
         vb_err_set(err, VB_ERR_INPUT, "DEM restore: the snapshot's grain indices are out of range or repeated");
@@ -654,6 +708,14 @@ uint64_t vb_dem_hash(const vb_dem *w) {
         h = vb_hash_bytes(h, &P->hz[k], sizeof(double));
     }
     h = vb_hash_bytes(h, &w->step, sizeof w->step);
+    if (w->ff.on) {
+        const dem_ff *F = &w->ff;
+        h = vb_hash_bytes(h, F->act, w->n);
+        h = vb_hash_bytes(h, F->sb, w->n * sizeof(long));
+        h = vb_hash_bytes(h, F->wake, w->n * sizeof(long));
+        h = vb_hash_bytes(h, F->pwake, w->n * sizeof(long));
+        h = vb_hash_bytes(h, F->mstep, w->n * sizeof(long));
+    }
     return h;
 }
 

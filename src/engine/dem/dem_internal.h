@@ -132,6 +132,33 @@ typedef struct dem_pool {
     dem_barrier bar;
 } dem_pool;
 
+/* Free-flight scheduler (dem_freeflight.c). A grain is active (stepped every step) or free: then
+ * its stored state (x, y, z at step sb, velocities at sb - 1/2) advances analytically and it is
+ * stepped again from step wake on. The arrays act, sb, wake, mstep are the scheduler's state
+ * (snapshots and the rollback checkpoint keep them); everything else here is derived from them
+ * and from the pair list (rebuilt when dirty). */
+typedef struct dem_ff {
+    int on;
+    unsigned char *act;       /* n: stepped every step */
+    long *sb;                 /* n: free grain: the step of its stored state */
+    long *wake;               /* n: free: first step it is stepped again; active: first step it may be freed */
+    long *pwake;              /* n: free: the plates' part of wake (its own flight's) */
+    long *mstep;              /* n: free: first step at which it has moved skin/2 from x0, y0 (LONG_MAX: never) */
+    int *al;                  /* active grains (na) */
+    size_t na;
+    int *cand;                /* scratch: grains to free, in index order */
+    long *hk;                 /* wake-up heap: keys (steps) and grains */
+    int *hg;
+    size_t hn, hcap;
+    int *adj_off, *adj;       /* n + 1, 2 npairs: the pairs of each grain (CSR) */
+    size_t adj_cap;
+    long *pstamp;             /* npairs: step at which a pair was last looked at */
+    size_t pcap;
+    long next_move;           /* lowest mstep of the free grains (or later: then checked) */
+    int dirty;                /* derived structures to rebuild before the next step */
+    long grain_steps, flights; /* counters since creation */
+} dem_ff;
+
 typedef struct dem_checkpoint {
     double *g;
     int *id;
@@ -139,6 +166,9 @@ typedef struct dem_checkpoint {
     dem_pairs pairs;
     long step;
     long ncoll, nimp_floor, nimp_ceil;
+    unsigned char *ff_act;    /* the scheduler's arrays (dem.skip) */
+    long *ff_sb, *ff_wake, *ff_pwake, *ff_mstep;
+    long ff_grain_steps, ff_flights;
     int valid;
 } dem_checkpoint;
 
@@ -196,6 +226,7 @@ struct vb_dem {
     _Alignas(64) dem_job job;
     _Alignas(64) dem_pool pool;
     _Alignas(64) dem_checkpoint ck;
+    dem_ff ff;
 };
 
 /* dem_init.c: initial positions and velocities (grains sorted by cell for locality). */
@@ -226,9 +257,23 @@ int dem_slots_reserve(vb_dem *w);
 void dem_forces_in_place(vb_dem *w);
 /* Stored half-step velocities to full-step ones (sign +1) or back (-1); -1 when out of memory. */
 int dem_shift_velocities(vb_dem *w, double sign);
+/* Runaway or non-finite half-step velocity or spin of grain i: its largest component, else 0. */
+double dem_runaway_speed(const vb_dem *w, size_t i);
+/* Thread tid's lists at the start of a chunk (its pair range and contacts, busy and kicked grains). */
+void dem_chunk_lists(vb_dem *w, int tid);
 /* The step loop of one chunk, run by thread tid of the team. */
 void dem_team_body(vb_dem *w, int tid);
 
+/* dem_freeflight.c (dem.skip) */
+int dem_ff_alloc(vb_dem *w);
+void dem_ff_free(vb_dem *w);
+/* One chunk of w->job.nsteps steps on the calling thread, filling w->job as dem_team_body. */
+void dem_ff_body(vb_dem *w);
+/* Grain i's position at the current step and half-step velocity (analytic for a free grain). */
+void dem_ff_state(const vb_dem *w, size_t i, double s[6]);
+/* Bring every free grain to the current step and make it active (before the state is changed
+ * from outside: set_grain, set_step). */
+void dem_ff_flush(vb_dem *w);
 /* dem_threads.c */
 void dem_barrier_init(dem_barrier *b, int n);
 void dem_barrier_wait(dem_barrier *b);

@@ -35,6 +35,7 @@ vb_dem_params vb_dem_params_default(void) {
     p.phase = 0;
     p.sort = 1;
     p.contact = VB_DEM_CONTACT_VIBRO;
+    p.skip = 0;
     return p;
 }
 
@@ -213,6 +214,7 @@ int dem_validate(const vb_dem_params *p, vb_err *err) {
     RANGE_CHECK(p->T_absorb >= 0, "T_absorb", p->T_absorb, ">= 0", "m (sigma f)^2");
     RANGE_CHECK(p->contact == VB_DEM_CONTACT_VIBRO || p->contact == VB_DEM_CONTACT_LAMMPS, "contact", p->contact,
                 "0 (vibro) or 1 (lammps)", "");
+    RANGE_CHECK(p->skip == 0 || p->skip == 1, "skip", p->skip, "0 (every grain stepped) or 1 (free flights skipped)", "");
     RANGE_CHECK(p->threads >= 0 && p->threads <= 1024, "threads", p->threads, "in [0, 1024] (0 = all cores)", "");
     if (p->A == 0 && p->v_tc == 0 && p->dt == 0)
         return vb_err_set(err, VB_ERR_INPUT,

@@ -90,6 +90,24 @@ static int checkpoint_save(vb_dem *w) {
     c->ncoll = w->ncoll;
     c->nimp_floor = w->nimp_floor;
     c->nimp_ceil = w->nimp_ceil;
+    if (w->ff.on) {
+        size_t n = w->n;
+        if (!c->ff_act) {
+            c->ff_act = malloc(n);
+            c->ff_sb = malloc(4 * n * sizeof(long));
+            if (!c->ff_act || !c->ff_sb) return -1;
+            c->ff_wake = c->ff_sb + n;
+            c->ff_pwake = c->ff_sb + 2 * n;
+            c->ff_mstep = c->ff_sb + 3 * n;
+        }
+        memcpy(c->ff_act, w->ff.act, n);
+        memcpy(c->ff_sb, w->ff.sb, n * sizeof(long));
+        memcpy(c->ff_wake, w->ff.wake, n * sizeof(long));
+        memcpy(c->ff_pwake, w->ff.pwake, n * sizeof(long));
+        memcpy(c->ff_mstep, w->ff.mstep, n * sizeof(long));
+        c->ff_grain_steps = w->ff.grain_steps;
+        c->ff_flights = w->ff.flights;
+    }
     c->valid = 1;
     return 0;
 }
@@ -107,6 +125,17 @@ static int checkpoint_restore(vb_dem *w) {
     w->ncoll = c->ncoll;
     w->nimp_floor = c->nimp_floor;
     w->nimp_ceil = c->nimp_ceil;
+    if (w->ff.on) {
+        size_t n = w->n;
+        memcpy(w->ff.act, c->ff_act, n);
+        memcpy(w->ff.sb, c->ff_sb, n * sizeof(long));
+        memcpy(w->ff.wake, c->ff_wake, n * sizeof(long));
+        memcpy(w->ff.pwake, c->ff_pwake, n * sizeof(long));
+        memcpy(w->ff.mstep, c->ff_mstep, n * sizeof(long));
+        w->ff.grain_steps = c->ff_grain_steps;
+        w->ff.flights = c->ff_flights;
+        w->ff.dirty = 1;
+    }
     return 0;
 }
 
@@ -191,7 +220,7 @@ int dem_shift_velocities(vb_dem *w, double sign) {
 
 /* Runaway or non-finite velocity or spin of grain i (half-step values): its largest component
  * (sigma f; spins as the surface speed R w) when beyond w->vlim, else 0. */
-static double runaway_speed(const vb_dem *w, size_t i) {
+double dem_runaway_speed(const vb_dem *w, size_t i) {
     const double c[6] = {w->vx[i], w->vy[i], w->vz[i], GRAIN_R * w->wx[i], GRAIN_R * w->wy[i], GRAIN_R * w->wz[i]};
     for (int k = 0; k < 6; k++)
         if (!(fabs(c[k]) < w->vlim)) return isnan(c[k]) ? NAN : fabs(c[k]);
@@ -207,7 +236,7 @@ static long find_escaped(const vb_dem *w, double zb, double zlim, int *kind, dou
             *val = w->z[i];
             return (long)i;
         }
-        double v = runaway_speed(w, i);
+        double v = dem_runaway_speed(w, i);
         if (v != 0) {
             *kind = BAD_VEL;
             *val = v;
@@ -438,7 +467,7 @@ static void pair_range(vb_dem *w, int tid) {
     ts->k1 = b[1];
 }
 
-static void chunk_lists(vb_dem *w, int tid) {
+void dem_chunk_lists(vb_dem *w, int tid) {
     int nt = w->nthreads;
     dem_slot *ts = &w->slots[tid];
     size_t n = w->n, g0 = n * (size_t)tid / (size_t)nt, g1 = n * (size_t)(tid + 1) / (size_t)nt;
@@ -473,7 +502,7 @@ void dem_team_body(vb_dem *w, int tid) {
     const double zlim = J->zlim;
     dem_slot *ts = &w->slots[tid];
     size_t g0 = n * (size_t)tid / (size_t)nt, g1 = n * (size_t)(tid + 1) / (size_t)nt;
-    chunk_lists(w, tid);
+    dem_chunk_lists(w, tid);
     team_barrier(bar);
     const long nsteps = J->nsteps, step0 = w->step;
     long s = 0;
@@ -508,7 +537,7 @@ void dem_team_body(vb_dem *w, int tid) {
             }
             team_barrier_serial(bar); /* thread 0 joined the pair list alone */
             if (J->rebuild_fail) break;
-            if (w->rb.sort) chunk_lists(w, tid); /* the grains were renumbered: the lists again */
+            if (w->rb.sort) dem_chunk_lists(w, tid); /* the grains were renumbered: the lists again */
             else pair_range(w, tid);
         }
         pair_phase(w, ts, g1);
@@ -533,10 +562,13 @@ static int run_chunk_team(vb_dem *w, long nsteps, vb_err *err) {
     J->nsteps = nsteps;
     J->zlim = 0.5 * w->h + 0.5; /* centre beyond a plate's surface plus a radius: escaped */
     J->fail_kind = BAD_NONE;
-    if (nt > 1) {
-        dem_pool_wake(w); /* publish the job and wake the workers */
+    if (w->ff.on) {
+        dem_ff_body(w); /* free-flight skipping: the calling thread alone (run_chunk) */
+    } else {
+        if (nt > 1) dem_pool_wake(w); /* publish the job and wake the workers */
+        dem_team_body(w, 0);
+        w->ff.grain_steps += (long)w->n * J->done;
     }
-    dem_team_body(w, 0);
     int fail = J->fail, fail_kind = J->fail_kind, rebuild_fail = J->rebuild_fail;
     long fail_step = J->fail_step, fail_idx = J->fail_idx, done = J->done;
     double fail_val = J->fail_val;
@@ -646,6 +678,7 @@ static int run_chunk(vb_dem *w, long nsteps, vb_err *err) {
 #ifdef _OPENMP
     if (nt_saved > 1 && omp_in_parallel()) w->nthreads = 1;
 #endif
+    if (w->ff.on) w->nthreads = 1;
     int st = run_chunk_team(w, nsteps, err);
     w->nthreads = nt_saved;
     return st;

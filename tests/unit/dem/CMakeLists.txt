@@ -4,3 +4,8 @@ vibro_add_cases(test_dem unit
   headon_grain_grain headon_grain_plate damping_relation rolling oblique_impact
   energy_conservation vibrating_plate_vs_rk8pd thread_determinism thread_determinism_sorted snapshot_resume sort_invariance initial_states
   validation failures guards no_rotation_without_friction default_time_step)
+vibro_test_exe(test_dem_skip test_dem_skip.c)
+target_link_libraries(test_dem_skip PRIVATE vb_dem)
+vibro_add_cases(test_dem_skip unit
+  same_contacts_n2 same_contacts_n20 same_contacts_n1000 skip_snapshot_resume skip_threads skip_saves_steps
+  skip_validation)

@@ -59,6 +59,9 @@ typedef struct vb_dem_params {
                         ///< VB_DEM_CONTACT_LAMMPS (what LAMMPS 29Sep2021 pair granular hertz/material +
                         ///< tsuji + mindlin, fix wall/gran granular and fix nve/sphere compute for this
                         ///< cell, term by term; docs/dem_lammps.md); default VB_DEM_CONTACT_VIBRO
+    int skip;           ///< free-flight skipping: a grain touching nothing advances in one jump to the
+                        ///< first step at which a contact could begin (dem_freeflight.c); the same
+                        ///< trajectory up to round-off; runs on the calling thread alone; default 0
 } vb_dem_params;
 
 /// Contact laws of vb_dem_params.contact.
@@ -162,6 +165,9 @@ typedef struct vb_dem_counts {
     long impacts_ceil;   ///< grain-ceiling contacts begun since creation
     long rebuilds;       ///< neighbour list rebuilds since creation
     size_t pairs;        ///< pairs in the neighbour list
+    long grain_steps;    ///< grain-steps actually integrated since creation (N per step without
+                         ///< skipping; with dem.skip only those of grains in or near contact)
+    long flights;        ///< free flights begun since creation (dem.skip; 0 without)
 } vb_dem_counts;
 void vb_dem_get_counts(const vb_dem *w, vb_dem_counts *c);
 

@@ -62,6 +62,7 @@ typedef struct vb_scene_dem {
     long seed;          ///< seed (-1: use run.seed)
     int phase;          ///< compute vertical phases (needed for s and phase colouring)
     int sort;           ///< re-sort grains into cell order at neighbour-list builds (speed only)
+    int skip;           ///< free-flight skipping (vb_dem_params.skip)
     char contact[16];   ///< contact law: "vibro" (default) or "lammps"
 } vb_scene_dem;
 

@@ -1,0 +1,685 @@
+/* DEM engine: free-flight skipping (dem.skip).
+ *
+ * In the vibrated monolayer a grain touches a plate or another grain during well under 1 % of its
+ * steps. Between contacts the leapfrog under constant gravity is a parabola on the step grid:
+ * k steps after a state (x, z at step s, v at s - 1/2, no contact force),
+ *   v_z = v_z0 - k g dt,   z = z0 + k dt v_z0 - g dt^2 k (k + 1) / 2,   x = x0 + k dt v_x0,
+ * which the stepped engine reaches by k additions (the same numbers up to round-off). So a grain
+ * with no contact, no plate contact and no pending damping prediction is "free": its stored state
+ * stays at the step sb where it left the active set and it is stepped again from the step wake
+ * on, the first step at which a contact could begin, found conservatively:
+ *   - a plate: the gap G(t) between the parabola and A sin(2 pi t) (+ h for the ceiling) has
+ *     |G''| <= C = g + 4 pi^2 A, so G(t + tau) >= G + G' tau - C tau^2 / 2; stepping tau to the
+ *     root of that lower bound never passes a root of G (FF_GAP_TOL of margin), and converges
+ *     like Newton's method at a transversal root;
+ *   - another free grain: gravity cancels, the relative motion on the grid is a straight line;
+ *     the first step within 1 + FF_GAP_TOL of contact is a quadratic root;
+ *   - an active grain: the pair is checked at every step (the free grain's position is evaluated
+ *     analytically); when it overlaps, the free grain is woken at that step, before the pair
+ *     force, exactly where the stepped engine would compute its first contact force;
+ *   - the neighbour list: the first step at which the grain has moved skin / 2 from its list
+ *     position (a lower bound, checked exactly on the step), so that the list is rebuilt on the
+ *     same steps as in the stepped engine.
+ * Contacts therefore start on the same step as in the stepped engine, with the same state up to
+ * round-off, and their histories are unchanged. Observables read a free grain's state at the
+ * current step analytically (dem_ff_state) without stepping it.
+ * Determinism: everything that decides when a grain is woken or freed is in the arrays act, sb,
+ * wake, pwake, mstep (kept by snapshots and the rollback checkpoint); grains are freed in index
+ * order and woken in (step, index) order, and the derived structures (active list, heap,
+ * adjacency) are rebuilt from them, so a resumed run takes the same decisions. The skipping path
+ * runs on the calling thread alone. */
+#include "dem_contact.h"
+
+#include <limits.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+/* Predicted gaps below this (sigma) count as contact: covers the round-off between the analytic
+ * flight and the stepped one (~1e-15 sigma per step, ~1e-11 over a period). */
+#define FF_GAP_TOL 1e-8
+/* Flights shorter than this (steps) are stepped: freeing costs a prediction. */
+#define FF_MIN_FLIGHT 4
+/* Steps between attempts to free a grain whose predicted flight was too short. */
+#define FF_RETRY 8
+/* Bracketing steps of a plate root before the bound reached is taken as the answer. */
+#define FF_MAX_ITER 200
+/* A flight is re-examined after at most this many periods (a waking that finds nothing). */
+#define FF_HORIZON 4.0
+
+/* ---------------------------------------------------------------- storage */
+
+int dem_ff_alloc(vb_dem *w) {
+    dem_ff *F = &w->ff;
+    size_t n = w->n;
+    F->on = 1;
+    F->act = malloc(n);
+    F->sb = malloc(n * sizeof(long));
+    F->wake = malloc(n * sizeof(long));
+    F->pwake = malloc(n * sizeof(long));
+    F->mstep = malloc(n * sizeof(long));
+    F->al = malloc(n * sizeof(int));
+    F->cand = malloc(n * sizeof(int));
+    F->adj_off = malloc((n + 1) * sizeof(int));
+    if (!F->act || !F->sb || !F->wake || !F->pwake || !F->mstep || !F->al || !F->cand || !F->adj_off) return -1;
+    memset(F->act, 1, n);
+    for (size_t i = 0; i < n; i++) {
+        F->sb[i] = 0;
+        F->wake[i] = 0; /* active grains: the first step they may be freed */
+        F->pwake[i] = 0;
+        F->mstep[i] = LONG_MAX;
+    }
+    F->dirty = 1;
+    return 0;
+}
+
+void dem_ff_free(vb_dem *w) {
+    dem_ff *F = &w->ff;
+    free(F->act);
+    free(F->sb);
+    free(F->wake);
+    free(F->pwake);
+    free(F->mstep);
+    free(F->al);
+    free(F->cand);
+    free(F->hk);
+    free(F->hg);
+    free(F->adj_off);
+    free(F->adj);
+    free(F->pstamp);
+    memset(F, 0, sizeof *F);
+}
+
+/* ---------------------------------------------------------------- the flight */
+
+/* Position of free grain i at step m (after that step's drift); the same formula gives an active
+ * grain's current position when sb = m. */
+static inline void ff_pos(const vb_dem *w, size_t i, long m, double *x, double *y, double *z) {
+    const double dt = w->dt, gdt = w->g * dt;
+    double k = (double)(m - w->ff.sb[i]);
+    *x = w->x[i] + k * (w->vx[i] * dt);
+    *y = w->y[i] + k * (w->vy[i] * dt);
+    *z = w->z[i] + (k * (w->vz[i] * dt) - (gdt * dt) * (0.5 * k * (k + 1.0)));
+}
+
+/* Bring free grain i's stored state to step m. */
+static void ff_materialize(vb_dem *w, size_t i, long m) {
+    double x, y, z;
+    ff_pos(w, i, m, &x, &y, &z);
+    w->vz[i] -= (double)(m - w->ff.sb[i]) * (w->g * w->dt);
+    w->x[i] = x;
+    w->y[i] = y;
+    w->z[i] = z;
+    w->ff.sb[i] = m;
+}
+
+void dem_ff_state(const vb_dem *w, size_t i, double s[6]) {
+    if (!w->ff.on || w->ff.act[i]) {
+        s[0] = w->x[i], s[1] = w->y[i], s[2] = w->z[i];
+        s[3] = w->vx[i], s[4] = w->vy[i], s[5] = w->vz[i];
+        return;
+    }
+    ff_pos(w, i, w->step, &s[0], &s[1], &s[2]);
+    s[3] = w->vx[i];
+    s[4] = w->vy[i];
+    s[5] = w->vz[i] - (double)(w->step - w->ff.sb[i]) * (w->g * w->dt);
+}
+
+/* First step from which grain i (state at step sb[i], flying freely from step m on) must be
+ * stepped for the plates: the grid step before the first time its predicted gap to a plate may
+ * fall below FF_GAP_TOL, or the horizon. At least m + 1. */
+static long ff_plate_wake(const vb_dem *w, size_t i, long m) {
+    const double dt = w->dt, gdt = w->g * dt, A = w->A, R = GRAIN_R, h = w->h;
+    const double spp = (double)w->spp;
+    const double C = w->g + TWO_PI * TWO_PI * A; /* bound on |G''|, sigma / period^2 */
+    const double z0 = w->z[i], vz0 = w->vz[i], sb = (double)w->ff.sb[i];
+    const double limit = (double)m + FF_HORIZON * spp;
+    double t = (double)m; /* in steps */
+    for (int it = 0; it < FF_MAX_ITER; it++) {
+        double u = t - sb;
+        double Z = z0 + (u * (vz0 * dt) - (gdt * dt) * (0.5 * u * (u + 1.0)));
+        double V = vz0 - gdt * (u + 0.5); /* dZ/dt, sigma per period */
+        double ph = TWO_PI * fmod(t, spp) / spp;
+        double P = A * sin(ph), PV = TWO_PI * A * cos(ph);
+        double G[2] = {Z - R - P, P + h - R - Z}, Gp[2] = {V - PV, PV - V};
+        double tau = INFINITY; /* periods */
+        for (int c = 0; c < 2; c++) {
+            double e = G[c] - FF_GAP_TOL;
+            if (!(e > 0)) return t - 1.0 > (double)m ? (long)ceil(t) - 1 : m + 1;
+            double r = C > 0 ? (Gp[c] + sqrt(Gp[c] * Gp[c] + 2.0 * C * e)) / C : (Gp[c] < 0 ? e / -Gp[c] : INFINITY);
+            if (r < tau) tau = r;
+        }
+        double ds = tau / dt;
+        if (!(ds >= 1.0)) break; /* the next grid step may be in contact */
+        t += ds;
+        if (t >= limit) {
+            t = limit;
+            break;
+        }
+    }
+    long wk = (long)ceil(t) - 1;
+    return wk > m ? wk : m + 1;
+}
+
+/* Pair k, both grains free (or at their base at step m): the step before the first grid step at
+ * which they may be within 1 + FF_GAP_TOL, LONG_MAX when they separate. At least m + 1. */
+static long ff_pair_wake(const vb_dem *w, size_t k, long m) {
+    const dem_pairs *P = &w->pairs;
+    size_t i = (size_t)P->i[k], j = (size_t)P->j[k];
+    double xi, yi, zi, xj, yj, zj, xi1, yi1, zi1, xj1, yj1, zj1;
+    ff_pos(w, i, m, &xi, &yi, &zi);
+    ff_pos(w, j, m, &xj, &yj, &zj);
+    ff_pos(w, i, m + 1, &xi1, &yi1, &zi1);
+    ff_pos(w, j, m + 1, &xj1, &yj1, &zj1);
+    double dx = xi - xj + P->sx[k], dy = yi - yj + P->sy[k], dz = zi - zj;
+    double vx = (xi1 - xj1 + P->sx[k]) - dx, vy = (yi1 - yj1 + P->sy[k]) - dy, vz = (zi1 - zj1) - dz; /* per step */
+    const double Rc = 1.0 + FF_GAP_TOL;
+    double a = vx * vx + vy * vy + vz * vz, b = dx * vx + dy * vy + dz * vz, c = dx * dx + dy * dy + dz * dz - Rc * Rc;
+    if (!(c > 0)) return m + 1;
+    if (!(b < 0) || !(a > 0)) return LONG_MAX;
+    double disc = b * b - a * c;
+    if (disc < 0) return LONG_MAX;
+    double u = c / (-b + sqrt(disc)); /* the smaller root, steps from m */
+    if (!(u < 1e15)) return LONG_MAX;
+    long wk = m + (long)ceil(u) - 1;
+    return wk > m ? wk : m + 1;
+}
+
+/* Grain i has moved skin / 2 from its list position at step s (the test of the stepped drift). */
+static int ff_moved(const vb_dem *w, size_t i, long s) {
+    double x, y, z;
+    ff_pos(w, i, s, &x, &y, &z);
+    double ddx = x - w->x0[i], ddy = y - w->y0[i];
+    return !(ddx * ddx + ddy * ddy <= 0.25 * w->p.skin * w->p.skin);
+}
+
+/* A lower bound of the first step after m at which free grain i has moved skin / 2. */
+static long ff_move_step(const vb_dem *w, size_t i, long m) {
+    double x, y, z;
+    ff_pos(w, i, m, &x, &y, &z);
+    double dx = x - w->x0[i], dy = y - w->y0[i];
+    double vx = w->vx[i] * w->dt, vy = w->vy[i] * w->dt;
+    double lim2 = 0.25 * w->p.skin * w->p.skin;
+    double a = vx * vx + vy * vy, b = dx * vx + dy * vy, c = dx * dx + dy * dy - lim2;
+    if (!(a > 0)) return LONG_MAX;
+    if (!(c < 0)) return m + 1;
+    double u = (-b + sqrt(b * b - a * c)) / a; /* the exit from the disc */
+    if (!(u < 1e15)) return LONG_MAX;
+    long s = m + (long)floor(u) - 2;
+    return s > m ? s : m + 1;
+}
+
+/* ---------------------------------------------------------------- wake-up heap */
+
+static inline int heap_less(const dem_ff *F, size_t a, size_t b) {
+    return F->hk[a] < F->hk[b] || (F->hk[a] == F->hk[b] && F->hg[a] < F->hg[b]);
+}
+
+static inline void heap_swap(dem_ff *F, size_t a, size_t b) {
+    long k = F->hk[a];
+    int g = F->hg[a];
+    F->hk[a] = F->hk[b];
+    F->hg[a] = F->hg[b];
+    F->hk[b] = k;
+    F->hg[b] = g;
+}
+
+static int heap_push(dem_ff *F, long key, int g) {
+    if (F->hn == F->hcap) {
+        size_t cap = F->hcap < 256 ? 256 : 2 * F->hcap;
+        long *hk = realloc(F->hk, cap * sizeof *hk);
+        if (!hk) return -1;
+        F->hk = hk;
+        int *hg = realloc(F->hg, cap * sizeof *hg);
+        if (!hg) return -1;
+        F->hg = hg;
+        F->hcap = cap;
+    }
+    size_t q = F->hn++;
+    F->hk[q] = key;
+    F->hg[q] = g;
+    while (q > 0 && heap_less(F, q, (q - 1) / 2)) {
+        heap_swap(F, q, (q - 1) / 2);
+        q = (q - 1) / 2;
+    }
+    return 0;
+}
+
+static void heap_pop(dem_ff *F) {
+    F->hn--;
+    if (F->hn == 0) return;
+    F->hk[0] = F->hk[F->hn];
+    F->hg[0] = F->hg[F->hn];
+    size_t q = 0;
+    for (;;) {
+        size_t l = 2 * q + 1, r = l + 1, s = q;
+        if (l < F->hn && heap_less(F, l, s)) s = l;
+        if (r < F->hn && heap_less(F, r, s)) s = r;
+        if (s == q) break;
+        heap_swap(F, q, s);
+        q = s;
+    }
+}
+
+/* ---------------------------------------------------------------- derived structures */
+
+/* The pairs of each grain (CSR over the pair list) and the per-pair stamps. -1 when out of memory. */
+static int ff_adjacency(vb_dem *w) {
+    dem_ff *F = &w->ff;
+    const dem_pairs *P = &w->pairs;
+    size_t n = w->n, np = P->n;
+    if (F->adj_cap < 2 * np || !F->adj) {
+        size_t cap = 2 * P->cap + 1;
+        int *a = realloc(F->adj, cap * sizeof *a);
+        if (!a) return -1;
+        F->adj = a;
+        F->adj_cap = cap;
+    }
+    if (F->pcap < P->cap || !F->pstamp) {
+        size_t cap = P->cap + 1;
+        long *s = realloc(F->pstamp, cap * sizeof *s);
+        if (!s) return -1;
+        F->pstamp = s;
+        F->pcap = cap;
+    }
+    for (size_t k = 0; k < np; k++) F->pstamp[k] = -1;
+    memset(F->adj_off, 0, (n + 1) * sizeof(int));
+    for (size_t k = 0; k < np; k++) {
+        F->adj_off[P->i[k] + 1]++;
+        F->adj_off[P->j[k] + 1]++;
+    }
+    for (size_t i = 0; i < n; i++) F->adj_off[i + 1] += F->adj_off[i];
+    int *fill = F->cand; /* scratch */
+    memcpy(fill, F->adj_off, n * sizeof(int));
+    for (size_t k = 0; k < np; k++) {
+        F->adj[fill[P->i[k]]++] = (int)k;
+        F->adj[fill[P->j[k]]++] = (int)k;
+    }
+    return 0;
+}
+
+/* Wake times of the free grains from their plate times and the pairs of two free grains, the
+ * heap and the next list-rebuild check, after a rebuild or a restore (step m). */
+static int ff_schedule_free(vb_dem *w, long m) {
+    dem_ff *F = &w->ff;
+    const dem_pairs *P = &w->pairs;
+    F->hn = 0;
+    F->next_move = LONG_MAX;
+    for (size_t i = 0; i < w->n; i++) {
+        if (F->act[i]) continue;
+        F->wake[i] = F->pwake[i];
+        if (F->mstep[i] < F->next_move) F->next_move = F->mstep[i];
+    }
+    for (size_t k = 0; k < P->n; k++) {
+        int i = P->i[k], j = P->j[k];
+        if (F->act[i] || F->act[j]) continue;
+        long t = ff_pair_wake(w, k, m);
+        if (t < F->wake[i]) F->wake[i] = t;
+        if (t < F->wake[j]) F->wake[j] = t;
+    }
+    for (size_t i = 0; i < w->n; i++)
+        if (!F->act[i] && heap_push(F, F->wake[i], (int)i) != 0) return -1;
+    return 0;
+}
+
+/* Rebuild the active list, adjacency and heap from the arrays (after creation, restore, a
+ * rollback or a flush). */
+static int ff_derive(vb_dem *w) {
+    dem_ff *F = &w->ff;
+    F->na = 0;
+    for (size_t i = 0; i < w->n; i++)
+        if (F->act[i]) F->al[F->na++] = (int)i;
+    if (ff_adjacency(w) != 0) return -1;
+    /* the heap from the stored wake times (pair times are already in them) */
+    F->hn = 0;
+    F->next_move = LONG_MAX;
+    for (size_t i = 0; i < w->n; i++) {
+        if (F->act[i]) continue;
+        if (heap_push(F, F->wake[i], (int)i) != 0) return -1;
+        if (F->mstep[i] < F->next_move) F->next_move = F->mstep[i];
+    }
+    F->dirty = 0;
+    return 0;
+}
+
+void dem_ff_flush(vb_dem *w) {
+    dem_ff *F = &w->ff;
+    if (!F->on) return;
+    for (size_t i = 0; i < w->n; i++) {
+        if (!F->act[i]) ff_materialize(w, i, w->step);
+        F->act[i] = 1;
+        F->sb[i] = w->step;
+        F->wake[i] = w->step;
+        F->mstep[i] = LONG_MAX;
+    }
+    F->dirty = 1;
+}
+
+/* ---------------------------------------------------------------- freeing */
+
+static int cmp_int(const void *a, const void *b) {
+    int x = *(const int *)a, y = *(const int *)b;
+    return (x > y) - (x < y);
+}
+
+/* Active grain i after step m: free it when it has no contact, no plate contact, no pending
+ * velocity prediction and a predicted flight of at least FF_MIN_FLIGHT steps. 1 when freed, -1
+ * when out of memory. */
+static int ff_try_free(vb_dem *w, size_t i, long m) {
+    dem_ff *F = &w->ff;
+    const dem_pairs *P = &w->pairs;
+    if (w->wall[i] || w->pvx[i] != 0 || w->pvy[i] != 0 || w->pvz[i] != 0 || w->pwx[i] != 0 || w->pwy[i] != 0 ||
+        w->pwz[i] != 0)
+        return 0;
+    for (int q = F->adj_off[i]; q < F->adj_off[i + 1]; q++)
+        if (P->c[F->adj[q]]) return 0;
+    F->sb[i] = m; /* the current state is the flight's start */
+    long pw = ff_plate_wake(w, i, m), wk = pw;
+    if (wk - m < FF_MIN_FLIGHT) {
+        F->wake[i] = m + FF_RETRY;
+        return 0;
+    }
+    for (int q = F->adj_off[i]; q < F->adj_off[i + 1]; q++) {
+        size_t k = (size_t)F->adj[q];
+        size_t j = (size_t)(P->i[k] == (int)i ? P->j[k] : P->i[k]);
+        if (F->act[j]) continue;
+        long t = ff_pair_wake(w, k, m);
+        if (t < wk) wk = t;
+        if (wk - m < FF_MIN_FLIGHT) {
+            F->wake[i] = m + FF_RETRY;
+            return 0;
+        }
+    }
+    F->act[i] = 0;
+    F->pwake[i] = pw;
+    F->wake[i] = wk;
+    if (heap_push(F, wk, (int)i) != 0) return -1;
+    F->mstep[i] = ff_move_step(w, i, m);
+    if (F->mstep[i] < F->next_move) F->next_move = F->mstep[i];
+    /* free neighbours now have a free partner: their wake times may come earlier */
+    for (int q = F->adj_off[i]; q < F->adj_off[i + 1]; q++) {
+        size_t k = (size_t)F->adj[q];
+        size_t j = (size_t)(P->i[k] == (int)i ? P->j[k] : P->i[k]);
+        if (F->act[j]) continue;
+        long t = ff_pair_wake(w, k, m);
+        if (t < F->wake[j]) {
+            F->wake[j] = t;
+            if (heap_push(F, t, (int)j) != 0) return -1;
+        }
+    }
+    F->flights++;
+    return 1;
+}
+
+/* ---------------------------------------------------------------- the step loop */
+
+/* Add pair k's terms to grain g (side +1: i, -1: j), as the stepped grain phase does. */
+static inline void ff_pair_term(vb_dem *w, const dem_pairs *P, int k, size_t g, int side, dem_slot *ts) {
+    if (side > 0) {
+        w->awx[g] += P->fx[k];
+        w->awy[g] += P->fy[k];
+        w->awz[g] += P->fz[k];
+    } else {
+        w->awx[g] -= P->fx[k];
+        w->awy[g] -= P->fy[k];
+        w->awz[g] -= P->fz[k];
+    }
+    w->twx[g] += P->tx[k];
+    w->twy[g] += P->ty[k];
+    w->twz[g] += P->tz[k];
+    mark_busy(w, g, ts);
+}
+
+/* Contact kicks of the busy grains, keeping half of each as the damping's velocity prediction
+ * (the stepped grain phase's kick, on the same lists). Returns nonzero on a runaway spin. */
+static int ff_kick(vb_dem *w, dem_slot *ts) {
+    const double dt = w->dt;
+    const double hk = w->lmp ? 0.0 : 0.5;
+    const double wlim = w->vlim / GRAIN_R;
+    int rot = w->rot, spin_bad = 0;
+    for (size_t q = 0; q < ts->npl; q++) {
+        size_t i = (size_t)ts->pl[q];
+        w->pvx[i] = w->pvy[i] = w->pvz[i] = 0;
+        w->pwx[i] = w->pwy[i] = w->pwz[i] = 0;
+    }
+    for (size_t q = 0; q < ts->nbl; q++) {
+        size_t i = (size_t)ts->bl[q];
+        double kx = w->awx[i] * dt, ky = w->awy[i] * dt, kz = w->awz[i] * dt;
+        w->vx[i] += kx;
+        w->vy[i] += ky;
+        w->vz[i] += kz;
+        w->pvx[i] = hk * kx;
+        w->pvy[i] = hk * ky;
+        w->pvz[i] = hk * kz;
+        w->awx[i] = w->awy[i] = w->awz[i] = 0;
+        if (rot) {
+            double qx = w->twx[i] * dt, qy = w->twy[i] * dt, qz = w->twz[i] * dt;
+            w->wx[i] += qx;
+            w->wy[i] += qy;
+            w->wz[i] += qz;
+            w->pwx[i] = hk * qx;
+            w->pwy[i] = hk * qy;
+            w->pwz[i] = hk * qz;
+            w->twx[i] = w->twy[i] = w->twz[i] = 0;
+            spin_bad |= !(fabs(w->wx[i]) < wlim) | !(fabs(w->wy[i]) < wlim) | !(fabs(w->wz[i]) < wlim);
+        }
+        w->busy[i] = 0;
+    }
+    int *tmp = ts->pl;
+    ts->pl = ts->bl;
+    ts->npl = ts->nbl;
+    ts->bl = tmp;
+    ts->nbl = 0;
+    return spin_bad;
+}
+
+/* The neighbour-list build at step m: every free grain is brought to m first (the build wraps
+ * and may re-sort the positions), the scheduler's arrays follow the re-sort, and the free
+ * grains' pair times and rebuild checks are taken again for the new list. -1 when out of memory. */
+static int ff_rebuild(vb_dem *w, long m) {
+    dem_ff *F = &w->ff;
+    size_t n = w->n;
+    for (size_t i = 0; i < n; i++)
+        if (!F->act[i]) ff_materialize(w, i, m);
+    if (dem_rebuild_team(w, 0, 1, NULL) != 0 || dem_slots_reserve(w) != 0) return -1;
+    if (w->rb.sort) {
+        const int *perm = w->cell_list; /* new q holds old perm[q] */
+        long *sd = (long *)w->sort_d;
+        long *arr[] = {F->wake, F->pwake};
+        for (size_t a = 0; a < sizeof arr / sizeof arr[0]; a++) {
+            for (size_t q = 0; q < n; q++) sd[q] = arr[a][perm[q]];
+            memcpy(arr[a], sd, n * sizeof(long));
+        }
+        unsigned char *bs = (unsigned char *)sd;
+        for (size_t q = 0; q < n; q++) bs[q] = F->act[perm[q]];
+        memcpy(F->act, bs, n);
+        dem_chunk_lists(w, 0); /* the grains were renumbered */
+    }
+    for (size_t i = 0; i < n; i++) {
+        F->sb[i] = m;
+        if (F->act[i]) F->wake[i] = m; /* active grains may be freed at once */
+        else F->mstep[i] = ff_move_step(w, i, m);
+    }
+    F->na = 0;
+    for (size_t i = 0; i < n; i++)
+        if (F->act[i]) F->al[F->na++] = (int)i;
+    if (ff_adjacency(w) != 0 || ff_schedule_free(w, m) != 0) return -1;
+    return 0;
+}
+
+/* A free grain's rebuild check is due at step m: has one really moved skin / 2? Resets the
+ * checks of those that have not to the next step's. */
+static int ff_moved_due(vb_dem *w, long m) {
+    dem_ff *F = &w->ff;
+    int moved = 0;
+    F->next_move = LONG_MAX;
+    for (size_t i = 0; i < w->n; i++) {
+        if (F->act[i]) continue;
+        if (F->mstep[i] <= m) {
+            if (ff_moved(w, i, m)) moved = 1;
+            else F->mstep[i] = m + 1;
+        }
+        if (F->mstep[i] < F->next_move) F->next_move = F->mstep[i];
+    }
+    return moved;
+}
+
+void dem_ff_body(vb_dem *w) {
+    dem_job *J = &w->job;
+    dem_ff *F = &w->ff;
+    dem_pairs *P = &w->pairs;
+    dem_slot *ts = &w->slots[0];
+    const double dt = w->dt, zlim = J->zlim;
+    const long nsteps = J->nsteps, step0 = w->step;
+    long s = 0;
+    if (F->dirty && ff_derive(w) != 0) {
+        J->fail = 1;
+        J->rebuild_fail = 1;
+        J->done = 0;
+        return;
+    }
+    dem_chunk_lists(w, 0);
+    /* the contacts of the last pair phase, in pair order */
+    for (; s < nsteps; s++) {
+        const long m = step0 + s + 1;
+        double zb, vw;
+        plate_at(w, m, &zb, &vw);
+        /* wake the grains whose flight ends here: their state at m - 1, then a normal step */
+        while (F->hn > 0 && F->hk[0] <= m) {
+            long key = F->hk[0];
+            int g = F->hg[0];
+            heap_pop(F);
+            if (F->act[g] || F->wake[g] != key) continue; /* stale */
+            ff_materialize(w, (size_t)g, m - 1);
+            F->act[g] = 1;
+            F->wake[g] = m + FF_RETRY;
+            F->al[F->na++] = g;
+        }
+        /* pair terms of the last step's contacts (pair order), kicks */
+        for (size_t q = 0; q < ts->nact; q++) {
+            int k = ts->act[q];
+            ff_pair_term(w, P, k, (size_t)P->i[k], 1, ts);
+            ff_pair_term(w, P, k, (size_t)P->j[k], -1, ts);
+        }
+        int esc = ff_kick(w, ts);
+        if (ts->spin_all) {
+            const double wlim = w->vlim / GRAIN_R;
+            for (size_t q = 0; q < F->na; q++) {
+                size_t i = (size_t)F->al[q];
+                esc |= !(fabs(w->wx[i]) < wlim) | !(fabs(w->wy[i]) < wlim) | !(fabs(w->wz[i]) < wlim);
+            }
+            ts->spin_all = 0;
+        }
+        /* gravity kick, drift and plate forces of the active grains */
+        int moved = 0;
+        {
+            const double gdt = w->g * dt, lim2 = 0.25 * w->p.skin * w->p.skin, zmid = zb + 0.5 * w->h;
+            const double zlo = zb + GRAIN_R, zhi = zb + w->h - GRAIN_R, vlim = w->vlim;
+            for (size_t q = 0; q < F->na; q++) {
+                size_t i = (size_t)F->al[q];
+                double v = w->vz[i] - gdt;
+                w->vz[i] = v;
+                double xn = w->x[i] + w->vx[i] * dt, yn = w->y[i] + w->vy[i] * dt, zn = w->z[i] + v * dt;
+                w->x[i] = xn;
+                w->y[i] = yn;
+                w->z[i] = zn;
+                double ddx = xn - w->x0[i], ddy = yn - w->y0[i];
+                moved |= !(ddx * ddx + ddy * ddy <= lim2);
+                esc |= !(fabs(zn - zmid) < zlim) | !(fabs(w->vx[i]) < vlim) | !(fabs(w->vy[i]) < vlim) |
+                       !(fabs(v) < vlim);
+                if ((zn < zlo) | (zn > zhi) | (w->wall[i] != 0)) plate_grain(w, i, zb, vw, ts);
+            }
+            F->grain_steps += (long)F->na;
+        }
+        if (esc || ts->bad != LONG_MAX) {
+            if (esc) {
+                /* the lowest index among the active grains (free ones fly between the plates) */
+                long bad = LONG_MAX;
+                int kind = BAD_NONE;
+                double val = 0;
+                for (size_t q = 0; q < F->na; q++) {
+                    size_t i = (size_t)F->al[q];
+                    int kd = BAD_NONE;
+                    double vv = 0;
+                    if (!isfinite(w->x[i]) || !isfinite(w->y[i]) || !(fabs(w->z[i] - zb - 0.5 * w->h) < zlim)) {
+                        kd = BAD_NAN;
+                        vv = w->z[i];
+                    } else if ((vv = dem_runaway_speed(w, i)) != 0) {
+                        kd = BAD_VEL;
+                    }
+                    if (kd != BAD_NONE && (long)i < bad) {
+                        bad = (long)i;
+                        kind = kd;
+                        val = vv;
+                    }
+                }
+                if (kind != BAD_NONE) {
+                    J->fail = 1;
+                    J->fail_kind = kind;
+                    J->fail_idx = bad;
+                    J->fail_step = m;
+                    J->fail_val = val;
+                }
+            }
+            break; /* plate overlaps are resolved after the chunk */
+        }
+        if (!moved && m >= F->next_move) moved = ff_moved_due(w, m);
+        if (moved && ff_rebuild(w, m) != 0) {
+            J->fail = 1;
+            J->rebuild_fail = 1;
+            break;
+        }
+        /* pair phase: the pairs of the active grains; a free partner's position is evaluated
+         * analytically and the partner woken when the pair overlaps */
+        ts->nact = ts->nxact = 0;
+        for (size_t q = 0; q < F->na; q++) {
+            size_t a = (size_t)F->al[q];
+            for (int e = F->adj_off[a]; e < F->adj_off[a + 1]; e++) {
+                size_t k = (size_t)F->adj[e];
+                if (F->pstamp[k] == m) continue;
+                F->pstamp[k] = m;
+                size_t i = (size_t)P->i[k], j = (size_t)P->j[k];
+                size_t o = i == a ? j : i;
+                double xo, yo, zo;
+                if (F->act[o]) {
+                    xo = w->x[o], yo = w->y[o], zo = w->z[o];
+                } else {
+                    ff_pos(w, o, m, &xo, &yo, &zo);
+                }
+                double xi = i == a ? w->x[a] : xo, yi = i == a ? w->y[a] : yo, zi = i == a ? w->z[a] : zo;
+                double xj = i == a ? xo : w->x[a], yj = i == a ? yo : w->y[a], zj = i == a ? zo : w->z[a];
+                double dx = xi - xj + P->sx[k], dy = yi - yj + P->sy[k], dz = zi - zj;
+                int ov = dx * dx + dy * dy + dz * dz < 1.0;
+                if (!ov && !P->c[k]) continue;
+                if (!F->act[o]) {
+                    ff_materialize(w, o, m);
+                    F->act[o] = 1;
+                    F->wake[o] = m + FF_RETRY;
+                    F->al[F->na++] = (int)o;
+                }
+                if (pair_force(w, k, ts)) ts->act[ts->nact++] = (int)k;
+            }
+        }
+        if (ts->nact > 1) qsort(ts->act, ts->nact, sizeof *ts->act, cmp_int);
+        if (ts->bad != LONG_MAX) break;
+        /* free the grains that fly freely from here, in index order */
+        size_t nc = 0, na = 0;
+        for (size_t q = 0; q < F->na; q++) {
+            int i = F->al[q];
+            if (F->wake[i] <= m && !w->wall[i]) F->cand[nc++] = i;
+        }
+        if (nc > 1) qsort(F->cand, nc, sizeof *F->cand, cmp_int);
+        int oom = 0;
+        for (size_t q = 0; q < nc; q++)
+            if (ff_try_free(w, (size_t)F->cand[q], m) < 0) oom = 1;
+        for (size_t q = 0; q < F->na; q++)
+            if (F->act[F->al[q]]) F->al[na++] = F->al[q];
+        F->na = na;
+        if (oom) {
+            J->fail = 1;
+            J->rebuild_fail = 1;
+            break;
+        }
+    }
+    J->done = s;
+}

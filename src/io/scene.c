@@ -120,8 +120,8 @@ static const field fields[] = {
      "one strip of the box per thread; the trajectory changes only by round-off in the order of force sums)"},
     {"dem.skip", T_BOOL, OFF(dem.skip), 0, 0, 0, 0, 0, 0, SEC_DEM, "-", NULL,
      "free-flight skipping: grains touching nothing advance in one jump to the first step a contact could "
-     "begin (the same contacts on the same steps; the trajectory differs from the stepped one by round-off, "
-     "which the dynamics amplifies; one thread; off by default, docs/accuracy.md)"},
+     "begin; the same numbers as the stepped engine, bit for bit; one thread (run.threads applies with "
+     "dem.skip = false)"},
     {"dem.contact", T_ENUM, OFF(dem.contact), SZ(dem.contact), 0, 0, 0, 0, 0, SEC_DEM, "-", "vibro|lammps",
      "contact law and integration: vibro's own (second order in dt) or what LAMMPS 29Sep2021 computes for "
      "this cell (pair granular + fix wall/gran + fix nve/sphere, term by term; docs/dem_lammps.md)"},
@@ -237,7 +237,7 @@ void vb_scene_defaults(vb_scene *sc, vb_engine_kind engine) {
     sc->dem.seed = -1; /* run.seed */
     sc->dem.phase = 1; /* scenes measure synchronization unless told not to */
     sc->dem.sort = dp.sort;
-    sc->dem.skip = dp.skip;
+    sc->dem.skip = 1; /* free-flight skipping: the stepped engine's numbers, 6-14x faster at N = 1000 */
     strcpy(sc->dem.contact, "vibro");
 
     vb_theory_params tp = vb_theory_params_default();

@@ -86,8 +86,9 @@ case "$case_name" in
     else
       echo "skipped: the 1e8-grain memory refusal (this machine has $mem_kb kB)"
     fi
-    # more threads than cores: said, and the run uses the cores
-    printf 'engine = "dem";\n%s\nrun = { threads = 1024; };\ndem = { N = 200; };\noutput = { hdf5 = "none"; };\n' "$R" > thr.cfg
+    # more threads than cores: said, and the run uses the cores (the stepped engine: dem.skip
+    # runs on one thread)
+    printf 'engine = "dem";\n%s\nrun = { threads = 1024; };\ndem = { N = 200; skip = false; };\noutput = { hdf5 = "none"; };\n' "$R" > thr.cfg
     sed -i 's/^run = { threads = 1024; };$//; s/^run = { duration = 0.1; sample_dt = 0.1; };$/run = { duration = 0.1; sample_dt = 0.1; threads = 1024; };/' thr.cfg
     expect_status 0 timeout 120 "$vibro" run thr.cfg --quiet --json
     expect_err "run.threads = 1024: more than the $(nproc) cores of this machine; the run uses $(nproc)"

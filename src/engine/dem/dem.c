@@ -21,7 +21,7 @@ static void bind_fields(vb_dem *w) {
     double **f[G_NFIELDS] = {&w->x, &w->y, &w->z, &w->vx, &w->vy, &w->vz, &w->wx, &w->wy, &w->wz,
                              &w->awx, &w->awy, &w->awz, &w->twx, &w->twy, &w->twz, &w->x0, &w->y0,
                              &w->sfx, &w->sfy, &w->scx, &w->scy, &w->pvx, &w->pvy, &w->pvz,
-                             &w->pwx, &w->pwy, &w->pwz};
+                             &w->pwx, &w->pwy, &w->pwz, &w->xb, &w->yb, &w->zb, &w->vzb, &w->sb};
     for (int k = 0; k < G_NFIELDS; k++) *f[k] = b + (size_t)k * n;
 }
 
@@ -135,6 +135,7 @@ vb_dem *vb_dem_create(const vb_dem_params *p, vb_err *err) {
 #else
     w->nthreads = 1;
 #endif
+    if (p->skip) w->nthreads = 1; /* free-flight skipping steps on the calling thread alone */
 
     /* Damping calibrated at the engine's dimensionless step dtau = dt / t0 (dem_contact.c). */
     double e_meas_gg = 1, e_meas_gw = 1, c_gg = 0, c_gw = 0;
@@ -275,7 +276,7 @@ void vb_dem_destroy(vb_dem *w) {
     free(w->ck.id);
     dem_pairs_free(&w->ck.pairs);
     free(w->ck.ff_act);
-    free(w->ck.ff_sb);
+    free(w->ck.ff_wake);
     dem_ff_free(w);
     free(w);
 }
@@ -592,7 +593,6 @@ int vb_dem_snapshot(const vb_dem *w, vb_bytes *b, vb_err *err) {
         const dem_ff *F = &w->ff;
         long cnt[2] = {F->grain_steps, F->flights};
         vb_bytes_put(b, F->act, w->n);
-        vb_bytes_put(b, F->sb, w->n * sizeof(long));
         vb_bytes_put(b, F->wake, w->n * sizeof(long));
         vb_bytes_put(b, F->pwake, w->n * sizeof(long));
         vb_bytes_put(b, F->mstep, w->n * sizeof(long));
@@ -646,7 +646,7 @@ vb_dem *vb_dem_restore(vb_bytes *b, int threads, vb_err *err) {
     if (!bad && w->ff.on) {
         dem_ff *F = &w->ff;
         long cnt[2];
-        bad = vb_bytes_get(b, F->act, w->n) || vb_bytes_get(b, F->sb, w->n * sizeof(long)) ||
+        bad = vb_bytes_get(b, F->act, w->n) ||
               vb_bytes_get(b, F->wake, w->n * sizeof(long)) || vb_bytes_get(b, F->pwake, w->n * sizeof(long)) ||
               vb_bytes_get(b, F->mstep, w->n * sizeof(long)) || vb_bytes_get(b, cnt, sizeof cnt);
         if (!bad) {
@@ -678,7 +678,7 @@ vb_dem *vb_dem_restore(vb_bytes *b, int threads, vb_err *err) {
         bad = P->i[k] < 0 || (size_t)P->i[k] >= w->n || P->j[k] < 0 || (size_t)P->j[k] >= w->n;
     /* a free grain's flight starts at or before the snapshot's step */
     for (size_t q = 0; q < w->n && !bad && w->ff.on; q++)
-        bad = w->ff.act[q] > 1 || (!w->ff.act[q] && (w->ff.sb[q] > v[0] || w->ff.sb[q] < 0 || w->ff.wake[q] <= v[0]));
+        bad = w->ff.act[q] > 1 || (!w->ff.act[q] && (!(w->sb[q] <= (double)v[0]) || w->ff.wake[q] <= v[0]));
     if (bad || w->step < 0) {
         vb_dem_destroy(w);
         vb_err_set(err, VB_ERR_INPUT, "DEM restore: the snapshot's grain indices are out of range or repeated");
@@ -711,7 +711,6 @@ uint64_t vb_dem_hash(const vb_dem *w) {
     if (w->ff.on) {
         const dem_ff *F = &w->ff;
         h = vb_hash_bytes(h, F->act, w->n);
-        h = vb_hash_bytes(h, F->sb, w->n * sizeof(long));
         h = vb_hash_bytes(h, F->wake, w->n * sizeof(long));
         h = vb_hash_bytes(h, F->pwake, w->n * sizeof(long));
         h = vb_hash_bytes(h, F->mstep, w->n * sizeof(long));

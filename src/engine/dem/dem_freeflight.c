@@ -54,17 +54,15 @@ int dem_ff_alloc(vb_dem *w) {
     size_t n = w->n;
     F->on = 1;
     F->act = malloc(n);
-    F->sb = malloc(n * sizeof(long));
     F->wake = malloc(n * sizeof(long));
     F->pwake = malloc(n * sizeof(long));
     F->mstep = malloc(n * sizeof(long));
     F->al = malloc(n * sizeof(int));
     F->cand = malloc(n * sizeof(int));
     F->adj_off = malloc((n + 1) * sizeof(int));
-    if (!F->act || !F->sb || !F->wake || !F->pwake || !F->mstep || !F->al || !F->cand || !F->adj_off) return -1;
+    if (!F->act || !F->wake || !F->pwake || !F->mstep || !F->al || !F->cand || !F->adj_off) return -1;
     memset(F->act, 1, n);
     for (size_t i = 0; i < n; i++) {
-        F->sb[i] = 0;
         F->wake[i] = 0; /* active grains: the first step they may be freed */
         F->pwake[i] = 0;
         F->mstep[i] = LONG_MAX;
@@ -76,7 +74,6 @@ int dem_ff_alloc(vb_dem *w) {
 void dem_ff_free(vb_dem *w) {
     dem_ff *F = &w->ff;
     free(F->act);
-    free(F->sb);
     free(F->wake);
     free(F->pwake);
     free(F->mstep);
@@ -92,25 +89,21 @@ void dem_ff_free(vb_dem *w) {
 
 /* ---------------------------------------------------------------- the flight */
 
-/* Position of free grain i at step m (after that step's drift); the same formula gives an active
- * grain's current position when sb = m. */
-static inline void ff_pos(const vb_dem *w, size_t i, long m, double *x, double *y, double *z) {
+/* Position of grain i at step m (after that step's drift) on its flight from the last kick, the
+ * stepped engine's numbers (dem_flight), and its half-step v_z. */
+static inline void ff_flight(const vb_dem *w, size_t i, long m, double *x, double *y, double *z, double *vz) {
     const double dt = w->dt, gdt = w->g * dt;
-    double k = (double)(m - w->ff.sb[i]);
-    *x = w->x[i] + k * (w->vx[i] * dt);
-    *y = w->y[i] + k * (w->vy[i] * dt);
-    *z = w->z[i] + (k * (w->vz[i] * dt) - (gdt * dt) * (0.5 * k * (k + 1.0)));
+    dem_flight(w->xb[i], w->yb[i], w->zb[i], w->vzb[i], w->vx[i], w->vy[i], (double)m - w->sb[i], dt, gdt, x, y, z, vz);
 }
 
-/* Bring free grain i's stored state to step m. */
+static inline void ff_pos(const vb_dem *w, size_t i, long m, double *x, double *y, double *z) {
+    double vz;
+    ff_flight(w, i, m, x, y, z, &vz);
+}
+
+/* Bring free grain i's current state to step m (its flight base stays). */
 static void ff_materialize(vb_dem *w, size_t i, long m) {
-    double x, y, z;
-    ff_pos(w, i, m, &x, &y, &z);
-    w->vz[i] -= (double)(m - w->ff.sb[i]) * (w->g * w->dt);
-    w->x[i] = x;
-    w->y[i] = y;
-    w->z[i] = z;
-    w->ff.sb[i] = m;
+    ff_flight(w, i, m, &w->x[i], &w->y[i], &w->z[i], &w->vz[i]);
 }
 
 void dem_ff_state(const vb_dem *w, size_t i, double s[6]) {
@@ -119,20 +112,19 @@ void dem_ff_state(const vb_dem *w, size_t i, double s[6]) {
         s[3] = w->vx[i], s[4] = w->vy[i], s[5] = w->vz[i];
         return;
     }
-    ff_pos(w, i, w->step, &s[0], &s[1], &s[2]);
+    ff_flight(w, i, w->step, &s[0], &s[1], &s[2], &s[5]);
     s[3] = w->vx[i];
     s[4] = w->vy[i];
-    s[5] = w->vz[i] - (double)(w->step - w->ff.sb[i]) * (w->g * w->dt);
 }
 
-/* First step from which grain i (state at step sb[i], flying freely from step m on) must be
+/* First step from which grain i (on its flight from the base at step sb, free from step m on) must be
  * stepped for the plates: the grid step before the first time its predicted gap to a plate may
  * fall below FF_GAP_TOL, or the horizon. At least m + 1. */
 static long ff_plate_wake(const vb_dem *w, size_t i, long m) {
     const double dt = w->dt, gdt = w->g * dt, A = w->A, R = GRAIN_R, h = w->h;
     const double spp = (double)w->spp;
     const double C = w->g + TWO_PI * TWO_PI * A; /* bound on |G''|, sigma / period^2 */
-    const double z0 = w->z[i], vz0 = w->vz[i], sb = (double)w->ff.sb[i];
+    const double z0 = w->zb[i], vz0 = w->vzb[i], sb = w->sb[i];
     const double limit = (double)m + FF_HORIZON * spp;
     double t = (double)m; /* in steps */
     for (int it = 0; it < FF_MAX_ITER; it++) {
@@ -348,7 +340,6 @@ void dem_ff_flush(vb_dem *w) {
     for (size_t i = 0; i < w->n; i++) {
         if (!F->act[i]) ff_materialize(w, i, w->step);
         F->act[i] = 1;
-        F->sb[i] = w->step;
         F->wake[i] = w->step;
         F->mstep[i] = LONG_MAX;
     }
@@ -373,7 +364,6 @@ static int ff_try_free(vb_dem *w, size_t i, long m) {
         return 0;
     for (int q = F->adj_off[i]; q < F->adj_off[i + 1]; q++)
         if (P->c[F->adj[q]]) return 0;
-    F->sb[i] = m; /* the current state is the flight's start */
     long pw = ff_plate_wake(w, i, m), wk = pw;
     if (wk - m < FF_MIN_FLIGHT) {
         F->wake[i] = m + FF_RETRY;
@@ -432,7 +422,7 @@ static inline void ff_pair_term(vb_dem *w, const dem_pairs *P, int k, size_t g, 
 
 /* Contact kicks of the busy grains, keeping half of each as the damping's velocity prediction
  * (the stepped grain phase's kick, on the same lists). Returns nonzero on a runaway spin. */
-static int ff_kick(vb_dem *w, dem_slot *ts) {
+static int ff_kick(vb_dem *w, dem_slot *ts, long m) {
     const double dt = w->dt;
     const double hk = w->lmp ? 0.0 : 0.5;
     const double wlim = w->vlim / GRAIN_R;
@@ -464,6 +454,7 @@ static int ff_kick(vb_dem *w, dem_slot *ts) {
             spin_bad |= !(fabs(w->wx[i]) < wlim) | !(fabs(w->wy[i]) < wlim) | !(fabs(w->wz[i]) < wlim);
         }
         w->busy[i] = 0;
+        dem_rebase(w, i, m - 1); /* a new flight from the kicked state */
     }
     int *tmp = ts->pl;
     ts->pl = ts->bl;
@@ -481,7 +472,7 @@ static int ff_rebuild(vb_dem *w, long m) {
     size_t n = w->n;
     for (size_t i = 0; i < n; i++)
         if (!F->act[i]) ff_materialize(w, i, m);
-    if (dem_rebuild_team(w, 0, 1, NULL) != 0 || dem_slots_reserve(w) != 0) return -1;
+    if (dem_rebuild_team(w, 0, 1, NULL, m) != 0 || dem_slots_reserve(w) != 0) return -1;
     if (w->rb.sort) {
         const int *perm = w->cell_list; /* new q holds old perm[q] */
         long *sd = (long *)w->sort_d;
@@ -496,7 +487,6 @@ static int ff_rebuild(vb_dem *w, long m) {
         dem_chunk_lists(w, 0); /* the grains were renumbered */
     }
     for (size_t i = 0; i < n; i++) {
-        F->sb[i] = m;
         if (F->act[i]) F->wake[i] = m; /* active grains may be freed at once */
         else F->mstep[i] = ff_move_step(w, i, m);
     }
@@ -561,7 +551,7 @@ void dem_ff_body(vb_dem *w) {
             ff_pair_term(w, P, k, (size_t)P->i[k], 1, ts);
             ff_pair_term(w, P, k, (size_t)P->j[k], -1, ts);
         }
-        int esc = ff_kick(w, ts);
+        int esc = ff_kick(w, ts, m);
         if (ts->spin_all) {
             const double wlim = w->vlim / GRAIN_R;
             for (size_t q = 0; q < F->na; q++) {
@@ -577,9 +567,10 @@ void dem_ff_body(vb_dem *w) {
             const double zlo = zb + GRAIN_R, zhi = zb + w->h - GRAIN_R, vlim = w->vlim;
             for (size_t q = 0; q < F->na; q++) {
                 size_t i = (size_t)F->al[q];
-                double v = w->vz[i] - gdt;
+                double xn, yn, zn, v;
+                dem_flight(w->xb[i], w->yb[i], w->zb[i], w->vzb[i], w->vx[i], w->vy[i], (double)m - w->sb[i], dt, gdt,
+                           &xn, &yn, &zn, &v);
                 w->vz[i] = v;
-                double xn = w->x[i] + w->vx[i] * dt, yn = w->y[i] + w->vy[i] * dt, zn = w->z[i] + v * dt;
                 w->x[i] = xn;
                 w->y[i] = yn;
                 w->z[i] = zn;

@@ -43,6 +43,7 @@ enum {
     G_X0, G_Y0,              /* x, y at the last neighbour-list build */
     G_SFX, G_SFY, G_SCX, G_SCY, /* tangential spring of the floor / ceiling contact */
     G_PVX, G_PVY, G_PVZ, G_PWX, G_PWY, G_PWZ, /* half contact kick of the last step */
+    G_XB, G_YB, G_ZB, G_VZB, G_SB, /* flight base: x, y, z at step sb, v_z at sb + 1/2 (see dem_flight) */
     G_NFIELDS
 };
 
@@ -133,14 +134,13 @@ typedef struct dem_pool {
 } dem_pool;
 
 /* Free-flight scheduler (dem_freeflight.c). A grain is active (stepped every step) or free: then
- * its stored state (x, y, z at step sb, velocities at sb - 1/2) advances analytically and it is
- * stepped again from step wake on. The arrays act, sb, wake, mstep are the scheduler's state
+ * its flight base (dem_flight) gives its state at any step and it is stepped again from step
+ * wake on. The arrays act, wake, pwake, mstep are the scheduler's state
  * (snapshots and the rollback checkpoint keep them); everything else here is derived from them
  * and from the pair list (rebuilt when dirty). */
 typedef struct dem_ff {
     int on;
     unsigned char *act;       /* n: stepped every step */
-    long *sb;                 /* n: free grain: the step of its stored state */
     long *wake;               /* n: free: first step it is stepped again; active: first step it may be freed */
     long *pwake;              /* n: free: the plates' part of wake (its own flight's) */
     long *mstep;              /* n: free: first step at which it has moved skin/2 from x0, y0 (LONG_MAX: never) */
@@ -167,7 +167,7 @@ typedef struct dem_checkpoint {
     long step;
     long ncoll, nimp_floor, nimp_ceil;
     unsigned char *ff_act;    /* the scheduler's arrays (dem.skip) */
-    long *ff_sb, *ff_wake, *ff_pwake, *ff_mstep;
+    long *ff_wake, *ff_pwake, *ff_mstep;
     long ff_grain_steps, ff_flights;
     int valid;
 } dem_checkpoint;
@@ -198,6 +198,7 @@ struct vb_dem {
     double *x, *y, *z, *vx, *vy, *vz, *wx, *wy, *wz;
     double *awx, *awy, *awz, *twx, *twy, *twz, *x0, *y0, *sfx, *sfy, *scx, *scy;
     double *pvx, *pvy, *pvz, *pwx, *pwy, *pwz;
+    double *xb, *yb, *zb, *vzb, *sb;
     double hgdt;              /* g dt / 2: gravity's share of the velocity prediction (0 while the
                                  stored velocities are full-step ones) */
     int onset;                /* first contact steps use vb_dem_onset_mean (0 for prepared states) */
@@ -245,7 +246,7 @@ int dem_validate(const vb_dem_params *p, vb_err *err);
 int dem_pairs_reserve(dem_pairs *P, size_t cap);
 void dem_pairs_free(dem_pairs *P);
 int dem_pairs_copy(dem_pairs *dst, const dem_pairs *src);
-int dem_rebuild_team(vb_dem *w, int tid, int nt, dem_barrier *bar);
+int dem_rebuild_team(vb_dem *w, int tid, int nt, dem_barrier *bar, long step);
 int dem_rebuild_alone(vb_dem *w);
 
 /* dem_step.c */
@@ -290,6 +291,30 @@ static inline void team_barrier(dem_barrier *b) {
 /* The same after a serial stage. */
 static inline void team_barrier_serial(dem_barrier *b) {
     if (b) dem_barrier_wait_serial(b);
+}
+
+/* The flight of a grain between contact kicks, in closed form. The leapfrog under gravity alone
+ * is a parabola on the step grid: from the base (x, y, z at step sb, after the last kick, with
+ * the velocities v of sb + 1/2), k = s - sb steps later
+ *   v_z = v_z,b - k g dt,  z = z_b + k dt v_z,b - g dt^2 k (k + 1) / 2,  x = x_b + k dt v_x.
+ * The step evaluates it for every grain (a kicked grain's base is reset at the kick, so k = 1
+ * there), and free-flight skipping evaluates the same expression at any step, so that the two
+ * give the same numbers, bit for bit (dem_freeflight.c). One expression, used by both. */
+static inline void dem_flight(double xb, double yb, double zb, double vzb, double vx, double vy, double k,
+                              double dt, double gdt, double *x, double *y, double *z, double *vz) {
+    *x = xb + k * (vx * dt);
+    *y = yb + k * (vy * dt);
+    *z = zb + (k * (vzb * dt) - (gdt * dt) * (0.5 * k * (k + 1.0)));
+    *vz = vzb - k * gdt;
+}
+
+/* Grain i's flight base := its current state at step s. */
+static inline void dem_rebase(vb_dem *w, size_t i, long s) {
+    w->xb[i] = w->x[i];
+    w->yb[i] = w->y[i];
+    w->zb[i] = w->z[i];
+    w->vzb[i] = w->vz[i];
+    w->sb[i] = (double)s;
 }
 
 /* Plate height and velocity at a step. */

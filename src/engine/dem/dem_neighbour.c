@@ -122,7 +122,7 @@ static inline void search_range(const vb_dem *w, dem_slot *ts, size_t i, double 
  * joins the ranges' pairs in grain order (the list is the same for any thread count) and
  * restores the contacts. Returns -1 when out of memory (on thread 0; the other threads see it
  * through J->rebuild_fail after the caller's barrier). */
-int dem_rebuild_team(vb_dem *w, int tid, int nt, dem_barrier *bar) {
+int dem_rebuild_team(vb_dem *w, int tid, int nt, dem_barrier *bar, long step) {
     const size_t n = w->n;
     const double L = w->L;
     dem_pairs *P = &w->pairs;
@@ -170,6 +170,7 @@ int dem_rebuild_team(vb_dem *w, int tid, int nt, dem_barrier *bar) {
             if (w->y[i] >= L) w->y[i] = 0;
             w->x0[i] = w->x[i];
             w->y0[i] = w->y[i];
+            dem_rebase(w, i, step); /* the flights start again from the wrapped positions */
         }
         int ncell = nc * nc;
         int *fill = w->cell_fill;
@@ -317,5 +318,5 @@ int dem_rebuild_team(vb_dem *w, int tid, int nt, dem_barrier *bar) {
 }
 
 /* The build outside the team (creation, set_grain). */
-int dem_rebuild_alone(vb_dem *w) { return dem_rebuild_team(w, 0, 1, NULL); }
+int dem_rebuild_alone(vb_dem *w) { return dem_rebuild_team(w, 0, 1, NULL, w->step); }
 

@@ -94,14 +94,12 @@ static int checkpoint_save(vb_dem *w) {
         size_t n = w->n;
         if (!c->ff_act) {
             c->ff_act = malloc(n);
-            c->ff_sb = malloc(4 * n * sizeof(long));
-            if (!c->ff_act || !c->ff_sb) return -1;
-            c->ff_wake = c->ff_sb + n;
-            c->ff_pwake = c->ff_sb + 2 * n;
-            c->ff_mstep = c->ff_sb + 3 * n;
+            c->ff_wake = malloc(3 * n * sizeof(long));
+            if (!c->ff_act || !c->ff_wake) return -1;
+            c->ff_pwake = c->ff_wake + n;
+            c->ff_mstep = c->ff_wake + 2 * n;
         }
         memcpy(c->ff_act, w->ff.act, n);
-        memcpy(c->ff_sb, w->ff.sb, n * sizeof(long));
         memcpy(c->ff_wake, w->ff.wake, n * sizeof(long));
         memcpy(c->ff_pwake, w->ff.pwake, n * sizeof(long));
         memcpy(c->ff_mstep, w->ff.mstep, n * sizeof(long));
@@ -128,7 +126,6 @@ static int checkpoint_restore(vb_dem *w) {
     if (w->ff.on) {
         size_t n = w->n;
         memcpy(w->ff.act, c->ff_act, n);
-        memcpy(w->ff.sb, c->ff_sb, n * sizeof(long));
         memcpy(w->ff.wake, c->ff_wake, n * sizeof(long));
         memcpy(w->ff.pwake, c->ff_pwake, n * sizeof(long));
         memcpy(w->ff.mstep, c->ff_mstep, n * sizeof(long));
@@ -215,6 +212,9 @@ int dem_shift_velocities(vb_dem *w, double sign) {
         }
     }
     free(a);
+    /* back at half steps: every flight starts from here */
+    if (sign < 0)
+        for (size_t i = 0; i < n; i++) dem_rebase(w, i, w->step);
     return 0;
 }
 
@@ -246,7 +246,8 @@ static long find_escaped(const vb_dem *w, double zb, double zlim, int *kind, dou
     return -1;
 }
 
-/* Gravity kick and drift of n grains (the arrays start at the first); near[i]: grain i touches a
+/* Gravity kick and drift of n grains to step `step` (the arrays start at the first), from their
+ * flight bases; near[i]: grain i touches a
  * plate (z below zlo or above zhi) or touched one at the last step (wall[i]); *moved: one moved beyond
  * sqrt(lim2) from its list position; *esc: one left the band |z - zmid| < zlim or has a velocity
  * component beyond vlim (or NaN, which fails every comparison: z alone would miss a horizontal
@@ -254,14 +255,17 @@ static long find_escaped(const vb_dem *w, double zb, double zlim, int *kind, dou
  * parameters let the compiler vectorise the loop (block-scope restrict pointers do not: eight
  * arrays need more run-time alias checks than it makes). */
 static void drift(double *restrict x, double *restrict y, double *restrict z, const double *restrict vx,
-                  const double *restrict vy, double *restrict vz, const double *restrict x0, const double *restrict y0,
-                  const unsigned char *restrict wall, unsigned char *restrict near, size_t n, double gdt, double dt,
-                  double lim2, double zmid, double zlim, double vlim, double zlo, double zhi, int *moved, int *esc) {
+                  const double *restrict vy, double *restrict vz, const double *restrict xb, const double *restrict yb,
+                  const double *restrict zb, const double *restrict vzb, const double *restrict sb,
+                  const double *restrict x0, const double *restrict y0, const unsigned char *restrict wall,
+                  unsigned char *restrict near, size_t n, double step, double gdt, double dt, double lim2, double zmid,
+                  double zlim, double vlim, double zlo, double zhi, int *moved, int *esc) {
     int mv = 0, es = 0;
     for (size_t i = 0; i < n; i++) {
-        double v = vz[i] - gdt;
+        /* the flight from the last kick (dem_flight): the same numbers as a skipped flight */
+        double xn, yn, zn, v;
+        dem_flight(xb[i], yb[i], zb[i], vzb[i], vx[i], vy[i], step - sb[i], dt, gdt, &xn, &yn, &zn, &v);
         vz[i] = v;
-        double xn = x[i] + vx[i] * dt, yn = y[i] + vy[i] * dt, zn = z[i] + v * dt;
         x[i] = xn;
         y[i] = yn;
         z[i] = zn;
@@ -303,7 +307,7 @@ static inline void pair_term(vb_dem *w, const dem_pairs *P, int k, size_t g, int
 /* One thread's share of the per-grain phase of a step: kicks with the contact accelerations
  * of the previous step (plates first, then pairs in pair order), gravity kick, drift, plate
  * forces at the new positions. Returns DEM_FLAG_* bits. */
-static int grain_phase(vb_dem *w, dem_slot *ts, size_t g0, size_t g1, double zb, double vw, double zlim) {
+static int grain_phase(vb_dem *w, dem_slot *ts, size_t g0, size_t g1, long stepn, double zb, double vw, double zlim) {
     const double dt = w->dt;
     const dem_pairs *P = &w->pairs;
     double *restrict awx = w->awx, *restrict awy = w->awy, *restrict awz = w->awz;
@@ -367,6 +371,12 @@ static int grain_phase(vb_dem *w, dem_slot *ts, size_t g0, size_t g1, double zb,
                 spin_bad |= !(fabs(wx[i]) < wlim) | !(fabs(wy[i]) < wlim) | !(fabs(wz[i]) < wlim);
             }
             w->busy[i] = 0;
+            /* a new flight from the kicked state (dem_rebase, through the restrict pointers) */
+            w->xb[i] = w->x[i];
+            w->yb[i] = w->y[i];
+            w->zb[i] = w->z[i];
+            w->vzb[i] = vz[i];
+            w->sb[i] = (double)(stepn - 1);
         }
         int *tmp = ts->pl;
         ts->pl = ts->bl;
@@ -379,8 +389,9 @@ static int grain_phase(vb_dem *w, dem_slot *ts, size_t g0, size_t g1, double zb,
     {
         const double gdt = w->g * dt, lim2 = 0.25 * w->p.skin * w->p.skin, zmid = zb + 0.5 * w->h;
         const double zlo = zb + GRAIN_R, zhi = zb + w->h - GRAIN_R;
-        drift(w->x + g0, w->y + g0, w->z + g0, w->vx + g0, w->vy + g0, w->vz + g0, w->x0 + g0, w->y0 + g0, w->wall + g0,
-              w->near + g0, g1 - g0, gdt, dt, lim2, zmid, zlim, w->vlim, zlo, zhi, &moved, &esc);
+        drift(w->x + g0, w->y + g0, w->z + g0, w->vx + g0, w->vy + g0, w->vz + g0, w->xb + g0, w->yb + g0, w->zb + g0,
+              w->vzb + g0, w->sb + g0, w->x0 + g0, w->y0 + g0, w->wall + g0, w->near + g0, g1 - g0, (double)stepn, gdt,
+              dt, lim2, zmid, zlim, w->vlim, zlo, zhi, &moved, &esc);
         if (w->rot && ts->spin_all) {
             spin_bad |= spin_runaway(w->wx + g0, w->wy + g0, w->wz + g0, g1 - g0, w->vlim / GRAIN_R);
             ts->spin_all = 0;
@@ -510,7 +521,7 @@ void dem_team_body(vb_dem *w, int tid) {
         long stepn = step0 + s + 1;
         double zb, vw;
         plate_at(w, stepn, &zb, &vw);
-        ts->flag = grain_phase(w, ts, g0, g1, zb, vw, zlim);
+        ts->flag = grain_phase(w, ts, g0, g1, stepn, zb, vw, zlim);
         team_barrier(bar);
         int any = 0;
         for (int t = 0; t < nt; t++) any |= w->slots[t].flag;
@@ -530,7 +541,7 @@ void dem_team_body(vb_dem *w, int tid) {
             break; /* plate overlaps are resolved after the chunk */
         }
         if (any & DEM_FLAG_MOVED) {
-            int rc = dem_rebuild_team(w, tid, nt, bar);
+            int rc = dem_rebuild_team(w, tid, nt, bar, stepn);
             if (tid == 0 && (rc != 0 || dem_slots_reserve(w) != 0)) {
                 J->fail = 1;
                 J->rebuild_fail = 1;

@@ -5,9 +5,9 @@
  * buffers; every thread then adds, to the grains of its range, the terms of their contacts in
  * pair order (plate terms first): the contacts of lower threads that reach into its range, then
  * its own. Each grain's sum is the same for any thread count, so results do not depend on
- * it. The neighbour-list build is shared by the threads too (dem_rebuild_team). The threads are the caller's plus a pool of
- * workers owned by the cell, synchronized by a barrier that polls for an adaptive time and
- * then sleeps (see dem_barrier_wait; OpenMP's spinning barriers and idle workers collapse on a
+ * it. The neighbour-list build is shared by the threads too (dem_rebuild_team). The threads are
+ * the caller's plus a pool of workers owned by the cell, synchronized by a barrier that polls
+ * for an adaptive time and then sleeps (see dem_barrier_wait; OpenMP's spinning barriers and idle workers collapse on a
  * machine with more runnable threads than cores, and a futex wake-up per step costs more than
  * a small cell's step). */
 #include "dem_internal.h"

@@ -1,7 +1,7 @@
 /* Unit tests of free-flight skipping (dem.skip, src/engine/dem/dem_freeflight.c) against the
- * stepped engine: the same contacts on the same steps, the same trajectory up to round-off and
- * its amplification by the dynamics, snapshots and resume bit for bit, observables that do not
- * step the free grains, the same state for 1 and 2 threads, and the steps it saves. */
+ * stepped engine: the same trajectory bit for bit (contacts on the same steps, flights by the
+ * same expression), snapshots and resume bit for bit, observables that do not step the free
+ * grains, the same state for 1 and 2 threads, and the steps it saves. */
 #include "check.h"
 #include "vibro/dem.h"
 
@@ -10,15 +10,6 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-
-/* Round-off of a free flight: the stepped engine adds the drift k times (each addition rounds by
- * up to half an ulp of a value below 2, DBL_EPSILON; velocity and position), the skipping one
- * evaluates the parabola once; so the bound after k steps is 2 DBL_EPSILON k relative (5e-12
- * over a quarter period of 11 252 steps; observed 1.05e-12 for N = 2). */
-static const double TOL_FREE_PER_STEP = 2.0 * DBL_EPSILON;
-/* Below this difference between the two runs (relative, positions and velocities) no contact can
- * have begun on another step: a one-step shift moves a grain by v dt ~ 2e-5 sigma. */
-static const double TOL_SAME_EVENTS = 1e-7;
 
 static vb_dem_params scene(long N, double phi, int contact) {
     vb_dem_params p = vb_dem_params_default();
@@ -31,9 +22,8 @@ static vb_dem_params scene(long N, double phi, int contact) {
     return p;
 }
 
-/* Largest difference between two runs' grains, relative to max(|value|, 1); b's x is shifted by
- * shift (periodic) from a's. */
-static double state_diff_shift(vb_dem *a, vb_dem *b, vb_dem_grain *ga, vb_dem_grain *gb, double shift) {
+/* Largest difference between two runs' grains (positions, velocities, spins). */
+static double state_diff(vb_dem *a, vb_dem *b, vb_dem_grain *ga, vb_dem_grain *gb) {
     size_t n = vb_dem_n(a);
     CHECK(vb_dem_get_grains(a, ga) == 0);
     CHECK(vb_dem_get_grains(b, gb) == 0);
@@ -41,117 +31,82 @@ static double state_diff_shift(vb_dem *a, vb_dem *b, vb_dem_grain *ga, vb_dem_gr
     for (size_t i = 0; i < n; i++) {
         const double *pa = &ga[i].x, *pb = &gb[i].x;
         for (int c = 0; c < 9; c++) {
-            double s = fabs(pa[c]) > 1 ? fabs(pa[c]) : 1;
-            double dd = pa[c] - pb[c];
-            if (c == 0) {
-                double L = vb_dem_box(a);
-                dd += shift;
-                dd -= L * round(dd / L);
-            }
-            double d = fabs(dd) / s;
+            double d = fabs(pa[c] - pb[c]);
             if (!(d <= e)) e = d; /* NaN propagates */
         }
     }
     return e;
 }
 
-static double state_diff(vb_dem *a, vb_dem *b, vb_dem_grain *ga, vb_dem_grain *gb) {
-    return state_diff_shift(a, b, ga, gb, 0.0);
-}
-
-/* One cell run three periods with and without skipping, compared every 1/64 period: while the
- * runs differ by less than TOL_SAME_EVENTS every contact has begun on the same step (collision,
- * plate-impact and rebuild counters equal); before the first contact they agree to TOL_FREE. The
- * remaining difference is round-off amplified by the dynamics (each impact on the vibrating plate
- * multiplies it by ~30, measured on N = 2; a first grain contact whose first overlap is tiny
- * amplifies it by 1e4 at once). For comparison, a stepped run of the same cell translated by
- * 1e-3 sigma in x (all its x sums round differently) departs from the untranslated one; printed
- * for the record beside the skipping run's difference. */
-static void compare_run(long N, double phi, int contact, double *t_same) {
+/* One cell run three periods with and without skipping, compared every 1/64 period (the
+ * skipping run is stopped there, as observables stop a run, and read through get_grains, which
+ * evaluates the free grains on their flights): every grain's position, velocity and spin, the
+ * collision, plate-impact and neighbour-list counters and the contacts are the same, bit for
+ * bit. Both engines evaluate a flight by one expression (dem_flight) and skipping starts every
+ * contact on the stepped engine's step, so nothing is left to round-off; any contact begun a
+ * step late would show as a difference of v dt ~ 2e-5 sigma at once, and the cell's chaos
+ * amplifies any difference by orders of magnitude per period (measured: a stepped run
+ * translated by 1e-3 sigma, which rounds every x sum differently, departs by 5e-3 at N = 20 and
+ * 0.8 at N = 1000 in three periods). */
+static void compare_run(long N, double phi, int contact) {
     vb_dem_params p = scene(N, phi, contact);
     vb_err err;
     vb_dem *a = vb_dem_create(&p, &err);
-    vb_dem *c = vb_dem_create(&p, &err);
     p.skip = 1;
     vb_dem *b = vb_dem_create(&p, &err);
-    CHECK(a && b && c);
-    if (!a || !b || !c) return;
-    const double shift = 1e-3; /* below dem.max_overlap: the grains not yet moved are not refused */
-    for (long i = 0; i < N; i++) {
-        /* the translated stepped run */
-        vb_dem_grain g0;
-        CHECK(vb_dem_get_grain(c, (size_t)i, &g0) == 0);
-        g0.x += shift;
-        CHECK(vb_dem_set_grain(c, (size_t)i, &g0, &err) == VB_OK);
-    }
+    CHECK(a && b);
+    if (!a || !b) return;
     vb_dem_grain *ga = malloc((size_t)N * sizeof *ga), *gb = malloc((size_t)N * sizeof *gb);
     long spp = vb_dem_steps_per_period(a);
-    int events = 0, same = 1;
-    double worst_free = 0, ab = 0, ac = 0;
-    long free_steps = 0;
-    *t_same = 0;
+    double worst = 0;
+    vb_dem_counts ca, cb;
     for (int s = 1; s <= 3 * 64; s++) {
         long k = spp * s / 64 - spp * (s - 1) / 64;
         CHECK(vb_dem_step(a, k, &err) == VB_OK);
         CHECK(vb_dem_step(b, k, &err) == VB_OK);
-        CHECK(vb_dem_step(c, k, &err) == VB_OK);
-        vb_dem_counts ca, cb;
+        if (s == 64) {
+            /* a grain changed from outside (vb_dem_set_grain) in both runs */
+            vb_dem_grain g;
+            CHECK(vb_dem_get_grain(a, 1, &g) == 0);
+            g.vx += 0.25;
+            CHECK(vb_dem_set_grain(a, 1, &g, &err) == VB_OK);
+            CHECK(vb_dem_set_grain(b, 1, &g, &err) == VB_OK);
+        }
         vb_dem_get_counts(a, &ca);
         vb_dem_get_counts(b, &cb);
-        ab = state_diff(a, b, ga, gb);
-        ac = state_diff_shift(a, c, ga, gb, shift);
-        events = ca.collisions_gg + ca.impacts_floor + ca.impacts_ceil > 0;
-        if (!events) {
-            if (ab > worst_free) worst_free = ab;
-            free_steps = vb_dem_steps(a);
-        }
-        if (same && ab < TOL_SAME_EVENTS) {
-            CHECK(ca.collisions_gg == cb.collisions_gg);
-            CHECK(ca.impacts_floor == cb.impacts_floor);
-            CHECK(ca.impacts_ceil == cb.impacts_ceil);
-            CHECK(ca.rebuilds == cb.rebuilds);
-            CHECK(ca.contacts_gg == cb.contacts_gg);
-            *t_same = vb_dem_time(a);
-        } else {
-            same = 0;
-        }
+        double d = state_diff(a, b, ga, gb);
+        if (!(d <= worst)) worst = d;
+        CHECK(ca.collisions_gg == cb.collisions_gg);
+        CHECK(ca.impacts_floor == cb.impacts_floor);
+        CHECK(ca.impacts_ceil == cb.impacts_ceil);
+        CHECK(ca.rebuilds == cb.rebuilds);
+        CHECK(ca.contacts_gg == cb.contacts_gg);
+        CHECK(ca.contacts_floor == cb.contacts_floor);
     }
-    CHECK(worst_free <= TOL_FREE_PER_STEP * (double)free_steps);
-    /* with grain impacts the stepped engine is itself not reproducible to round-off over three
-     * periods: the translated run has departed as far (N = 20: 5e-3, N = 1000: 0.8 measured) */
-    if (N >= 20) CHECK(ac > TOL_SAME_EVENTS);
-    vb_dem_counts cb;
-    vb_dem_get_counts(b, &cb);
-    printf("N = %ld phi = %g contact %d: free flights to step %ld agree to %.2g; events on the same steps up to t = %.3f periods; at t = 3: "
-           "skip - stepped %.2g, translated stepped - stepped %.2g; %.0f steps per grain per period "
-           "(stepped: %ld)\n",
-           N, phi, contact, free_steps, worst_free, *t_same, ab, ac, (double)cb.grain_steps / (double)N / 3.0, spp);
+    CHECK(worst == 0);
+    CHECK(vb_dem_temperature(a) == vb_dem_temperature(b));
+    CHECK(vb_dem_total_energy(a) == vb_dem_total_energy(b));
+    CHECK(ca.impacts_floor > 0); /* plate impacts */
+    if (N > 2) CHECK(ca.collisions_gg > N / 2); /* and grain impacts */
+    printf("N = %ld phi = %g contact %d: identical over 3 periods (%ld grain collisions, %ld + %ld plate "
+           "impacts); %.0f steps per grain per period of %ld, %.2f flights\n",
+           N, phi, contact, ca.collisions_gg, ca.impacts_floor, ca.impacts_ceil,
+           (double)cb.grain_steps / (double)N / 3.0, spp, (double)cb.flights / (double)N / 3.0);
     free(ga);
     free(gb);
     vb_dem_destroy(a);
     vb_dem_destroy(b);
-    vb_dem_destroy(c);
 }
 
-static void test_same_contacts_n2(void) {
-    double t;
-    compare_run(2, 0.05, VB_DEM_CONTACT_VIBRO, &t);
-    CHECK(t >= 1.0); /* free flights and several plate impacts */
-}
+/* N = 2: free flights and plate impacts only (the box is 5.6 sigma wide). */
+static void test_same_contacts_n2(void) { compare_run(2, 0.05, VB_DEM_CONTACT_VIBRO); }
 
 static void test_same_contacts_n20(void) {
-    double t;
-    compare_run(20, 0.3, VB_DEM_CONTACT_VIBRO, &t);
-    CHECK(t >= 0.25);
-    compare_run(20, 0.3, VB_DEM_CONTACT_LAMMPS, &t);
-    CHECK(t >= 0.25);
+    compare_run(20, 0.3, VB_DEM_CONTACT_VIBRO);
+    compare_run(20, 0.3, VB_DEM_CONTACT_LAMMPS);
 }
 
-static void test_same_contacts_n1000(void) {
-    double t;
-    compare_run(1000, 0.3, VB_DEM_CONTACT_VIBRO, &t);
-    CHECK(t >= 0.1); /* hundreds of grain and plate impacts */
-}
+static void test_same_contacts_n1000(void) { compare_run(1000, 0.3, VB_DEM_CONTACT_VIBRO); }
 
 /* Snapshot and resume with skipping: the cell restored (1 and 2 threads) runs on to the same
  * state, scheduler included, hash for hash; sampling T, frames and grains on the way (as the
@@ -229,9 +184,8 @@ static void test_skip_threads(void) {
 }
 
 /* What skipping saves: in a dilute cell (phi = 0.1) a grain is stepped a few tens of steps per
- * period of 45 008 (plate and grain contacts of 30-34 steps, one or two a period); T after one
- * period agrees with the stepped run's (the runs differ by amplified round-off only, far below
- * T's own fluctuations at N = 1000). */
+ * period of 45 008 (plate and grain contacts of 30-34 steps, one or two a period), with T equal
+ * to the stepped run's. */
 static void test_skip_saves_steps(void) {
     vb_dem_params p = scene(1000, 0.1, VB_DEM_CONTACT_VIBRO);
     vb_err err;
@@ -247,7 +201,7 @@ static void test_skip_saves_steps(void) {
     vb_dem_get_counts(b, &cb);
     CHECK(cb.grain_steps > 0);
     CHECK((double)cb.grain_steps < 0.01 * (double)spp * 1000.0);
-    CHECK_REL(vb_dem_temperature(b), vb_dem_temperature(a), 0.02);
+    CHECK(vb_dem_temperature(b) == vb_dem_temperature(a));
     vb_dem_destroy(a);
     vb_dem_destroy(b);
 }

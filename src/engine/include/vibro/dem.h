@@ -61,7 +61,8 @@ typedef struct vb_dem_params {
                         ///< cell, term by term; docs/dem_lammps.md); default VB_DEM_CONTACT_VIBRO
     int skip;           ///< free-flight skipping: a grain touching nothing advances in one jump to the
                         ///< first step at which a contact could begin (dem_freeflight.c); the same
-                        ///< trajectory up to round-off; runs on the calling thread alone; default 0
+                        ///< numbers as the stepped engine, bit for bit; one thread (threads is then
+                        ///< ignored); default 0 here, on in scenes (dem.skip)
 } vb_dem_params;
 
 /// Contact laws of vb_dem_params.contact.

@@ -3,7 +3,8 @@ vibro LAMMPS mode, LAMMPS), T over drive periods 51-100 and 101-200 (mean +- sta
 over the seeds, m (sigma f)^2), how many seeds became absorbing (T < 1e-6 to the end) and
 when (first period from which T stays below 1e-6), and the absorbing decay: the factor by
 which T falls per drive period, a least-squares fit of ln T over the samples with
-1e-8 < T < 1e-3 after T last exceeded 1e-3 (only where T falls below 1e-3 for good).
+1e-8 < T < 1e-3 after T last exceeded 1e-3 (only where T falls below 1e-3 for good). Then,
+per point, the LAMMPS mode's distance from LAMMPS in combined standard errors of the seeds.
 
     /usr/bin/python3 tools/lammps_validate.py WORK POINTS SEEDS SIGMA F [SUFFIX]"""
 import math
@@ -66,8 +67,16 @@ def ms(v):
     return "%.4g +- %.2g" % (v.mean(), v.std(ddof=1) / math.sqrt(len(v)))
 
 
+def mean_se(v):
+    v = np.array([x for x in v if not math.isnan(x)])
+    if len(v) < 2:
+        return (v[0] if len(v) else float("nan")), float("nan"), len(v)
+    return v.mean(), v.std(ddof=1) / math.sqrt(len(v)), len(v)
+
+
 print("| h | A | phi | code | seeds | T (51-100) | T (101-200) | absorbing | t_abs (periods) | decay per period |")
 print("|---|---|---|---|---|---|---|---|---|---|")
+table = {}
 for pt in points:
     h, A, phi = pt.split(":")
     for code in ("vibro", "lammps", "lmp"):
@@ -81,8 +90,7 @@ for pt in points:
                 steps, T = lammps_series(p)
                 if len(steps) < 2:
                     continue
-                # steps per period from the sampling (every quarter period)
-                # steps per period and the step at which the grains joined (in.vibro_T)
+                # steps per period and the step at which the run starts (in.vibro_T)
                 spp, start = (int(x) for x in open(p[:-4] + ".spp").read().split())
                 t = (steps - start) / spp
                 keep = (t >= 0) & ((steps - start) % (spp // 4) == 0)
@@ -95,8 +103,35 @@ for pt in points:
             rows.append(stats(t, T))
         if not rows:
             continue
+        table[(pt, code)] = rows
         name = {"vibro": "vibro default", "lammps": "vibro LAMMPS mode", "lmp": "LAMMPS"}[code]
         nab = sum(1 for r in rows if not math.isnan(r["t_abs"]))
         print("| %s | %s | %s | %s | %d | %s | %s | %d/%d | %s | %s |" % (
             h, A, phi, name, len(rows), ms([r["T100"] for r in rows]), ms([r["T200"] for r in rows]), nab, len(rows),
             ms([r["t_abs"] for r in rows]), ms([r["decay"] for r in rows])))
+
+# The target: the LAMMPS mode within 2 combined standard errors of LAMMPS, figure by figure:
+# |mean_mode - mean_lmp| / sqrt(se_mode^2 + se_lmp^2) (n/a below 2 seeds with a value in either)
+print()
+print("| h | A | phi | absorbing (mode / LAMMPS) | LAMMPS mode - LAMMPS, in combined standard errors: T (51-100) | T (101-200) | t_abs | decay | all within 2 |")
+print("|---|---|---|---|---|---|---|---|---|")
+for pt in points:
+    if (pt, "lammps") not in table or (pt, "lmp") not in table:
+        continue
+    cells, ok, nz = [], True, 0
+    for key in ("T100", "T200", "t_abs", "decay"):
+        m1, e1, n1 = mean_se([r[key] for r in table[(pt, "lammps")]])
+        m2, e2, n2 = mean_se([r[key] for r in table[(pt, "lmp")]])
+        if n1 == 0 and n2 == 0:
+            cells.append("- (neither)")
+        elif n1 < 2 or n2 < 2 or math.isnan(e1) or math.isnan(e2) or e1 + e2 == 0:
+            cells.append("n/a (%d / %d seeds)" % (n1, n2))
+        else:
+            z = abs(m1 - m2) / math.hypot(e1, e2)
+            ok &= z <= 2
+            nz += 1
+            cells.append("%.2f" % z)
+    nab = ["%d/%d" % (sum(1 for r in table[(pt, c)] if not math.isnan(r["t_abs"])), len(table[(pt, c)]))
+           for c in ("lammps", "lmp")]
+    print("| %s | %s | %s | %s / %s | %s | %s |" % (tuple(pt.split(":")) + tuple(nab) + (
+        " | ".join(cells), ("yes" if ok else "**no**") if nz else "n/a")))

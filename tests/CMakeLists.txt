@@ -13,7 +13,7 @@ function(vibro_test_exe name)
   vibro_target_defaults(${name})
 endfunction()
 
-foreach(d unit/core unit/theory unit/io unit/cg unit/dem unit/syncmap unit/transition golden cli stress lammps python install)
+foreach(d unit/core unit/theory unit/io unit/cg unit/dem unit/syncmap unit/transition golden cli stress lammps python install interop)
   if(d STREQUAL "golden" AND NOT TARGET vb_render)
     continue()
   endif()

@@ -93,7 +93,7 @@ int vb_cmd_render(int argc, char **argv) {
         if (errs.n == 0) vb_scene_validate(&sc, &errs);
         /* the trajectory must be the one the scene describes (the scene sets the colours) */
         long want_n = sc.engine == VB_ENGINE_CG ? sc.cg.N : sc.engine == VB_ENGINE_DEM ? sc.dem.N : -1;
-        size_t want_dim = sc.engine == VB_ENGINE_CG ? 2 : 3;
+        size_t want_dim = sc.engine == VB_ENGINE_CG && !traj.planar ? 2 : 3;
         if (errs.n == 0 && (want_n < 0 || (size_t)want_n != traj.n || want_dim != traj.dim))
             snprintf(errs.msg[errs.n++], sizeof errs.msg[0],
                      "/particles/all/position/value holds %zu grains in %zu dimensions; the scene in /scene/text is "

@@ -46,7 +46,7 @@ typedef struct lane {
 static int emit(lane *l, vb_err *err) {
     if (l->ops->frame(l->st, l->f, err) != VB_OK) return err->code ? err->code : VB_ERR_RUNTIME;
     snprintf(l->f->label, sizeof l->f->label, "%s", l->sc->run.label);
-    if (l->sc->output.trajectory && l->h5 && vb_h5md_append(l->h5, l->f, l->frames) != 0)
+    if (l->sc->output.trajectory && l->h5 && vb_h5md_append(l->h5, l->f, l->f->step) != 0)
         return vb_err_set(err, VB_ERR_RUNTIME, "%s: cannot append frame %ld to the H5MD trajectory", l->sc->run.label, l->frames);
     l->frames++;
     return VB_OK;

@@ -149,6 +149,7 @@ static int cg_advance(void *state, double t, vb_err *err) {
 static int cg_frame(void *state, vb_frame *f, vb_err *err) {
     cg_run *r = state;
     if (vb_frame_reserve(f, (size_t)r->p.N) != 0 || vb_cg_fill_frame(r->w, f) != 0) return vb_err_set(err, VB_ERR_RUNTIME, "cg: out of memory for a frame");
+    f->step = (long)vb_cg_events(r->w);
     return VB_OK;
 }
 

@@ -85,6 +85,7 @@ static int dem_frame(void *state, vb_frame *f, vb_err *err) {
         memcpy(f->phase, ph, (size_t)r->p.N * sizeof(double));
         f->has_phase = 1;
     }
+    f->step = vb_dem_steps(r->w);
     return VB_OK;
 }
 

@@ -20,11 +20,21 @@ struct vb_h5 {
     int traj_dim;
     size_t traj_n;
     hsize_t traj_frames;
-    hid_t ds_step[6], ds_time[6], ds_value[6];
+    hid_t ds_step[8], ds_time[8], ds_value[8];
     int ntraj; /* number of time-dependent elements in use */
+    /* H5MD settings from the scene (output.author, output.h5md_units, output.h5md_3d) */
+    char author[128];
+    int si, flat3d;
+    double sigma_si, f_si, m_si;   /* dem: grain diameter (m), drive frequency (Hz), grain mass (kg) */
+    double scale[3], scale_energy; /* written = reduced x scale: length, velocity, time; energy */
+    struct qty_s { const char *reduced, *si; double scale; } q_time;
+    double edges[3];
+    long *img;                     /* periodic image counts [N][3] */
+    double *prev;                  /* previous frame's wrapped positions [N][3] */
+    int img_warned;
 };
 
-enum { TRAJ_POS, TRAJ_VEL, TRAJ_SINCE, TRAJ_PHASE, TRAJ_ZFLOOR, TRAJ_T };
+enum { TRAJ_POS, TRAJ_VEL, TRAJ_SINCE, TRAJ_PHASE, TRAJ_ZFLOOR, TRAJ_T, TRAJ_IMAGE, TRAJ_BOX, TRAJ_SLOTS };
 
 /* HDF5 (1.10) crashes in its exit handler (H5F__close_cb, from H5_term_library) on a file whose
  * H5Fclose failed, e.g. on a full disk: the library gets no exit handler (every file is closed
@@ -175,6 +185,15 @@ vb_h5 *vb_h5_create(const char *path, int force, const vb_scene *scene, vb_err *
     snprintf(h->final_path, sizeof h->final_path, "%s", path);
     snprintf(h->tmp_path, sizeof h->tmp_path, "%s.tmp-%ld", path, (long)getpid());
     h->replace = force;
+    if (scene) {
+        snprintf(h->author, sizeof h->author, "%s", scene->output.author);
+        h->si = !strcmp(scene->output.h5md_units, "si") && scene->engine == VB_ENGINE_DEM;
+        h->flat3d = scene->output.h5md_3d;
+        h->sigma_si = scene->dem.sigma;
+        h->f_si = scene->dem.f;
+        h->m_si = scene->dem.m;
+    }
+    h->scale[0] = h->scale[1] = h->scale[2] = h->scale_energy = 1.0;
     h->file = H5Fcreate(h->tmp_path, H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT);
     if (h->file < 0) {
         vb_err_set(err, VB_ERR_RUNTIME, "%s: cannot create HDF5 file", h->tmp_path);
@@ -311,9 +330,50 @@ int vb_h5_attr_string(vb_h5 *h, const char *obj, const char *name, const char *v
 
 /* ---- H5MD ------------------------------------------------------------------------------------- */
 
+/* A fixed-length ASCII string attribute (what H5MD asks for its own attributes). */
+static int attr_fixed_string(hid_t obj, const char *name, const char *v) {
+    hid_t t = H5Tcopy(H5T_C_S1);
+    H5Tset_size(t, strlen(v) + 1);
+    H5Tset_strpad(t, H5T_STR_NULLTERM);
+    hid_t s = H5Screate(H5S_SCALAR);
+    if (H5Aexists(obj, name) > 0) H5Adelete(obj, name);
+    hid_t a = H5Acreate2(obj, name, t, s, H5P_DEFAULT, H5P_DEFAULT);
+    herr_t r = a < 0 ? -1 : H5Awrite(a, t, v);
+    if (a >= 0) H5Aclose(a);
+    H5Sclose(s);
+    H5Tclose(t);
+    return r < 0 ? -1 : 0;
+}
+
+static int attr_int_vec(hid_t obj, const char *name, const int *v, hsize_t n) {
+    hid_t s = n ? H5Screate_simple(1, &n, NULL) : H5Screate(H5S_SCALAR);
+    hid_t a = H5Acreate2(obj, name, H5T_NATIVE_INT, s, H5P_DEFAULT, H5P_DEFAULT);
+    herr_t r = a < 0 ? -1 : H5Awrite(a, H5T_NATIVE_INT, v);
+    if (a >= 0) H5Aclose(a);
+    H5Sclose(s);
+    return r < 0 ? -1 : 0;
+}
+
+/* The units of a quantity: in reduced units (the H5MD units module's grammar has no symbol
+ * for sigma or tau-hat) the value is a pure number and carries no "unit" attribute, only
+ * "vibro_unit" naming vibro's reduced unit; in SI (dem) the value is converted by "scale" and
+ * carries the SI unit string, plus "vibro_scale" (SI per reduced unit) for vibro's own reader. */
+typedef struct qty_s qty;
+
+static void set_units(vb_h5 *h, hid_t d, qty q) {
+    if (!q.reduced) return;
+    if (h->si && q.si) {
+        attr_fixed_string(d, "unit", q.si);
+        attr_double_id(d, "vibro_scale", q.scale);
+    } else {
+        attr_fixed_string(d, "vibro_unit", q.reduced);
+    }
+}
+
 /* Create an H5MD time-dependent element: group with extendable step, time and value datasets.
- * value has shape [frames][inner dims...]. */
-static int traj_element(vb_h5 *h, int slot, const char *group, int rank_inner, const hsize_t *inner, const char *unit) {
+ * value has shape [frames][inner dims...] and HDF5 type vtype. */
+static int traj_element(vb_h5 *h, int slot, const char *group, int rank_inner, const hsize_t *inner, hid_t vtype,
+                        qty unit) {
     hid_t g = open_group(h->file, group);
     if (g < 0) return -1;
     hsize_t zero[1] = {0}, unl[1] = {H5S_UNLIMITED}, ch1[1] = {256};
@@ -332,88 +392,137 @@ static int traj_element(vb_h5 *h, int slot, const char *group, int rank_inner, c
     H5Pset_chunk(dcpl, rank_inner + 1, chunk);
     if (rank_inner > 0 && inner[0] >= 64) H5Pset_deflate(dcpl, 1);
     s = H5Screate_simple(rank_inner + 1, dims, maxd);
-    h->ds_value[slot] = H5Dcreate2(g, "value", H5T_NATIVE_DOUBLE, s, H5P_DEFAULT, dcpl, H5P_DEFAULT);
+    h->ds_value[slot] = H5Dcreate2(g, "value", vtype, s, H5P_DEFAULT, dcpl, H5P_DEFAULT);
     H5Sclose(s);
     H5Pclose(dcpl);
-    if (unit) attr_string_id(h->ds_value[slot], "unit", unit);
+    if (h->ds_value[slot] >= 0) set_units(h, h->ds_value[slot], unit);
+    if (h->ds_time[slot] >= 0) set_units(h, h->ds_time[slot], h->q_time);
     H5Gclose(g);
     return (h->ds_step[slot] < 0 || h->ds_time[slot] < 0 || h->ds_value[slot] < 0) ? -1 : 0;
 }
 
+/* A time-independent per-grain dataset of /particles/all (H5MD: id, species, mass; vibro: radius). */
+static int fixed_element(vb_h5 *h, const char *path, hid_t mtype, const void *data, size_t n, qty unit) {
+    hid_t g = open_group(h->file, "/particles/all");
+    if (g < 0) return -1;
+    hsize_t d = n;
+    hid_t s = H5Screate_simple(1, &d, NULL);
+    hid_t ds = H5Dcreate2(g, path, mtype, s, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT);
+    herr_t r = ds < 0 ? -1 : H5Dwrite(ds, mtype, H5S_ALL, H5S_ALL, H5P_DEFAULT, data);
+    if (ds >= 0) {
+        set_units(h, ds, unit);
+        H5Dclose(ds);
+    }
+    H5Sclose(s);
+    H5Gclose(g);
+    return r < 0 ? -1 : 0;
+}
+
+static const char *author_name(const vb_h5 *h) {
+    if (h->author[0]) return h->author;
+    const char *u = getenv("LOGNAME");
+    if (!u || !u[0]) u = getenv("USER");
+    return u && u[0] ? u : "unknown";
+}
+
 static int traj_open(vb_h5 *h, const vb_frame *f) {
-    int dim = f->kind == VB_FRAME_DEM ? 3 : 2;
+    int dem = f->kind == VB_FRAME_DEM;
+    int dim = dem || h->flat3d ? 3 : 2;
     h->traj_dim = dim;
     h->traj_n = f->n;
+    int fail = 0;
     hid_t g = open_group(h->file, "/h5md");
     if (g < 0) return -1;
-    {
-        hsize_t two = 2;
-        int ver[2] = {1, 1};
-        hid_t s = H5Screate_simple(1, &two, NULL);
-        hid_t a = H5Acreate2(g, "version", H5T_NATIVE_INT, s, H5P_DEFAULT, H5P_DEFAULT);
-        H5Awrite(a, H5T_NATIVE_INT, ver);
-        H5Aclose(a);
-        H5Sclose(s);
-    }
+    int ver[2] = {1, 1};
+    fail |= attr_int_vec(g, "version", ver, 2);
     H5Gclose(g);
     g = open_group(h->file, "/h5md/author");
-    attr_string_id(g, "name", "vibro user");
+    fail |= attr_fixed_string(g, "name", author_name(h));
     H5Gclose(g);
     g = open_group(h->file, "/h5md/creator");
-    attr_string_id(g, "name", "vibro");
-    attr_string_id(g, "version", VB_VERSION_STRING);
+    fail |= attr_fixed_string(g, "name", "vibro");
+    fail |= attr_fixed_string(g, "version", VB_VERSION_STRING);
     H5Gclose(g);
+    if (h->si) {
+        g = open_group(h->file, "/h5md/modules/units");
+        int uv[2] = {1, 0};
+        fail |= attr_int_vec(g, "version", uv, 2);
+        fail |= attr_fixed_string(g, "system", "SI");
+        H5Gclose(g);
+    }
+    /* reduced -> SI factors (dem): sigma in m, 1/f in s, m in kg */
+    double L = h->sigma_si, T = h->f_si > 0 ? 1.0 / h->f_si : 1.0, M = h->m_si;
+    int cg = !dem;
+    h->q_time = (qty){cg ? "tau-hat" : "1/f", "s", T};
+    qty q_len = {"sigma", "m", L};
+    qty q_vel = {cg ? "sigma/tau-hat" : "sigma f", "m s-1", L / T};
+    qty q_energy = {cg ? "m sigma^2/tau-hat^2" : "m (sigma f)^2", "J", M * L * L / (T * T)};
+    for (int i = 0; i < 3; i++) h->scale[i] = h->si ? (i == 0 ? L : i == 1 ? L / T : T) : 1.0;
+    h->scale_energy = h->si ? q_energy.scale : 1.0;
 
     g = open_group(h->file, "/particles/all/box");
     if (g < 0) return -1;
+    fail |= attr_int_vec(g, "dimension", &dim, 0);
     {
-        hid_t s = H5Screate(H5S_SCALAR);
-        hid_t a = H5Acreate2(g, "dimension", H5T_NATIVE_INT, s, H5P_DEFAULT, H5P_DEFAULT);
-        H5Awrite(a, H5T_NATIVE_INT, &dim);
-        H5Aclose(a);
-        H5Sclose(s);
         /* boundary: fixed-length strings, one per dimension */
         hid_t t = H5Tcopy(H5T_C_S1);
         H5Tset_size(t, 9);
         hsize_t nd = (hsize_t)dim;
         char b[3][9] = {"periodic", "periodic", "none"};
-        s = H5Screate_simple(1, &nd, NULL);
-        a = H5Acreate2(g, "boundary", t, s, H5P_DEFAULT, H5P_DEFAULT);
-        H5Awrite(a, t, b);
-        H5Aclose(a);
+        hid_t s = H5Screate_simple(1, &nd, NULL);
+        hid_t a = H5Acreate2(g, "boundary", t, s, H5P_DEFAULT, H5P_DEFAULT);
+        fail |= a < 0 || H5Awrite(a, t, b) < 0;
+        if (a >= 0) H5Aclose(a);
         H5Sclose(s);
         H5Tclose(t);
-        double edges[3] = {f->lx, f->ly, f->h};
-        s = H5Screate_simple(1, &nd, NULL);
-        hid_t d = H5Dcreate2(g, "edges", H5T_NATIVE_DOUBLE, s, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT);
-        H5Dwrite(d, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, edges);
-        attr_string_id(d, "unit", "sigma");
-        H5Dclose(d);
-        H5Sclose(s);
     }
     H5Gclose(g);
-    const char *tunit = f->kind == VB_FRAME_DEM ? "1/f" : "tau-hat";
-    hsize_t inner[2] = {f->n, (hsize_t)dim};
-    int r = 0;
-    r |= traj_element(h, TRAJ_POS, "/particles/all/position", 2, inner, "sigma");
-    r |= traj_element(h, TRAJ_VEL, "/particles/all/velocity", 2, inner,
-                      f->kind == VB_FRAME_DEM ? "sigma f" : "sigma/tau-hat");
+    /* the box is time-dependent in H5MD's sense, its edges a D x D matrix of box vectors (both as
+     * MDAnalysis reads them: box/edges/value[frame] as a 3 x 3 matrix); the third edge is the plate gap (dem) or one grain diameter (a cg layer in 3D) */
+    h->edges[0] = f->lx;
+    h->edges[1] = f->ly;
+    h->edges[2] = dem ? f->h : 1.0;
+    hsize_t inner[2] = {f->n, (hsize_t)dim}, box[2] = {(hsize_t)dim, (hsize_t)dim};
+    int r = fail;
+    r |= traj_element(h, TRAJ_BOX, "/particles/all/box/edges", 2, box, H5T_NATIVE_DOUBLE, q_len);
+    r |= traj_element(h, TRAJ_POS, "/particles/all/position", 2, inner, H5T_NATIVE_DOUBLE, q_len);
+    r |= traj_element(h, TRAJ_IMAGE, "/particles/all/image", 2, inner, H5T_NATIVE_INT, (qty){0});
+    r |= traj_element(h, TRAJ_VEL, "/particles/all/velocity", 2, inner, H5T_NATIVE_DOUBLE, q_vel);
     hsize_t n1[1] = {f->n};
-    if (f->has_since) r |= traj_element(h, TRAJ_SINCE, "/particles/all/time_since_collision", 1, n1, tunit);
-    if (f->has_phase) r |= traj_element(h, TRAJ_PHASE, "/particles/all/phase", 1, n1, "rad");
-    if (f->kind == VB_FRAME_DEM) r |= traj_element(h, TRAJ_ZFLOOR, "/observables/z_floor", 0, NULL, "sigma");
-    r |= traj_element(h, TRAJ_T, "/observables/temperature", 0, NULL,
-                      f->kind == VB_FRAME_DEM ? "m (sigma f)^2" : "m sigma^2/tau-hat^2");
-    hid_t tg = H5Oopen(h->file, "/particles/all/position/time", H5P_DEFAULT);
-    if (tg >= 0) {
-        attr_string_id(tg, "unit", tunit);
-        H5Oclose(tg);
+    if (f->has_since) r |= traj_element(h, TRAJ_SINCE, "/particles/all/time_since_collision", 1, n1, H5T_NATIVE_DOUBLE, h->q_time);
+    if (f->has_phase) r |= traj_element(h, TRAJ_PHASE, "/particles/all/phase", 1, n1, H5T_NATIVE_DOUBLE, (qty){"rad", "rad", 1.0});
+    if (dem) r |= traj_element(h, TRAJ_ZFLOOR, "/observables/z_floor", 0, NULL, H5T_NATIVE_DOUBLE, q_len);
+    r |= traj_element(h, TRAJ_T, "/observables/temperature", 0, NULL, H5T_NATIVE_DOUBLE, q_energy);
+    if (h->ds_value[TRAJ_IMAGE] >= 0)
+        attr_string_id(h->ds_value[TRAJ_IMAGE], "vibro_method",
+                       "periodic images counted by vibro between consecutive frames (a grain is assumed to move less "
+                       "than half a box side between two frames; vibro warns when one moved more than a quarter)");
+    /* time-independent per-grain data */
+    size_t n = f->n;
+    int *iv = malloc((n ? n : 1) * sizeof *iv);
+    double *dv = malloc((n ? n : 1) * sizeof *dv);
+    h->img = calloc((n ? n : 1) * 3, sizeof *h->img);
+    h->prev = malloc((n ? n : 1) * 3 * sizeof *h->prev);
+    if (!iv || !dv || !h->img || !h->prev) {
+        free(iv);
+        free(dv);
+        return -1;
     }
+    for (size_t i = 0; i < n; i++) iv[i] = (int)i;
+    r |= fixed_element(h, "id", H5T_NATIVE_INT, iv, n, (qty){0});
+    for (size_t i = 0; i < n; i++) iv[i] = 0;
+    r |= fixed_element(h, "species", H5T_NATIVE_INT, iv, n, (qty){0});
+    for (size_t i = 0; i < n; i++) dv[i] = 0.5 * f->sigma * (h->si ? L : 1.0);
+    r |= fixed_element(h, "radius", H5T_NATIVE_DOUBLE, dv, n, q_len);
+    for (size_t i = 0; i < n; i++) dv[i] = h->si ? M : 1.0;
+    r |= fixed_element(h, "mass", H5T_NATIVE_DOUBLE, dv, n, (qty){"m", "kg", M});
+    free(iv);
+    free(dv);
     h->traj_open = 1;
     return r ? -1 : 0;
 }
 
-static int traj_append(vb_h5 *h, int slot, long step, double t, const double *value, hsize_t per_frame) {
+static int traj_append(vb_h5 *h, int slot, long step, double t, const void *value, hsize_t per_frame, hid_t mtype) {
     hsize_t k = h->traj_frames;
     hsize_t n1 = k + 1;
     long long st = step;
@@ -448,7 +557,7 @@ static int traj_append(vb_h5 *h, int slot, long step, double t, const double *va
     for (int i = 1; i < rank; i++) count[i] = dims[i];
     H5Sselect_hyperslab(fs, H5S_SELECT_SET, start, NULL, count, NULL);
     hid_t ms = H5Screate_simple(1, &per_frame, NULL);
-    r |= H5Dwrite(d, H5T_NATIVE_DOUBLE, ms, fs, H5P_DEFAULT, value) < 0;
+    r |= H5Dwrite(d, mtype, ms, fs, H5P_DEFAULT, value) < 0;
     H5Sclose(ms);
     H5Sclose(fs);
     return r ? -1 : 0;
@@ -459,27 +568,71 @@ int vb_h5md_append(vb_h5 *h, const vb_frame *f, long step) {
     if (f->n != h->traj_n) return -1;
     int dim = h->traj_dim;
     size_t n = f->n;
-    double *buf = malloc((n ? n : 1) * (size_t)dim * sizeof *buf);
-    if (!buf) return -1;
+    double *buf = malloc((n ? n : 1) * 3 * sizeof *buf);
+    int *ibuf = malloc((n ? n : 1) * 3 * sizeof *ibuf);
+    if (!buf || !ibuf) {
+        free(buf);
+        free(ibuf);
+        return -1;
+    }
     int r = 0;
+    double t = f->t * h->scale[2];
     const double *pc[3] = {f->x, f->y, f->z}, *vc[3] = {f->vx, f->vy, f->vz};
+    double ed[9] = {0};
+    for (int c = 0; c < dim; c++) ed[c * dim + c] = h->edges[c] * h->scale[0];
+    r |= traj_append(h, TRAJ_BOX, step, t, ed, (hsize_t)(dim * dim), H5T_NATIVE_DOUBLE);
+    /* periodic images: a wrapped coordinate that jumps by more than half the box between two
+     * frames crossed a periodic boundary */
+    double big = 0;
     for (size_t i = 0; i < n; i++)
-        for (int c = 0; c < dim; c++) buf[i * (size_t)dim + (size_t)c] = pc[c][i];
-    r |= traj_append(h, TRAJ_POS, step, f->t, buf, (hsize_t)(n * (size_t)dim));
+        for (int c = 0; c < 2; c++) {
+            double x = pc[c][i], L = h->edges[c];
+            if (h->traj_frames > 0) {
+                double dx = x - h->prev[i * 3 + (size_t)c];
+                long jump = lround(dx / L);
+                h->img[i * 3 + (size_t)c] -= jump;
+                double moved = fabs(dx - (double)jump * L) / L;
+                if (moved > big) big = moved;
+            }
+            h->prev[i * 3 + (size_t)c] = x;
+        }
+    if (big > 0.25 && !h->img_warned) {
+        vb_log(VB_LOG_WARN,
+               "H5MD image: a grain moved %.2f box sides between two frames; above 0.5 its periodic image would be "
+               "miscounted (lower output.frame_dt)",
+               big);
+        h->img_warned = 1;
+    }
     for (size_t i = 0; i < n; i++)
-        for (int c = 0; c < dim; c++) buf[i * (size_t)dim + (size_t)c] = vc[c][i];
-    r |= traj_append(h, TRAJ_VEL, step, f->t, buf, (hsize_t)(n * (size_t)dim));
+        for (int c = 0; c < dim; c++) {
+            buf[i * (size_t)dim + (size_t)c] = pc[c][i] * h->scale[0];
+            ibuf[i * (size_t)dim + (size_t)c] = c < 2 ? (int)h->img[i * 3 + (size_t)c] : 0;
+        }
+    r |= traj_append(h, TRAJ_POS, step, t, buf, (hsize_t)(n * (size_t)dim), H5T_NATIVE_DOUBLE);
+    r |= traj_append(h, TRAJ_IMAGE, step, t, ibuf, (hsize_t)(n * (size_t)dim), H5T_NATIVE_INT);
+    for (size_t i = 0; i < n; i++)
+        for (int c = 0; c < dim; c++) buf[i * (size_t)dim + (size_t)c] = vc[c][i] * h->scale[1];
+    r |= traj_append(h, TRAJ_VEL, step, t, buf, (hsize_t)(n * (size_t)dim), H5T_NATIVE_DOUBLE);
+    if (h->ds_value[TRAJ_SINCE] > 0) {
+        for (size_t i = 0; i < n; i++) buf[i] = f->since[i] * h->scale[2];
+        r |= traj_append(h, TRAJ_SINCE, step, t, buf, n, H5T_NATIVE_DOUBLE);
+    }
     free(buf);
-    if (h->ds_value[TRAJ_SINCE] > 0) r |= traj_append(h, TRAJ_SINCE, step, f->t, f->since, n);
-    if (h->ds_value[TRAJ_PHASE] > 0) r |= traj_append(h, TRAJ_PHASE, step, f->t, f->phase, n);
-    if (h->ds_value[TRAJ_ZFLOOR] > 0) r |= traj_append(h, TRAJ_ZFLOOR, step, f->t, &f->z_floor, 1);
-    r |= traj_append(h, TRAJ_T, step, f->t, &f->T, 1);
+    free(ibuf);
+    if (h->ds_value[TRAJ_PHASE] > 0) r |= traj_append(h, TRAJ_PHASE, step, t, f->phase, n, H5T_NATIVE_DOUBLE);
+    double zf = f->z_floor * h->scale[0], T = f->T * h->scale_energy;
+    if (h->ds_value[TRAJ_ZFLOOR] > 0) r |= traj_append(h, TRAJ_ZFLOOR, step, t, &zf, 1, H5T_NATIVE_DOUBLE);
+    r |= traj_append(h, TRAJ_T, step, t, &T, 1, H5T_NATIVE_DOUBLE);
     h->traj_frames++;
     return r ? -1 : 0;
 }
 
 static void traj_close(vb_h5 *h) {
-    for (int i = 0; i < 6; i++) {
+    free(h->img);
+    free(h->prev);
+    h->img = NULL;
+    h->prev = NULL;
+    for (int i = 0; i < TRAJ_SLOTS; i++) {
         if (h->ds_step[i] > 0) H5Dclose(h->ds_step[i]);
         if (h->ds_time[i] > 0) H5Dclose(h->ds_time[i]);
         if (h->ds_value[i] > 0) H5Dclose(h->ds_value[i]);

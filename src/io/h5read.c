@@ -356,6 +356,8 @@ static int open_per_grain(hid_t file, const char *path, const vb_traj *t, hid_t 
     return 0;
 }
 
+static int read_row(hid_t ds, size_t k, hsize_t per, double *buf);
+
 int vb_traj_open(hid_t file, vb_traj *t, vb_err *err) {
     quiet();
     memset(t, 0, sizeof *t);
@@ -426,24 +428,74 @@ int vb_traj_open(hid_t file, vb_traj *t, vb_err *err) {
         vb_err_set(err, VB_ERR_INPUT, "%s: time of frame %zu is %g, expected a finite number", tp, bad, t->times[bad]);
         goto fail;
     }
-    /* the box */
+    /* the box: edges [dim] (time-independent) or the element box/edges with value [frames][dim]
+     * (H5MD's time-dependent box, as vibro writes it now; vibro's box is fixed: frame 0 is read) */
     const char *ep = TRAJ "/box/edges";
-    hid_t ed = open_checked(file, ep, H5T_FLOAT, 1, &n1, &absent, err);
-    if (ed < 0) {
-        if (absent) vb_err_set(err, VB_ERR_INPUT, "%s is missing (the box)", ep);
-        goto fail;
+    hid_t ed;
+    if (vb_h5r_exists(file, TRAJ "/box/edges/value")) {
+        ep = TRAJ "/box/edges/value";
+        hsize_t e3[3];
+        ed = open_checked(file, ep, H5T_FLOAT, 3, e3, &absent, err);
+        if (ed < 0) goto fail;
+        if (e3[0] < 1 || e3[1] != t->dim || e3[2] != t->dim) {
+            vb_err_set(err, VB_ERR_INPUT,
+                       "%s: has [%llu][%llu][%llu], expected [frames >= 1][%zu][%zu] (the box vectors, dimension of %s)", ep,
+                       (unsigned long long)e3[0], (unsigned long long)e3[1], (unsigned long long)e3[2], t->dim, t->dim, pp);
+            H5Dclose(ed);
+            goto fail;
+        }
+        double m[9];
+        r = read_row(ed, 0, (hsize_t)(t->dim * t->dim), m);
+        for (size_t i = 0; r >= 0 && i < t->dim; i++)
+            for (size_t j = 0; j < t->dim; j++) {
+                if (i == j) t->edges[i] = m[i * t->dim + i];
+                else if (m[i * t->dim + j] != 0) {
+                    vb_err_set(err, VB_ERR_INPUT, "%s: box vector %zu has component %zu = %g; vibro's box is rectangular", ep, i,
+                               j, m[i * t->dim + j]);
+                    H5Dclose(ed);
+                    goto fail;
+                }
+            }
+    } else {
+        ed = open_checked(file, ep, H5T_FLOAT, 1, &n1, &absent, err);
+        if (ed < 0) {
+            if (absent) vb_err_set(err, VB_ERR_INPUT, "%s is missing (the box)", ep);
+            goto fail;
+        }
+        if (n1 != t->dim) {
+            vb_err_set(err, VB_ERR_INPUT, "%s: has [%llu], expected [%zu] (one edge per dimension of %s)", ep,
+                       (unsigned long long)n1, t->dim, pp);
+            H5Dclose(ed);
+            goto fail;
+        }
+        r = H5Dread(ed, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, t->edges);
     }
-    if (n1 != t->dim) {
-        vb_err_set(err, VB_ERR_INPUT, "%s: has [%llu], expected [%zu] (one edge per dimension of %s)", ep,
-                   (unsigned long long)n1, t->dim, pp);
-        H5Dclose(ed);
-        goto fail;
-    }
-    r = H5Dread(ed, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, t->edges);
     H5Dclose(ed);
     if (r < 0) {
         vb_err_set(err, VB_ERR_INPUT, "%s: cannot read it (the file is damaged)", ep);
         goto fail;
+    }
+    /* SI trajectories (output.h5md_units = "si") carry vibro_scale = SI per reduced unit */
+    {
+        struct { const char *obj; double *v; } sc[] = {{ep, &t->scale[0]}, {vp, &t->scale[1]}, {tp, &t->scale[2]}};
+        for (int i = 0; i < 3; i++) {
+            *sc[i].v = 1.0;
+            int q = vb_h5r_attr_double(file, sc[i].obj, "vibro_scale", sc[i].v, err);
+            if (q < 0) goto fail;
+            if (!(isfinite(*sc[i].v) && *sc[i].v > 0)) {
+                vb_err_set(err, VB_ERR_INPUT, "%s: attribute vibro_scale = %g, expected a finite number > 0", sc[i].obj, *sc[i].v);
+                goto fail;
+            }
+        }
+        for (size_t i = 0; i < t->dim; i++) t->edges[i] /= t->scale[0];
+        for (size_t k = 0; k < t->frames; k++) t->times[k] /= t->scale[2];
+    }
+    /* a cg layer stored in 3D (output.h5md_3d): /scene attribute engine says "cg" */
+    if (t->dim == 3) {
+        char *eng = NULL;
+        vb_err e2;
+        if (vb_h5r_attr_string(file, "/scene", "engine", &eng, &e2) == 0 && eng && !strcmp(eng, "cg")) t->planar = 1;
+        free(eng);
     }
     /* the box is drawn: its sides set the image scale (sigma per pixel) */
     for (size_t i = 0; i < t->dim; i++) {
@@ -506,9 +558,10 @@ int vb_traj_read_frame(vb_traj *t, size_t k, vb_frame *f, vb_err *err) {
         if (!all_finite(t->buf, n * dim, &bad))
             return vb_err_set(err, VB_ERR_INPUT, "%s: frame %zu, grain %zu, component %zu is %g, expected a finite number",
                               vec[v].name, k, bad / dim, bad % dim, t->buf[bad]);
+        double inv = 1.0 / t->scale[v];
         for (size_t i = 0; i < n; i++)
-            for (size_t d = 0; d < dim; d++) vec[v].out[d][i] = t->buf[i * dim + d];
-        if (dim == 2) memset(vec[v].out[2], 0, n * sizeof(double));
+            for (size_t d = 0; d < dim; d++) vec[v].out[d][i] = t->buf[i * dim + d] * inv;
+        if (dim == 2 || t->planar) memset(vec[v].out[2], 0, n * sizeof(double));
     }
     struct {
         hid_t ds;
@@ -525,12 +578,14 @@ int vb_traj_read_frame(vb_traj *t, size_t k, vb_frame *f, vb_err *err) {
                 return vb_err_set(err, VB_ERR_INPUT, "%s: frame %zu, grain %zu is %g, expected a%s number", sc[v].name, k,
                                   i, sc[v].out[i], v == 1 ? " finite" : "");
     }
-    f->kind = dim == 3 ? VB_FRAME_DEM : VB_FRAME_CG;
+    if (t->since >= 0 && t->scale[2] != 1.0)
+        for (size_t i = 0; i < n; i++) f->since[i] /= t->scale[2];
+    f->kind = dim == 3 && !t->planar ? VB_FRAME_DEM : VB_FRAME_CG;
     f->n = n;
     f->t = t->times[k];
     f->lx = t->edges[0];
     f->ly = t->edges[1];
-    f->h = dim == 3 ? t->edges[2] : 0.0;
+    f->h = f->kind == VB_FRAME_DEM ? t->edges[2] : 0.0;
     f->has_since = t->since >= 0;
     f->has_phase = t->phase >= 0;
     f->z_floor = 0.0;
@@ -540,7 +595,7 @@ int vb_traj_read_frame(vb_traj *t, size_t k, vb_frame *f, vb_err *err) {
             return vb_err_set(err, VB_ERR_INPUT, "/observables/z_floor/value: cannot read frame %zu (the file is damaged)", k);
         if (!isfinite(z))
             return vb_err_set(err, VB_ERR_INPUT, "/observables/z_floor/value: frame %zu is %g, expected a finite number", k, z);
-        f->z_floor = z;
+        f->z_floor = z / t->scale[0];
     }
     return VB_OK;
 }

@@ -70,6 +70,9 @@ static const field fields[] = {
      "and t_end say so; cg needs no stop: an absorbed layer is jumped to the end exactly)"},
     {"run.label", T_STRING, OFF(run.label), SZ(run.label), 0, 0, 0, 0, 0, SEC_ANY, "-", NULL,
      "label of the run: output file stem, panel title (empty: the scene file stem)"},
+    {"run.init", T_STRING, OFF(run.init), SZ(run.init), 0, 0, 0, 0, 0, SEC_ANY, "path", NULL,
+     "start from this configuration instead of the engine's own start: a vibro HDF5 file (/state, else the last "
+     "H5MD frame; FILE@K for frame K), or a LAMMPS data file (atom_style sphere); relative to the working directory"},
     /* coarse-grained engine */
     {"cg.N", T_INT, OFF(cg.N), 0, 2, VB_CG_N_MAX, 0, 0, 0, SEC_CG, "disks", NULL, "number of disks"},
     {"cg.phi", T_FLOAT, OFF(cg.phi), 0, VB_CG_PHI_MIN, VB_CG_PHI_MAX, 0, 0, 0, SEC_CG, "-", NULL,
@@ -157,6 +160,12 @@ static const field fields[] = {
     {"output.crf", T_INT, OFF(output.crf), 0, 0, 51, 0, 0, 0, SEC_ANY, "-", NULL, "H.264 constant rate factor, lower = better"},
     {"output.preset", T_ENUM, OFF(output.preset), SZ(output.preset), 0, 0, 0, 0, 0, SEC_ANY, "-",
      "ultrafast|superfast|veryfast|faster|fast|medium|slow|slower|veryslow", "x264 preset"},
+    {"output.author", T_STRING, OFF(output.author), SZ(output.author), 0, 0, 0, 0, 0, SEC_ANY, "-", NULL,
+     "author name stored in the H5MD trajectory; \"\" = the login name"},
+    {"output.h5md_units", T_ENUM, OFF(output.h5md_units), SZ(output.h5md_units), 0, 0, 0, 0, 0, SEC_ANY, "-", "reduced|si",
+     "H5MD trajectory units: reduced (sigma, engine time; no unit attributes) or si (dem: m, s, m s-1, J)"},
+    {"output.h5md_3d", T_BOOL, OFF(output.h5md_3d), 0, 0, 0, 0, 0, 0, SEC_ANY, "-", NULL,
+     "cg: store the trajectory in 3D (z = 0, boundary none), for readers of 3D boxes only (MDAnalysis)"},
     /* rendering */
     {"render.view", T_ENUM, OFF(render.view), SZ(render.view), 0, 0, 0, 0, 0, SEC_ANY, "-", "top|side|oblique",
      "camera: top (x-y), side (x-z slab with plates), oblique perspective"},
@@ -259,6 +268,7 @@ void vb_scene_defaults(vb_scene *sc, vb_engine_kind engine) {
     strcpy(sc->render.colour, "energy");
     strcpy(sc->render.scale, "log");
     strcpy(sc->render.theme, "dark");
+    strcpy(sc->output.h5md_units, "reduced");
     sc->render.width = 1280;
     sc->render.height = 720;
     sc->render.overlay = 1;
@@ -1086,6 +1096,11 @@ int vb_scene_validate(const vb_scene *sc, vb_scene_errors *e) {
     else if (frames_wanted && r->duration / o->frame_dt > 1e6)
         add_err(e, "%soutput.frame_dt = %g: gives %.3g frames over run.duration = %g; at most 1e6 allowed",
                 AT("output.frame_dt"), o->frame_dt, r->duration / o->frame_dt, r->duration);
+    if (!strcmp(o->h5md_units, "si") && sc->engine == VB_ENGINE_CG)
+        add_err(e, "%soutput.h5md_units = \"si\": the cg engine has no SI scale (sigma and tau-hat only); use \"reduced\"",
+                AT("output.h5md_units"));
+    if (o->h5md_3d && sc->engine == VB_ENGINE_DEM)
+        add_err(e, "%soutput.h5md_3d = true: a DEM trajectory is 3D already; the key is for cg", AT("output.h5md_3d"));
     if (o->trajectory && !strcmp(o->hdf5, "none"))
         add_err(e, "%soutput.trajectory = true: needs an HDF5 file, but output.hdf5 = \"none\"", AT("output.trajectory"));
     if (o->still[0] && !ends_with(o->still, ".png"))

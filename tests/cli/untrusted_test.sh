@@ -71,8 +71,8 @@ CFG
     expect_refused "$P/position/value: holds integer data, expected floating-point" "$vibro" render b5.h5 --set output.png=f
     edit t.h5 b6.h5 "rewrite('$P/position/time', np.arange(4.0))"
     expect_refused "$P/position/time: has [4], expected [5] (one time per frame" "$vibro" render b6.h5 --set output.png=f
-    edit t.h5 b7.h5 "f['$P/box/edges'][0] = float('nan')"
-    expect_refused "$P/box/edges: edge 0 = nan sigma, expected in (0, 1e9]" "$vibro" render b7.h5 --set output.png=f
+    edit t.h5 b7.h5 "f['$P/box/edges/value'][0, 0, 0] = float('nan')"
+    expect_refused "$P/box/edges/value: edge 0 = nan sigma, expected in (0, 1e9]" "$vibro" render b7.h5 --set output.png=f
     edit t.h5 b8.h5 "d = f['$P/position/value']; x = d[...]; x[3, 17, 1] = float('inf'); d[...] = x"
     expect_refused "$P/position/value: frame 3, grain 17, component 1 is inf, expected a finite number" "$vibro" render b8.h5 --set output.png=f
     edit t.h5 b9.h5 "rewrite('$P/time_since_collision/value', np.zeros((5, 51)))"

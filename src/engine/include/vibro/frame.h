@@ -27,6 +27,7 @@ typedef struct vb_frame {
     double phi;        ///< 2D packing fraction
     double T;          ///< instantaneous horizontal temperature (m/2)<vx^2+vy^2>, engine units
     double tau_s;      ///< cg synchronization time (INFINITY allowed); 0 for dem
+    long step;         ///< integrator step (dem) or events processed (cg) at time t; set by the caller
     /* Arrays of n entries (structure of arrays). z, vz are 0 for cg. */
     double *x, *y, *z;
     double *vx, *vy, *vz;

@@ -44,7 +44,8 @@ int vb_h5r_attr_string(hid_t file, const char *obj, const char *name, char **out
 /* ---- H5MD trajectories (vibro render) ---------------------------------------------------- */
 
 /// A trajectory in /particles/all as vibro writes it (README "Output files"): position and
-/// velocity [frames][N][dim] (dim 2: cg, 3: DEM), position/time [frames], box/edges [dim];
+/// velocity [frames][N][dim] (dim 2: cg, 3: DEM or a cg layer in 3D), position/time [frames],
+/// box/edges [dim] or box/edges/value [frames][dim];
 /// optional time_since_collision and phase [frames][N], /observables/z_floor [frames].
 typedef struct vb_traj {
     hid_t pos, vel, since, phase, zfloor; ///< value datasets (-1: absent)
@@ -52,6 +53,8 @@ typedef struct vb_traj {
     double edges[3];                      ///< box edges, sigma (edges[2] = plate gap for dim 3)
     double *times;                        ///< frame times (frames entries)
     double *buf;                          ///< scratch of n * dim doubles
+    double scale[3];                      ///< SI per reduced unit of length, velocity, time (1: reduced file)
+    int planar;                           ///< a cg layer stored in 3D (dim 3, engine "cg"): z is dropped
 } vb_traj;
 
 /// Open and check the whole trajectory of file. Returns VB_OK, or VB_ERR_INPUT with err naming

@@ -23,6 +23,7 @@ typedef struct vb_scene_run {
     double checkpoint_every; ///< wall-clock seconds between checkpoint files (0 = none)
     int stop_absorbed; ///< end the run once it is absorbing (dem: the criterion of /results/absorbing holds)
     char label[128];   ///< scene label used in output names, panels and logs
+    char init[512];    ///< initial configuration file ("" = the engine's own start), relative to the working directory
 } vb_scene_run;
 
 typedef struct vb_scene_cg {
@@ -84,6 +85,9 @@ typedef struct vb_scene_output {
     double fps;         ///< movie frame rate, frames/s
     int crf;            ///< H.264 constant rate factor
     char preset[32];    ///< x264 preset
+    char author[128];   ///< H5MD /h5md/author name ("" = the login name, else "unknown")
+    char h5md_units[16];///< H5MD trajectory units: "reduced" (no unit attributes) or "si" (dem only)
+    int h5md_3d;        ///< cg: write the trajectory as 3D (z = 0, boundary none) for 3D-only readers
 } vb_scene_output;
 
 typedef struct vb_scene_render {

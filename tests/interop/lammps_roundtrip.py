@@ -1,0 +1,1 @@
+print('SKIP: not yet'); import sys; sys.exit(77)

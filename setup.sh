@@ -21,6 +21,7 @@ packages=(build-essential cmake pkg-config clang libclang-rt-14-dev libomp-14-de
           libfreetype-dev fonts-dejavu-core ffmpeg python3 python3-matplotlib python3-h5py python3-numpy
           python3-pytest help2man man-db libopenmpi-dev openmpi-bin)
 [ "$mode" = bench ] || [ "$mode" = test ] && packages+=(lammps)
+[ "$mode" = test ] && packages+=(python3-mdanalysis)  # ctest label interop
 
 missing=()
 for p in "${packages[@]}"; do

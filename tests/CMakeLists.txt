@@ -1,5 +1,5 @@
 # vibro tests. Each module has one test executable; each case is its own ctest test with a label
-# (unit, golden, stress, cli, python, install).
+# (unit, golden, stress, cli, python, install, interop).
 #   vibro_add_cases(<exe> <label> <case>...) registers "<exe>.<case>" tests.
 function(vibro_add_cases exe label)
   foreach(c ${ARGN})

@@ -1,7 +1,7 @@
 # The vibro executable: argument parsing, scene loading, engine drivers, progress, exit codes.
 set(VIBRO_CLI_SOURCES main.c util.c outpath.c cmd_run.c cmd_help.c cmd_demo.c drive.c pool.c transition.c)
 # Engine drivers and subcommands that modules contribute (each defines its vb_run_* / vb_cmd_*).
-foreach(src run_theory.c cmd_theory.c cmd_sweep.c cmd_transition.c run_cg.c run_dem.c sink.c cmd_render.c cmd_syncmap.c)
+foreach(src run_theory.c cmd_theory.c cmd_sweep.c cmd_transition.c run_cg.c run_dem.c sink.c cmd_render.c cmd_syncmap.c cmd_export.c)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${src})
     list(APPEND VIBRO_CLI_SOURCES ${src})
     string(REGEX REPLACE "\\.c$" "" stem ${src})

@@ -67,6 +67,7 @@ int vb_cmd_sweep(int argc, char **argv);
 int vb_cmd_transition(int argc, char **argv);
 int vb_cmd_render(int argc, char **argv);
 int vb_cmd_syncmap(int argc, char **argv);
+int vb_cmd_export(int argc, char **argv);
 
 /* Progress reporting: a bar with rate and ETA on a terminal, periodic log lines otherwise. */
 typedef struct vb_progress {

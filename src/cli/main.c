@@ -16,6 +16,7 @@ static const char *usage =
     "  transition SCENE  locate the absorbing transition along one key and classify its order\n"
     "  syncmap         synchronization map s(A, h) of isolated grains between the vibrating plates\n"
     "  render TRAJ.h5  re-render a saved H5MD trajectory to PNG / MP4\n"
+    "  export RUN.h5   write configurations as extended XYZ, LAMMPS dump or LAMMPS data\n"
     "  demo            run the built-in demonstration scenes and summarise them\n"
     "  help [TOPIC]    topics: scene, json, output, units, exit (vibro help CMD = vibro CMD --help)\n"
     "\n"
@@ -41,6 +42,9 @@ static int dispatch(int argc, char **argv) {
 #endif
 #ifdef VIBRO_HAVE_CMD_RENDER
     if (!strcmp(cmd, "render")) return vb_cmd_render(argc, argv);
+#endif
+#ifdef VIBRO_HAVE_CMD_EXPORT
+    if (!strcmp(cmd, "export")) return vb_cmd_export(argc, argv);
 #endif
     return -1;
 }

@@ -15,6 +15,7 @@
 #include <string.h>
 
 #include "runner.h"
+#include "vibro/init.h"
 #include "vibro/cg.h"
 #include "vibro/scene_params.h"
 #include "vibro/stats.h"
@@ -29,6 +30,12 @@
 int vb_cg_scene_check(const vb_scene *sc, double *bytes, vb_err *err) {
     vb_cg_params p = vb_scene_cg_params(sc);
     if (vb_cg_params_validate(&p, err) != VB_OK) return err->code;
+    if (sc->run.init[0]) { /* a bad initial file is an input error before any output exists */
+        vb_init in;
+        int rc = vb_init_read(sc, &in, err);
+        vb_init_free(&in);
+        if (rc != VB_OK) return rc;
+    }
     *bytes += CG_BYTES_PER_DISK * (double)p.N;
     return VB_OK;
 }
@@ -114,8 +121,18 @@ static int cg_open(const vb_scene *sc, void **state, vb_err *err) {
     r->sc = sc;
     r->p = vb_scene_cg_params(sc);
     r->wall0 = vb_wall_time();
+    if (sc->run.init[0]) r->p.melt = 0; /* the lattice is replaced at once */
     r->w = vb_cg_create(&r->p, err);
     if (!r->w) return err->code ? err->code : VB_ERR_RUNTIME;
+    if (sc->run.init[0]) {
+        vb_init in;
+        int rc = vb_init_read(sc, &in, err);
+        if (rc != VB_OK) return rc;
+        rc = vb_cg_set_state(r->w, in.x, in.y, in.vx, in.vy, in.since, err);
+        if (rc == VB_OK) vb_log(VB_LOG_INFO, "%s: started from %s", sc->run.label, in.what);
+        vb_init_free(&in);
+        if (rc != VB_OK) return rc;
+    }
     if (samples_push(&r->smp, r->w) != 0) return vb_err_set(err, VB_ERR_RUNTIME, "cg: out of memory");
     r->ks = 1;
     return VB_OK;

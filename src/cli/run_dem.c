@@ -17,6 +17,7 @@
 #include <unistd.h>
 
 #include "runner.h"
+#include "vibro/init.h"
 #include "vibro/dem.h"
 #include "vibro/scene_params.h"
 
@@ -33,6 +34,12 @@
 int vb_dem_scene_check(const vb_scene *sc, double *bytes, vb_err *err) {
     vb_dem_params p = vb_scene_dem_params(sc);
     if (vb_dem_params_validate(&p, err) != VB_OK) return err->code;
+    if (sc->run.init[0]) { /* a bad initial file is an input error before any output exists */
+        vb_init in;
+        int rc = vb_init_read(sc, &in, err);
+        vb_init_free(&in);
+        if (rc != VB_OK) return rc;
+    }
     double threads = p.threads > 0 ? p.threads : 1;
     *bytes += (double)p.N * (DEM_BYTES_PER_GRAIN + DEM_BYTES_PER_GRAIN_OVER_PHI / p.phi +
                              DEM_BYTES_PER_GRAIN_THREAD * threads + (p.skip ? DEM_BYTES_PER_GRAIN_SKIP : 0));
@@ -58,6 +65,21 @@ static int dem_open(const vb_scene *sc, void **state, vb_err *err) {
     vb_log(VB_LOG_INFO, "dem %s: start-up: placing %ld grains and calibrating the damping", sc->run.label, r->p.N);
     r->w = vb_dem_create(&r->p, err);
     if (!r->w) return err->code ? err->code : VB_ERR_RUNTIME;
+    if (sc->run.init[0]) {
+        vb_init in;
+        int rc = vb_init_read(sc, &in, err);
+        if (rc != VB_OK) return rc;
+        vb_dem_grain *g = malloc(in.n * sizeof *g);
+        if (!g) rc = vb_err_set(err, VB_ERR_RUNTIME, "dem: out of memory");
+        const double zf = vb_dem_floor(r->w);
+        for (size_t i = 0; g && i < in.n; i++)
+            g[i] = (vb_dem_grain){in.x[i], in.y[i], in.z[i] + zf, in.vx[i], in.vy[i], in.vz[i], in.wx[i], in.wy[i], in.wz[i]};
+        if (g) rc = vb_dem_set_grains(r->w, g, err);
+        if (rc == VB_OK) vb_log(VB_LOG_INFO, "%s: started from %s", sc->run.label, in.what);
+        free(g);
+        vb_init_free(&in);
+        if (rc != VB_OK) return rc;
+    }
     vb_dem_obs_params op = vb_dem_obs_params_default();
     op.sample_dt = sc->run.sample_dt;
     op.sync = sc->dem.phase;

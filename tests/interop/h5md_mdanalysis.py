@@ -152,6 +152,22 @@ with tempfile.TemporaryDirectory() as d:
     dem = os.path.join(d, "dem.h5")
     run("dem_active.cfg", dem, "dem.N=200", "run.duration=6", "output.frame_dt=1")
     verify(dem, "dem", 1.0, 3)
+    # vibro export --format xyz: MDAnalysis' XYZ reader gets the positions of every frame
+    for path, dim in ((cg, 2), (dem, 3)):
+        xyz = path[:-3] + ".xyz"
+        subprocess.run([VIBRO, "export", path, "--format", "xyz", "-o", xyz, "-q"], check=True)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # XYZ has no masses: MDAnalysis warns that it cannot guess them
+            ux = mda.Universe(xyz, format="XYZ")
+        h = h5py.File(path, "r")
+        P = h["particles/all/position/value"][:]
+        zf = h["observables/z_floor/value"][:] if dim == 3 else np.zeros(len(P))
+        check(len(ux.trajectory) == len(P), f"{xyz}: {len(ux.trajectory)} frames, the H5MD file has {len(P)}")
+        for k, ts in enumerate(ux.trajectory):
+            want = P[k].copy()
+            want[:, 2] -= zf[k]  # xyz heights are above the bottom plate
+            check(np.allclose(ts.positions, want, rtol=0, atol=1e-5), f"{xyz} frame {k}: positions differ from the H5MD frame")
+        print(f"ok: {xyz}: {len(P)} frames read by MDAnalysis' XYZ reader = the H5MD positions")
     # a 2D cg trajectory is legal H5MD; MDAnalysis refuses it by design (3D boxes only)
     cg2 = os.path.join(d, "cg2.h5")
     run("cg_active.cfg", cg2, "cg.N=100", "run.duration=10", "output.frame_dt=5")

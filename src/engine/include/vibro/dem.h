@@ -147,6 +147,11 @@ int vb_dem_get_grains(const vb_dem *w, vb_dem_grain *g);
 /// (nothing changed) for a non-finite value or an overlap with a grain or plate beyond max_overlap.
 int vb_dem_set_grain(vb_dem *w, size_t i, const vb_dem_grain *gr, vb_err *err);
 
+/// Overwrite every grain at once (g[0 .. N-1], indexed as vb_dem_get_grain; positions wrapped into
+/// the box), clearing every contact history. The caller checks overlaps and plates beforehand (a
+/// configuration read from a file); VB_ERR_INPUT (nothing changed) for a non-finite value.
+int vb_dem_set_grains(vb_dem *w, const vb_dem_grain *g, vb_err *err);
+
 /// Horizontal temperature T = (m/2) <vx^2 + vy^2>, m (sigma f)^2.
 double vb_dem_temperature(const vb_dem *w);
 /// Mean vertical kinetic energy (m/2) <vz^2>, m (sigma f)^2.

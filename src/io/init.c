@@ -365,7 +365,7 @@ static int read_lammps(const char *file, const char *spec, const cell *c, vb_ini
             }
             while (isspace((unsigned char)*p)) p++;
             char kw[64] = "";
-            snprintf(kw, sizeof kw, "%s", p);
+            snprintf(kw, sizeof kw, "%.63s", p);
             char *hh = strchr(kw, '#');
             if (hh) *hh = 0;
             for (size_t q = strlen(kw); q > 0 && isspace((unsigned char)kw[q - 1]); q--) kw[q - 1] = 0;

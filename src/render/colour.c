@@ -46,7 +46,7 @@ static const vb_theme_colours themes[2] = {
 
 /* Cyclic maps (see the top of the file): OKLab lightness centre and half-range, chroma. */
 typedef struct cyclic_def { double L0, dL, C; } cyclic_def;
-static const cyclic_def cyclic_defs[2] = {{0.67, 0.18, 0.14}, {0.52, 0.12, 0.11}};
+static const cyclic_def cyclic_defs[2] = {{0.70, 0.155, 0.125}, {0.52, 0.12, 0.11}};
 #define CYCLIC_HUE_YELLOW (110.0 * M_PI / 180.0)
 #define CYCLIC_HUE_BLUE (265.0 * M_PI / 180.0)
 
@@ -128,8 +128,11 @@ static void build_luts(void) {
         viridis_at(lab, (double)i / (LUT_N - 1), v);
     }
     for (int th = 0; th < 2; th++) {
-        /* energy: the viridis interval [t0, t1] with enough contrast against the floor */
-        double ybg = vb_relative_luminance(themes[th].floor), t0 = 0.0, t1 = 1.0;
+        /* energy: the viridis interval [t0, t1] with enough contrast against the floor and against
+         * the background around the panels (where the colour bar is): the brighter of the two
+         * for the dark theme, the darker for the light one */
+        double yf = vb_relative_luminance(themes[th].floor), yb = vb_relative_luminance(themes[th].bg);
+        double ybg = th == VB_THEME_DARK ? fmax(yf, yb) : fmin(yf, yb), t0 = 0.0, t1 = 1.0;
         double lo = 0.0, hi = 1.0;
         unsigned char c[3];
         for (int it = 0; it < 40; it++) { /* contrast with the floor rises with t (dark) / falls (light) */

@@ -726,14 +726,23 @@ static void test_colour_blind_phase(void) {
 static void test_contrast(void) {
     for (int th = 0; th < 2; th++) {
         const vb_theme_colours *tc = vb_theme_get((vb_theme)th);
-        double emin = 1e9, pmin = 1e9;
+        double emin = 1e9, pmin = 1e9, ebg = 1e9, pbg = 1e9, pworst = 0;
         unsigned char c[3];
         for (int i = 0; i <= 1023; i++) {
             vb_colour_energy((vb_theme)th, i / 1023.0, c);
             emin = fmin(emin, t_contrast(c, tc->floor));
+            ebg = fmin(ebg, t_contrast(c, tc->bg));
             vb_colour_phase((vb_theme)th, 2.0 * M_PI * i / 1024.0, c);
             pmin = fmin(pmin, t_contrast(c, tc->floor));
+            double cb = t_contrast(c, tc->bg);
+            if (cb < pbg) pworst = 360.0 * i / 1024.0;
+            pbg = fmin(pbg, cb);
         }
+        /* the colour bars are drawn on the background around the panels: there too */
+        printf("theme %s: against the background: phase map %.2f:1 (worst at %.0f deg), energy map %.2f:1\n",
+               th ? "light" : "dark", pbg, pworst, ebg);
+        CHECK(pbg >= 3.0);
+        CHECK(ebg >= 3.0);
         double t0, t1, vmin = 1e9;
         vb_colour_energy_range((vb_theme)th, &t0, &t1);
         for (int i = 0; i <= 1023; i++) {

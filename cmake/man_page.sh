@@ -13,7 +13,7 @@ verbatim() { # roff-escape stdin into a no-fill block
 }
 {
   echo "[COMMANDS]"
-  for c in run theory sweep transition syncmap render demo help; do
+  for c in run theory sweep transition syncmap render export demo help; do
     "$vibro" "$c" --help >/dev/null 2>&1 || continue
     echo ".SS \"vibro $c\""
     "$vibro" "$c" --help | verbatim

@@ -77,6 +77,7 @@ static int write_checkpoint(lane *l, const char *at, vb_err *err) {
         fail |= vb_h5_attr_double(l->h5, "/checkpoint", "t", t, "engine time");
         fail |= vb_h5_attr_string(l->h5, "/checkpoint", "at", at);
         fail |= vb_h5_attr_string(l->h5, "/checkpoint", "vibro_version", VB_VERSION_STRING);
+        fail |= vb_h5_attr_long(l->h5, "/checkpoint", "format_version", VB_CK_FORMAT_VERSION);
         fail |= write_checksum(l->h5, &eng, &rec, t, at);
         if (fail) rc = vb_err_set(err, VB_ERR_RUNTIME, "%s: cannot write /checkpoint to the HDF5 file", l->sc->run.label);
     }

@@ -654,6 +654,24 @@ int vb_ck_read(hid_t file, vb_checkpoint *ck, vb_err *err) {
                    "output.checkpoint = true)");
         goto fail;
     }
+    /* the layout's version (absent: a checkpoint written before it was versioned, layout 1) */
+    {
+        uint64_t fv = 1;
+        r = vb_h5r_attr_u64(file, "/checkpoint", "format_version", &fv, err);
+        if (r < 0) goto fail;
+        if (fv != VB_CK_FORMAT_VERSION) {
+            char *by = NULL;
+            vb_err e2;
+            vb_h5r_attr_string(file, "/checkpoint", "vibro_version", &by, &e2);
+            vb_err_set(err, VB_ERR_INPUT,
+                       "/checkpoint format_version = %llu (written by vibro %s): this vibro %s reads format version %d "
+                       "only; resume it with the vibro that wrote it, or start a new run from its /state with "
+                       "--set run.init=FILE (the same grains, not bit for bit the same run)",
+                       (unsigned long long)fv, by ? by : "unknown", VB_VERSION_STRING, VB_CK_FORMAT_VERSION);
+            free(by);
+            goto fail;
+        }
+    }
     static const char *parts[2] = {"/checkpoint/engine", "/checkpoint/record"};
     vb_bytes *bs[2] = {&ck->eng, &ck->rec};
     for (int k = 0; k < 2; k++) {

@@ -177,6 +177,11 @@ EOF
     expect_refused "/checkpoint attribute t: has [2], expected one value" "$vibro" run --resume m5.h5 --set run.duration=31
     edit c.h5 m6.h5 "del f['/checkpoint/record']"
     expect_refused "/checkpoint/record is missing" "$vibro" run --resume m6.h5 --set run.duration=31
+    # a checkpoint of a later layout version is refused, naming both versions
+    edit c.h5 v2.h5 "f['/checkpoint'].attrs['format_version'] = np.int64(2)"
+    expect_refused "/checkpoint format_version = 2 (written by vibro" "$vibro" run --resume v2.h5 --set run.duration=31
+    edit c.h5 v3.h5 "f['/checkpoint'].attrs['format_version'] = 'one'"
+    expect_refused "/checkpoint attribute format_version: holds string data" "$vibro" run --resume v3.h5 --set run.duration=31
     ;;
   *) echo "unknown case $case_name"; exit 2 ;;
 esac

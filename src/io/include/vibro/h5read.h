@@ -79,6 +79,10 @@ typedef struct vb_checkpoint {
     char *at;         ///< "interruption", "end of run", "periodic checkpoint during the run"
 } vb_checkpoint;
 
+/// Version of the /checkpoint layout (attribute /checkpoint/format_version; absent = 1, the
+/// layout before the attribute existed). vb_ck_read refuses any other version with a message.
+#define VB_CK_FORMAT_VERSION 1
+
 /// The CRC-32 of a checkpoint's parts, in a fixed order with their lengths (so that bytes cannot
 /// move from one part to the next unnoticed); the value /checkpoint/crc32 holds.
 uint32_t vb_ck_crc32(const vb_bytes *eng, const vb_bytes *rec, const char *text, double t, const char *at);

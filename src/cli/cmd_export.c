@@ -53,6 +53,12 @@ typedef struct conf {
     const double *x, *y, *z, *vx, *vy, *vz, *wx, *wy, *wz, *since, *phase; /* z above the bottom plate */
 } conf;
 
+/* x wrapped into [0, L) (a DEM /state may hold grains just outside until the next list build) */
+static double wrap(double x, double L) {
+    double w = x - L * floor(x / L);
+    return w >= L ? w - L : w;
+}
+
 typedef struct units {
     double ls, vs, ws, ts, ms; /* SI (dem) or lj (cg) per reduced unit: length, velocity, spin, time, mass */
     double rho;                /* density of a grain, file units */
@@ -79,7 +85,7 @@ static void write_xyz(FILE *o, const conf *c) {
     fputc('\n', o);
     for (size_t i = 0; i < c->n; i++) {
         double e = 0.5 * (c->vx[i] * c->vx[i] + c->vy[i] * c->vy[i]);
-        fprintf(o, "G %.17g %.17g %.17g 0.5 %.17g %.17g %.17g %.17g", c->x[i], c->y[i], c->z[i], c->vx[i], c->vy[i], c->vz[i], e);
+        fprintf(o, "G %.17g %.17g %.17g 0.5 %.17g %.17g %.17g %.17g", wrap(c->x[i], c->L), wrap(c->y[i], c->L), c->z[i], c->vx[i], c->vy[i], c->vz[i], e);
         if (c->has_since) fprintf(o, " %.17g", c->since[i]);
         if (c->has_phase) fprintf(o, " %.17g", c->phase[i]);
         fputc('\n', o);
@@ -105,7 +111,7 @@ static void write_dump(FILE *o, const conf *c, const units *u) {
     double es = u->ms * u->vs * u->vs;
     for (size_t i = 0; i < c->n; i++) {
         double e = 0.5 * (c->vx[i] * c->vx[i] + c->vy[i] * c->vy[i]) * es;
-        fprintf(o, "%zu 1 %.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g", i + 1, c->x[i] * u->ls, c->y[i] * u->ls,
+        fprintf(o, "%zu 1 %.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g", i + 1, wrap(c->x[i], c->L) * u->ls, wrap(c->y[i], c->L) * u->ls,
                 c->z[i] * u->ls, c->vx[i] * u->vs, c->vy[i] * u->vs, c->vz[i] * u->vs, 0.5 * u->ls, e);
         if (c->has_since) fprintf(o, " %.17g", c->since[i] * u->ts);
         if (c->has_phase) fprintf(o, " %.17g", c->phase[i]);
@@ -122,7 +128,8 @@ static void write_data(FILE *o, const conf *c, const units *u, const char *src) 
     fprintf(o, "%zu atoms\n1 atom types\n\n0 %.17g xlo xhi\n0 %.17g ylo yhi\n%.17g %.17g zlo zhi\n\nAtoms # sphere\n\n", c->n,
             c->L * u->ls, c->L * u->ls, zlo, zhi);
     for (size_t i = 0; i < c->n; i++)
-        fprintf(o, "%zu 1 %.17g %.17g %.17g %.17g %.17g\n", i + 1, u->ls, u->rho, c->x[i] * u->ls, c->y[i] * u->ls, c->z[i] * u->ls);
+        fprintf(o, "%zu 1 %.17g %.17g %.17g %.17g %.17g\n", i + 1, u->ls, u->rho, wrap(c->x[i], c->L) * u->ls,
+                wrap(c->y[i], c->L) * u->ls, c->z[i] * u->ls);
     fprintf(o, "\nVelocities\n\n");
     for (size_t i = 0; i < c->n; i++)
         fprintf(o, "%zu %.17g %.17g %.17g %.17g %.17g %.17g\n", i + 1, c->vx[i] * u->vs, c->vy[i] * u->vs, c->vz[i] * u->vs,

@@ -36,6 +36,12 @@ SCENES = os.environ["VIBRO_SCENES"]
 fails = []
 
 
+def pclose(a, b, L, atol):
+    """a == b on a periodic axis of side L (a DEM /state may hold a grain just outside [0, L))."""
+    d = np.asarray(a, float) - np.asarray(b, float)
+    return np.all(np.abs(d - L * np.round(d / L)) <= atol)
+
+
 def check(cond, what):
     if not cond:
         fails.append(what)
@@ -96,7 +102,8 @@ def verify(path, engine, frame_dt, dim_real):
     last = frames[-1]
     check(abs(float(st.attrs["t"]) - last[0]) < 1e-9, f"{path}: /state t = {st.attrs['t']}, last frame t = {last[0]}")
     for c, name in enumerate(names):
-        check(np.allclose(last[2][:, c], st[name][:], rtol=0, atol=1e-6 * L), f"{path}: last frame {name} != /state/{name}")
+        same = pclose(last[2][:, c], st[name][:], L, 1e-6 * L) if c < 2 else np.allclose(last[2][:, c], st[name][:], rtol=0, atol=1e-6 * L)
+        check(same, f"{path}: last frame {name} != /state/{name}")
         check(np.allclose(last[3][:, c], st["v" + name][:], rtol=1e-6, atol=1e-7),
               f"{path}: last frame v{name} != /state/v{name}")
     if dim_real == 2:

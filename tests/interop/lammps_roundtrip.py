@@ -26,6 +26,12 @@ SCENES = os.environ["VIBRO_SCENES"]
 fails = []
 
 
+def pclose(a, b, L, atol):
+    """a == b on a periodic axis of side L (a DEM /state may hold a grain just outside [0, L))."""
+    d = np.asarray(a, float) - np.asarray(b, float)
+    return np.all(np.abs(d - L * np.round(d / L)) <= atol)
+
+
 def check(cond, what):
     if not cond:
         fails.append(what)
@@ -102,7 +108,9 @@ def roundtrip(engine, scene, sets, frame):
         check(np.allclose(atoms[:, 0], s, rtol=1e-15), f"{engine}: diameters")
         want_pos = [st["x"][:] * s, st["y"][:] * s, (st["z"][:] - zf) * s if dem else np.zeros(N)]
         for k, name in enumerate("xyz"):
-            check(np.allclose(atoms[:, 2 + k], want_pos[k], rtol=0, atol=1e-15 * L * s), f"{engine}: LAMMPS {name} != /state/{name}")
+            same = pclose(atoms[:, 2 + k], want_pos[k], L * s, 1e-15 * L * s) if k < 2 else \
+                np.allclose(atoms[:, 2 + k], want_pos[k], rtol=0, atol=1e-15 * L * s)
+            check(same, f"{engine}: LAMMPS {name} != /state/{name}")
         vnames = ["vx", "vy", "vz"] + (["wx", "wy", "wz"] if dem else [])
         for k, name in enumerate(vnames):
             want = st[name][:] * (s * fr_ if name[0] == "v" else fr_) if (dem or name in ("vx", "vy")) else np.zeros(N)
@@ -128,7 +136,7 @@ def roundtrip(engine, scene, sets, frame):
             P0 = g["particles/all/position/value"][0]
             V0 = g["particles/all/velocity/value"][0]
             zf0 = g["observables/z_floor/value"][0] if dem else 0.0
-            check(np.allclose(P0[:, 0], st["x"][:], rtol=0, atol=1e-13 * L) and np.allclose(P0[:, 1], st["y"][:], rtol=0, atol=1e-13 * L),
+            check(pclose(P0[:, 0], st["x"][:], L, 1e-13 * L) and pclose(P0[:, 1], st["y"][:], L, 1e-13 * L),
                   f"{engine}: run.init = {os.path.basename(init)}: frame 0 x, y != /state")
             if dem:
                 check(np.allclose(P0[:, 2] - zf0, st["z"][:] - zf, rtol=0, atol=1e-13), f"{engine}: run.init: frame 0 z != /state")

@@ -24,12 +24,13 @@
 /* Measured peak memory of a DEM run beyond the process itself (one thread): 665 bytes per grain
  * at N = 1e5 to 2e5, phi = 0.3; 1095 at phi = 0.01, the neighbour cell grid growing as N / phi;
  * each further thread adds a sort buffer of 8 bytes per grain. */
-#define DEM_BYTES_PER_GRAIN 672.0
+#define DEM_BYTES_PER_GRAIN (672.0 + 40.0) /* + the five flight-base fields added since (dem_flight) */
 #define DEM_BYTES_PER_GRAIN_OVER_PHI 4.5
 #define DEM_BYTES_PER_GRAIN_THREAD 8.0
-/* dem.skip: the scheduler's arrays (act, sb, wake, pwake, mstep, lists, adjacency, pair stamps,
- * heap and the rollback copy), counted from their sizes at about 4 pairs per grain. */
-#define DEM_BYTES_PER_GRAIN_SKIP 176.0
+/* dem.skip: the scheduler's arrays (act, wake, pwake, mstep, lists, adjacency, pair stamps, heap
+ * and the rollback copy); measured peak resident set at N = 1e5, phi = 0.3: 160.2 MB with
+ * skipping, 151.9 MB without (83 bytes per grain). */
+#define DEM_BYTES_PER_GRAIN_SKIP 84.0
 
 int vb_dem_scene_check(const vb_scene *sc, double *bytes, vb_err *err) {
     vb_dem_params p = vb_scene_dem_params(sc);

@@ -123,8 +123,8 @@ static const field fields[] = {
      "one strip of the box per thread; the trajectory changes only by round-off in the order of force sums)"},
     {"dem.skip", T_BOOL, OFF(dem.skip), 0, 0, 0, 0, 0, 0, SEC_DEM, "-", NULL,
      "free-flight skipping: grains touching nothing advance in one jump to the first step a contact could "
-     "begin; the same numbers as the stepped engine, bit for bit; one thread (run.threads applies with "
-     "dem.skip = false)"},
+     "begin; the same numbers as the stepped engine, bit for bit; used where a period has >= 5000 steps "
+     "(it pays there); one thread (run.threads applies with dem.skip = false)"},
     {"dem.contact", T_ENUM, OFF(dem.contact), SZ(dem.contact), 0, 0, 0, 0, 0, SEC_DEM, "-", "vibro|lammps",
      "contact law and integration: vibro's own (second order in dt) or what LAMMPS 29Sep2021 computes for "
      "this cell (pair granular + fix wall/gran + fix nve/sphere, term by term; docs/dem_lammps.md)"},

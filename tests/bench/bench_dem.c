@@ -5,7 +5,10 @@
  * default steel (and a vibro-only row with the soft E = 1e8 Pa). Each measurement is repeated and the median taken; the runs of one size are
  * interleaved so that the ratios compare like with like on a shared machine.
  *
- *   bench_dem [--csv FILE] [--lammps-input FILE] [--lmp PATH] [--reps R] [--quick]
+ *   bench_dem [--csv FILE] [--lammps-input FILE] [--lmp PATH] [--reps R] [--quick] [--skip-only]
+ *
+ * --skip-only runs only the rows of free-flight skipping (below), with their stepped-engine and
+ * LAMMPS references.
  *
  * Prints a CSV (engine,N,threads,steps,wall_s,grain_steps_per_s,ratio_vs_lammps,ratio_vs_1thread,
  * cpu_s,grain_steps_per_cpu_s,cpu_ratio_vs_lammps,load_avg) on stdout and into FILE; its last row,
@@ -292,10 +295,8 @@ int main(int argc, char **argv) {
                         "LAMMPS %.3g grain-steps/s\n",
                 N, info.dt_s, info.steps_per_period, r1, r2, rl);
     }
-    /* The soft material of the run-time-versus-error study (E = 1e8 Pa, a documented speed
-     * option): 23x fewer steps per period, so grains cross the skin within ~40 steps and the
-     * neighbour-list build, shared by the threads, is a fifth of the work. vibro only. */
-    /* Free-flight skipping (dem.skip = true) at N = 1000, phi = 0.1 / 0.3 / 0.5: effective
+    /* Free-flight skipping (dem.skip = true) at N = 1000, phi = 0.1 / 0.3 / 0.5 and N = 20000,
+     * phi = 0.3: effective
      * grain-steps per second (N x the stepped engine's steps over the wall time) beside the
      * stepped engine and LAMMPS on the same cell, interleaved. The skipping run starts from the
      * same state, leaves the hot start for `warm` periods untimed, then runs `per` periods
@@ -306,10 +307,13 @@ int main(int argc, char **argv) {
      * CPU time per flight, s (the skipping run's CPU time less its grain-steps at the stepped
      * engine's CPU cost per grain-step, over its flights), cpu_s = T at the end. */
     {
-        const double phis[3] = {0.1, 0.3, 0.5};
-        const double warm = quick ? 2.0 : 10.0, per = quick ? 1.0 : 4.0;
-        const long N = 1000, steps_v1 = quick ? 10000 : 40000, steps_l1 = quick ? 5000 : 20000;
-        for (int f = 0; f < 3; f++) {
+        const double phis[4] = {0.1, 0.3, 0.5, 0.3};
+        const long Ns[4] = {1000, 1000, 1000, 20000};
+        for (int f = 0; f < 4; f++) {
+            const long N = Ns[f];
+            const int big = N > 1000;
+            const double warm = quick ? 2.0 : (big ? 4.0 : 10.0), per = quick ? 1.0 : (big ? 1.0 : 4.0);
+            const long steps_v1 = quick || big ? 10000 : 40000, steps_l1 = quick ? 5000 / (big ? 5 : 1) : (big ? 2000 : 20000);
             double ts[20], tv[20], tl[20], cs[20], cv[20], cl[20], spg[20], fpg[20], Tend[20];
             bench_phi = phis[f];
             long spp = 0;
@@ -358,6 +362,9 @@ int main(int argc, char **argv) {
         }
         return 0;
     }
+    /* The soft material of the run-time-versus-error study (E = 1e8 Pa, a documented speed
+     * option): 23x fewer steps per period, so grains cross the skin within ~40 steps and the
+     * neighbour-list build, shared by the threads, is a fifth of the work. vibro only. */
     {
         const long N = 20000, steps = quick ? 4000 : 20000;
         double t1[20], t2[20], c1[20], c2[20];

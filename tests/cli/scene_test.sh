@@ -79,10 +79,10 @@ case "$case_name" in
       printf 'engine = "cg";\n%s\ncg = { %s };\noutput = { hdf5 = "r.h5"; };\n' "$R" "$c" > ok.cfg
       expect_status 0 "$vibro" run ok.cfg -o ok --quiet --force
     done
-    # memory: 1e8 grains need about 70 GB
+    # memory: 1e8 grains need about 82 GB (with the free-flight scheduler of dem.skip)
     mem_kb=$(awk '/MemTotal/ {print $2}' /proc/meminfo)
     if [ "$mem_kb" -lt 60000000 ]; then
-      refuse dem "dem = { N = 100000000; };" dembig "the run needs about 69.5 GB of memory (estimated from the measured bytes per grain), more than this machine's"
+      refuse dem "dem = { N = 100000000; };" dembig "the run needs about 81.9 GB of memory (estimated from the measured bytes per grain), more than this machine's"
     else
       echo "skipped: the 1e8-grain memory refusal (this machine has $mem_kb kB)"
     fi

@@ -135,7 +135,8 @@ vb_dem *vb_dem_create(const vb_dem_params *p, vb_err *err) {
 #else
     w->nthreads = 1;
 #endif
-    if (p->skip) w->nthreads = 1; /* free-flight skipping steps on the calling thread alone */
+    int skip = p->skip && spp >= VB_DEM_SKIP_MIN_STEPS;
+    if (skip) w->nthreads = 1; /* free-flight skipping steps on the calling thread alone */
 
     /* Damping calibrated at the engine's dimensionless step dtau = dt / t0 (dem_contact.c). */
     double e_meas_gg = 1, e_meas_gw = 1, c_gg = 0, c_gw = 0;
@@ -171,6 +172,7 @@ vb_dem *vb_dem_create(const vb_dem_params *p, vb_err *err) {
     w->info.box = w->L;
     w->info.steps_per_period = spp;
     w->info.rotation = w->rot;
+    w->info.skip = skip;
 
     w->nc = (int)floor(w->L / (1.0 + p->skin));
     /* field stride: whole cache lines, and a same-index pair of neighbouring fields not a
@@ -200,7 +202,7 @@ vb_dem *vb_dem_create(const vb_dem_params *p, vb_err *err) {
     }
     bind_fields(w);
     for (size_t q = 0; q < w->n; q++) w->id[q] = w->slot[q] = (int)q;
-    if (p->skip && dem_ff_alloc(w) != 0) {
+    if (skip && dem_ff_alloc(w) != 0) {
         vb_dem_destroy(w);
         vb_err_set(err, VB_ERR_RUNTIME, "DEM: out of memory for %zu grains", (size_t)p->N);
         return NULL;

@@ -206,7 +206,29 @@ static void test_skip_saves_steps(void) {
     vb_dem_destroy(b);
 }
 
+/* dem.skip is refused outside {0, 1}, and used only where a period has enough steps for it to
+ * pay (VB_DEM_SKIP_MIN_STEPS: the default steel's 45 008, not the soft E = 1e8 Pa's ~1950). */
 static void test_skip_validation(void) {
+    vb_dem_params q = vb_dem_params_default();
+    q.N = 200;
+    q.skip = 1;
+    vb_err e2;
+    vb_dem_info info;
+    vb_dem *w = vb_dem_create(&q, &e2);
+    CHECK(w != NULL);
+    if (w) {
+        vb_dem_get_info(w, &info);
+        CHECK(info.skip == 1 && info.steps_per_period >= VB_DEM_SKIP_MIN_STEPS);
+        vb_dem_destroy(w);
+    }
+    q.E = 1e8;
+    w = vb_dem_create(&q, &e2);
+    CHECK(w != NULL);
+    if (w) {
+        vb_dem_get_info(w, &info);
+        CHECK(info.skip == 0 && info.steps_per_period < VB_DEM_SKIP_MIN_STEPS);
+        vb_dem_destroy(w);
+    }
     vb_dem_params p = vb_dem_params_default();
     p.skip = 2;
     vb_err err;

@@ -59,11 +59,18 @@ typedef struct vb_dem_params {
                         ///< VB_DEM_CONTACT_LAMMPS (what LAMMPS 29Sep2021 pair granular hertz/material +
                         ///< tsuji + mindlin, fix wall/gran granular and fix nve/sphere compute for this
                         ///< cell, term by term; docs/dem_lammps.md); default VB_DEM_CONTACT_VIBRO
-    int skip;           ///< free-flight skipping: a grain touching nothing advances in one jump to the
-                        ///< first step at which a contact could begin (dem_freeflight.c); the same
-                        ///< numbers as the stepped engine, bit for bit; one thread (threads is then
-                        ///< ignored); default 0 here, on in scenes (dem.skip)
+    int skip;           ///< free-flight skipping where it pays: a grain touching nothing advances in
+                        ///< one jump to the first step at which a contact could begin
+                        ///< (dem_freeflight.c); the same numbers as the stepped engine, bit for bit;
+                        ///< one thread (threads is then ignored); used when a period has at least
+                        ///< VB_DEM_SKIP_MIN_STEPS steps (info.skip says); default 0 here, on in
+                        ///< scenes (dem.skip)
 } vb_dem_params;
+
+/// Fewest steps per period at which vb_dem_params.skip is used: below it contacts fill too much
+/// of a period and the neighbour list is rebuilt too often for skipping to pay (measured at
+/// N = 1000: 1.9x the stepped engine at 7134 steps per period, 0.5x at 1950 in a dense soft cell).
+#define VB_DEM_SKIP_MIN_STEPS 5000
 
 /// Contact laws of vb_dem_params.contact.
 enum { VB_DEM_CONTACT_VIBRO = 0, VB_DEM_CONTACT_LAMMPS = 1 };
@@ -131,6 +138,7 @@ typedef struct vb_dem_info {
     double box;         ///< box side L, sigma
     long steps_per_period;
     int rotation;       ///< rotational degrees of freedom integrated (some friction > 0)
+    int skip;           ///< free-flight skipping in use (params.skip and a step that makes it pay)
 } vb_dem_info;
 void vb_dem_get_info(const vb_dem *w, vb_dem_info *info);
 

@@ -1,33 +1,33 @@
 /* DEM engine: free-flight skipping (dem.skip).
  *
  * In the vibrated monolayer a grain touches a plate or another grain during well under 1 % of its
- * steps. Between contacts the leapfrog under constant gravity is a parabola on the step grid:
- * k steps after a state (x, z at step s, v at s - 1/2, no contact force),
- *   v_z = v_z0 - k g dt,   z = z0 + k dt v_z0 - g dt^2 k (k + 1) / 2,   x = x0 + k dt v_x0,
- * which the stepped engine reaches by k additions (the same numbers up to round-off). So a grain
- * with no contact, no plate contact and no pending damping prediction is "free": its stored state
- * stays at the step sb where it left the active set and it is stepped again from the step wake
- * on, the first step at which a contact could begin, found conservatively:
+ * steps. Between contacts the leapfrog under constant gravity is a parabola on the step grid,
+ * and the stepped engine itself evaluates every grain's flight in closed form from its base
+ * (dem_flight: the state at its last kick or neighbour-list build). So a grain with no contact,
+ * no plate contact and no pending damping prediction is "free": it is not stepped, its state at
+ * any step is dem_flight of its base (the stepped engine's numbers, bit for bit), and it is
+ * stepped again from the step wake on, the first step at which a contact could begin, found
+ * conservatively:
  *   - a plate: the gap G(t) between the parabola and A sin(2 pi t) (+ h for the ceiling) has
  *     |G''| <= C = g + 4 pi^2 A, so G(t + tau) >= G + G' tau - C tau^2 / 2; stepping tau to the
  *     root of that lower bound never passes a root of G (FF_GAP_TOL of margin), and converges
  *     like Newton's method at a transversal root;
  *   - another free grain: gravity cancels, the relative motion on the grid is a straight line;
  *     the first step within 1 + FF_GAP_TOL of contact is a quadratic root;
- *   - an active grain: the pair is checked at every step (the free grain's position is evaluated
- *     analytically); when it overlaps, the free grain is woken at that step, before the pair
- *     force, exactly where the stepped engine would compute its first contact force;
+ *   - an active grain: the pair is checked at every step (the free grain's position evaluated on
+ *     its flight); when it overlaps, the free grain is woken at that step, before the pair force,
+ *     exactly where the stepped engine computes its first contact force;
  *   - the neighbour list: the first step at which the grain has moved skin / 2 from its list
  *     position (a lower bound, checked exactly on the step), so that the list is rebuilt on the
  *     same steps as in the stepped engine.
- * Contacts therefore start on the same step as in the stepped engine, with the same state up to
- * round-off, and their histories are unchanged. Observables read a free grain's state at the
- * current step analytically (dem_ff_state) without stepping it.
- * Determinism: everything that decides when a grain is woken or freed is in the arrays act, sb,
- * wake, pwake, mstep (kept by snapshots and the rollback checkpoint); grains are freed in index
- * order and woken in (step, index) order, and the derived structures (active list, heap,
- * adjacency) are rebuilt from them, so a resumed run takes the same decisions. The skipping path
- * runs on the calling thread alone. */
+ * Contacts therefore start on the stepped engine's steps from the same states, and the whole
+ * trajectory is the stepped engine's, bit for bit (tests/unit/dem/test_dem_skip.c). Observables
+ * read a free grain's state at the current step (dem_ff_state) without stepping it.
+ * Determinism: everything that decides when a grain is woken or freed is in the arrays act,
+ * wake, pwake, mstep and the flight bases (kept by snapshots and the rollback checkpoint); grains
+ * are freed in index order and woken in (step, index) order, and the derived structures (active
+ * list, heap, adjacency) are rebuilt from them, so a resumed run takes the same decisions. The
+ * skipping path runs on the calling thread alone. */
 #include "dem_contact.h"
 
 #include <limits.h>

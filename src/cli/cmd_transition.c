@@ -11,9 +11,12 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <hdf5.h>
+
 #include "cli.h"
 #include "pool.h"
 #include "transition.h"
+#include "vibro/h5read.h"
 
 static const char *tr_usage =
     "usage: vibro transition SCENE --vary KEY=A:B [--set KEY=VALUE]... [--seeds K] [--tol X]\n"
@@ -212,8 +215,21 @@ static int add_run(tcmd *c, int pt, int seed_i) {
     return 0;
 }
 
+/* 1 when the results file at path holds a /checkpoint to resume from. A run interrupted in its
+ * start-up (the scan's SIGINT reaching a run just launched) commits its results file without
+ * one: there was no state to save. */
+static int has_checkpoint(const char *path) {
+    H5Eset_auto2(H5E_DEFAULT, NULL, NULL);
+    hid_t f = H5Fopen(path, H5F_ACC_RDONLY, H5P_DEFAULT);
+    if (f < 0) return 0;
+    int yes = vb_h5r_exists(f, "/checkpoint");
+    H5Fclose(f);
+    return yes;
+}
+
 /* A run found in FILE.h5.runs from an earlier invocation: finished (maybe to be extended), or
- * interrupted with a checkpoint to continue. */
+ * interrupted with a checkpoint to continue; one interrupted before it had a state (no
+ * checkpoint) runs again from its start. */
 static void load_earlier(tcmd *c, long i) {
     trun *r = &c->r[i];
     vb_pool_task *t = &c->tk[i];
@@ -234,7 +250,7 @@ static void load_earlier(tcmd *c, long i) {
     }
     snprintf(path, sizeof path, "%s/%s", t->dir, c->h5name);
     struct stat st;
-    if (stat(path, &st) == 0) { /* interrupted: continue from its checkpoint */
+    if (stat(path, &st) == 0 && has_checkpoint(path)) { /* interrupted: continue from its checkpoint */
         r->resume = 1;
         r->target = target;
         r->ext = ext;

@@ -98,6 +98,26 @@ transition_resume)
   done
   now=$(json n_runs_now); all=$(json n_runs)
   [ "$now" -lt "$all" ] || { echo "FAIL: the continuation ran $now of $all runs again"; fail=1; }
+  # a run stopped in its start-up (the SIGINT reaching a run the scan had just launched) commits
+  # its results file with no /checkpoint (it had no state yet): the continuation runs it again
+  # from its start. Before, it tried to resume it ("no /checkpoint in it"), and the scan stopped
+  # with exit 1: this test's intermittent failure under load. The state made by hand: one run's
+  # file as drive.c leaves it after a start-up interruption, and its JSON summary.
+  d=$(ls -d t.h5.runs/hot_* | head -1)
+  "$PY" - "$d/run.h5" <<'PYEOF'
+import sys, h5py
+with h5py.File(sys.argv[1], "r+") as f:
+    del f["/checkpoint"]
+    f["/results"].attrs["status"] = "interrupted"
+    f["/results"].attrs["stopped_in"] = "start-up: the engine was never created (no state, no checkpoint)"
+PYEOF
+  echo '{"status":"interrupted","stopped_in":"start-up"}' > "$d/summary.json"
+  expect_status 0 "$vibro" "${args[@]}" -o t.h5 --json
+  for k in order phi_c phi_c_err phi_c_cold n_runs T_above; do
+    a=$(json "$k"); b=$("$PY" -c "import json; print(json.loads(open('straight.json').read().strip().splitlines()[-1])['$k'])")
+    [ "$a" = "$b" ] || { echo "FAIL: $k = $a after a start-up interruption, $b straight"; fail=1; }
+  done
+  [ "$(json n_runs_now)" = 1 ] || { echo "FAIL: $(json n_runs_now) runs made again after one start-up interruption, expected 1"; fail=1; }
   # a scan of another scene into the same file is refused without --force (more seeds, a
   # finer tolerance or another coarse pass of the same scene reuse the runs)
   expect_status 2 "$vibro" "${args[@]}" --set cg.alpha=0.9 -o t.h5

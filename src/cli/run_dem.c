@@ -31,6 +31,11 @@
  * and the rollback copy); measured peak resident set at N = 1e5, phi = 0.3: 160.2 MB with
  * skipping, 151.9 MB without (83 bytes per grain). */
 #define DEM_BYTES_PER_GRAIN_SKIP 84.0
+/* With dem.phase (the default) the phase tracker keeps 16 periods x 32 samples of z and vz per
+ * grain (8192 bytes), and a checkpoint (Ctrl-C, output.checkpoint) copies it once more: measured
+ * 15.7 kB per grain more than without, peak RSS of an 18-period run of N = 5000 with a final
+ * checkpoint (171 MB against 92 MB). */
+#define DEM_BYTES_PER_GRAIN_PHASE 16000.0
 
 int vb_dem_scene_check(const vb_scene *sc, double *bytes, vb_err *err) {
     vb_dem_params p = vb_scene_dem_params(sc);
@@ -43,7 +48,8 @@ int vb_dem_scene_check(const vb_scene *sc, double *bytes, vb_err *err) {
     }
     double threads = p.threads > 0 ? p.threads : 1;
     *bytes += (double)p.N * (DEM_BYTES_PER_GRAIN + DEM_BYTES_PER_GRAIN_OVER_PHI / p.phi +
-                             DEM_BYTES_PER_GRAIN_THREAD * threads + (p.skip ? DEM_BYTES_PER_GRAIN_SKIP : 0));
+                             DEM_BYTES_PER_GRAIN_THREAD * threads + (p.skip ? DEM_BYTES_PER_GRAIN_SKIP : 0) +
+                             (sc->dem.phase ? DEM_BYTES_PER_GRAIN_PHASE : 0.0));
     return VB_OK;
 }
 

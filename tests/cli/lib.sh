@@ -28,6 +28,7 @@ signal_when() { # signal_when SIG CONDITION CMD...: run CMD, send SIG once the s
   # holds (polled while CMD runs: e.g. a file the run writes exists); its status in st. The signal
   # follows the run's own progress, never a wall-clock delay.
   local sig=$1 cond=$2; shift 2
+  : > out.txt; : > err.txt # (emptied before the run starts: CONDITION must not see an earlier command's output)
   "$@" > out.txt 2> err.txt &
   local pid=$!
   wait_for $pid "$cond"

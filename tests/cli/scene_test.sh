@@ -82,9 +82,16 @@ case "$case_name" in
     # memory: 1e8 grains need about 82 GB (with the free-flight scheduler of dem.skip)
     mem_kb=$(awk '/MemTotal/ {print $2}' /proc/meminfo)
     if [ "$mem_kb" -lt 60000000 ]; then
-      refuse dem "dem = { N = 100000000; };" dembig "the run needs about 81.9 GB of memory (estimated from the measured bytes per grain), more than this machine's"
+      refuse dem "dem = { N = 100000000; phase = false; };" dembig "the run needs about 81.9 GB of memory (estimated from the measured bytes per grain), more than this machine's"
     else
       echo "skipped: the 1e8-grain memory refusal (this machine has $mem_kb kB)"
+    fi
+    # with dem.phase (the default) the phase tracker's history and its copy in a checkpoint add
+    # 16 kB per grain: 2e6 grains need about 33.6 GB (the estimate said 1.6 GB before)
+    if [ "$mem_kb" -lt 30000000 ]; then
+      refuse dem "dem = { N = 2000000; };" demphase "GB of memory (estimated from the measured bytes per grain), more than this machine's"
+    else
+      echo "skipped: the 2e6-grain memory refusal with dem.phase (this machine has $mem_kb kB)"
     fi
     # more threads than cores: said, and the run uses the cores (the stepped engine: dem.skip
     # runs on one thread)

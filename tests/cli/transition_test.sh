@@ -80,6 +80,12 @@ transition_resume)
   args=(transition cg.cfg --set run.duration=300 --vary cg.phi=0.05:0.25 --tol 0.02 --coarse 3 --seeds 2 --max-extend 0 -j 2)
   expect_status 0 "$vibro" "${args[@]}" -o straight.h5 --json
   cp out.txt straight.json
+  # err.txt emptied here, in this shell: the straight scan's progress lines are in it, and the
+  # background run below truncates it only once its own fork gets to the redirection; a wait
+  # that looked first saw the old "2/" line and sent SIGINT before the run had its handler (a
+  # background job of a script starts with SIGINT ignored), and the scan ran to its end with
+  # exit 0: this test's other intermittent failure under load
+  : > err.txt
   "$vibro" "${args[@]}" -o t.h5 --json > out.txt 2> err.txt &
   pid=$!
   wait_for $pid 'grep -q "transition: 2/" err.txt'

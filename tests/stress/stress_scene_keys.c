@@ -26,7 +26,7 @@
 #define CASE_GUARD_S 120
 /* Memory the largest grain count needs: on a machine with more, the 1e8-grain DEM case would
  * really run, for hours; it is then skipped. */
-#define DEM_N_MAX_BYTES 69.5e9
+#define DEM_N_MAX_BYTES 1.67e12 /* (with dem.phase, the default: 16.7 kB per grain) */
 
 typedef struct kv {
     const char *key, *value;

@@ -95,6 +95,7 @@ sweep_interrupt)
   # one quick point, then two that take seconds (a million-point grid each): Ctrl-C after the
   # first has finished saves a one-row table, removes the runs, exits 130
   printf 'engine = "theory";\ntheory = { phi_min = 0.01; phi_max = 0.85; tau_s = 10.0; };\n' > slow.cfg
+  : > err.txt # (emptied here: the wait below must not see an earlier command's progress)
   "$vibro" sweep slow.cfg --vary theory.phi_step=0.01,0.000002,0.000003 -j 1 -o sw.h5 >out.txt 2>err.txt &
   pid=$!
   # the signal once the first point is reported done (the sweep's own progress, not a delay)

@@ -1,0 +1,68 @@
+#!/bin/sh
+# Regenerate media/fig2ab_transition.png, the paper's Fig. 2a/2b at the real steel stiffness
+# (E = 200 GPa): one `vibro transition` scan of dem.phi per (h, A) path point of the DEM cell
+# (scenes/fig2_dem.cfg: N = 1000 steel beads, e = 0.9, mu = 0.3, dt = t_c / 30, free-flight
+# skipping on), hot starts (dem.v0 = 1 sigma f) and cold starts (dem.v0 = 0.02 sigma f), SEEDS
+# seeds each, phi_c to +- TOL, runs of DURATION drive periods ended early once absorbed and
+# doubled up to MAXEXT times while not converged; the order classified by the transition protocol
+# (README "Locating the transition"). tools/fig2ab.sh is the former fixed-grid version at
+# E = 1e8 Pa. Results: docs/fig2.md.
+#
+#   tools/fig2ab_transition.sh                 every path point in POINTS, then the figure
+#   tools/fig2ab_transition.sh --plot          the figure from the scans already in $WORK
+#
+# Each scan is resumable: run the script again after an interruption and it continues (finished
+# runs are reused). Environment: VIBRO (default build/src/cli/vibro), WORK (default
+# build/fig2ab_t), OUT (default media/fig2ab_transition.png), JOBS (default: all cores), SEEDS
+# (default 4), TOL (default 0.0125), COARSE (default 5), DURATION (default 400), MAXEXT (default 2),
+# E (default 2e11 Pa), N (default 1000), POINTS (default "1.88:0.105:0.2:0.4 1.63:0.121:0.3:0.5
+# 1.88:0.121:0.15:0.35 1.63:0.105:0.2:0.4": h:A:phi_min:phi_max, run in this order).
+set -eu
+cd "$(dirname "$0")/.."
+VIBRO=${VIBRO:-build/src/cli/vibro}
+WORK=${WORK:-build/fig2ab_t}
+OUT=${OUT:-media/fig2ab_transition.png}
+JOBS=${JOBS:-$(nproc)}
+SEEDS=${SEEDS:-4}
+TOL=${TOL:-0.0125}
+COARSE=${COARSE:-5}
+DURATION=${DURATION:-400}
+MAXEXT=${MAXEXT:-2}
+E=${E:-2e11}
+N=${N:-1000}
+POINTS=${POINTS:-"1.88:0.105:0.2:0.4 1.63:0.121:0.3:0.5 1.88:0.121:0.15:0.35 1.63:0.105:0.2:0.4"}
+PY=/usr/bin/python3   # Debian's python3 with python3-matplotlib and python3-h5py
+SCENE=scenes/fig2_dem.cfg
+
+[ -x "$VIBRO" ] || { echo "fig2ab_transition.sh: $VIBRO not found; build first (./setup.sh build)" >&2; exit 2; }
+mkdir -p "$WORK" "$(dirname "$OUT")"
+
+# name H A: the scan's file stem, h<digits>_A<digits>[_N<n>] (what fig2ab_transition.py parses)
+name() {
+  s="h$(echo "$1" | tr -d .)_A$(echo "$2" | tr -d .)"
+  [ "$N" = 1000 ] || s="${s}_N$N"
+  echo "$s"
+}
+
+# scan H A PHI_MIN PHI_MAX: one transition scan into $WORK/NAME.h5 (and NAME.json, NAME.png)
+scan() {
+  n=$(name "$1" "$2")
+  rc=0
+  "$VIBRO" transition "$SCENE" --vary dem.phi="$3:$4" --set dem.E="$E" --set dem.N="$N" \
+    --set dem.h="$1" --set dem.A="$2" --set run.duration="$DURATION" --seeds "$SEEDS" --tol "$TOL" \
+    --coarse "$COARSE" --cold dem.v0=0.02 --max-extend "$MAXEXT" -j "$JOBS" -o "$WORK/$n.h5" \
+    --json > "$WORK/$n.json" || rc=$?
+  # exit 1: a run failed (the table says which); the scan's other results stand
+  [ "$rc" -le 1 ] || exit "$rc"
+  "$PY" tools/transition_plot.py "$WORK/$n.h5" -o "$WORK/$n.png"
+  echo "fig2ab_transition.sh: $n done (exit $rc)"
+}
+
+if [ "${1:-}" != "--plot" ]; then
+  for p in $POINTS; do
+    # shellcheck disable=SC2046
+    scan $(echo "$p" | tr : ' ')
+  done
+fi
+
+"$PY" tools/fig2ab_transition.py "$WORK" -o "$OUT"

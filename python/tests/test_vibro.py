@@ -153,6 +153,34 @@ output = { hdf5 = "d.h5"; };
     assert img.shape == (120, 400, 3) and len(np.unique(img.reshape(-1, 3), axis=0)) > 20
 
 
+def test_dem_phases(tmp_path):
+    """With dem.phase (the default) the cell measures the vertical phases as `vibro run` does: after 20 periods
+    they equal, bit for bit, the phases in the run's H5MD trajectory at the same time, and a
+    phase-coloured frame equals the one `vibro render` draws from that trajectory."""
+    scene = write(tmp_path / "p.cfg", """engine = "dem";
+run = { label = "p"; duration = 20.0; sample_dt = 0.5; seed = 4; threads = 1; };
+dem = { N = 80; phi = 0.3; phase = true; };
+output = { hdf5 = "p.h5"; trajectory = true; frame_dt = 20.0; };
+render = { colour = "phase"; view = "side"; width = 320; height = 180; };
+""")
+    run_cli(scene, tmp_path)
+    with h5py.File(tmp_path / "p.h5", "r") as f:
+        ph_ref = f["particles/all/phase/value"][-1]
+        assert f["particles/all/phase/time"][-1] == 20.0
+    c = vibro.Cell(scene=scene)
+    c.run_until(20.0)
+    ph = c.array("phase")
+    assert np.all(np.isfinite(ph)) and np.all((ph >= 0) & (ph < 2 * math.pi))
+    np.testing.assert_array_equal(ph, ph_ref)
+    img = c.render()
+    subprocess.run([VIBRO, "render", "p.h5", "--quiet", "--set", "output.png=r"], cwd=tmp_path, check=True)
+    import matplotlib.image
+    ref = (matplotlib.image.imread(str(tmp_path / "r_000001.png"))[:, :, :3] * 255 + 0.5).astype(np.uint8)
+    np.testing.assert_array_equal(img, ref)
+    with pytest.raises(vibro.VibroError, match="dem.phase = true"):
+        vibro.Cell("dem", N=40, phase=False).array("phase")
+
+
 def test_errors_name_the_key():
     with pytest.raises(vibro.VibroError, match=r"cg\.phi = 1\.3: must be a number in .*0\.8\]"):
         vibro.Cell("cg", phi=1.3)

@@ -217,7 +217,9 @@ class Cell:
         return np.asarray(times), Ts
 
     def array(self, name):
-        """One per-grain array at the current time: x, y, z, vx, vy, vz or since."""
+        """One per-grain array at the current time: x, y, z, vx, vy, vz, since (cg) or phase (a DEM
+        cell made with dem={"phase": True}: vertical phases in [0, 2 pi), as `vibro run` measures
+        them; render(colour="phase") draws them)."""
         out = np.empty(self.N, dtype=np.float64)
         err = _Err()
         _check(_lib.vb_sim_get(self._h, name.encode(), out.ctypes.data_as(_DP), ctypes.byref(err)), err)

@@ -19,6 +19,7 @@ struct vb_sim {
     vb_scene sc;
     vb_cg *cg;
     vb_dem *dem;
+    vb_dem_obs *obs;   /* dem with dem.phase: the recorder that measures the vertical phases */
     vb_frame *frame;   /* filled on demand at frame_t */
     double frame_t;    /* time of the frame's content; NAN = stale */
 #ifdef VIBRO_API_RENDER
@@ -98,6 +99,18 @@ vb_sim *vb_sim_create(const char *scene_file, const char *engine, const char *co
     } else {
         vb_dem_params p = vb_scene_dem_params(&s->sc);
         s->dem = vb_dem_create(&p, err);
+        if (s->dem && s->sc.dem.phase) { /* phases as `vibro run` measures them (run_dem.c) */
+            vb_dem_obs_params op = vb_dem_obs_params_default();
+            op.sample_dt = s->sc.run.sample_dt;
+            op.sync = 1;
+            s->obs = vb_dem_obs_create(s->dem, &op, err);
+            if (!s->obs || vb_dem_obs_advance(s->obs, s->dem, 0.0, err) != VB_OK) {
+                vb_dem_obs_destroy(s->obs);
+                vb_dem_destroy(s->dem);
+                free(s);
+                return NULL;
+            }
+        }
     }
     if (!s->cg && !s->dem) {
         if (!err || !err->code) vb_err_set(err, VB_ERR_RUNTIME, "cannot create the cell");
@@ -118,6 +131,7 @@ vb_sim *vb_sim_create(const char *scene_file, const char *engine, const char *co
 void vb_sim_destroy(vb_sim *s) {
     if (!s) return;
     vb_cg_destroy(s->cg);
+    if (s->obs) vb_dem_obs_destroy(s->obs);
     if (s->dem) vb_dem_destroy(s->dem);
     vb_frame_destroy(s->frame);
 #ifdef VIBRO_API_RENDER
@@ -142,6 +156,7 @@ int vb_sim_run_until(vb_sim *s, double t, vb_err *err) {
     vb_err_clear(err);
     if (!isfinite(t)) return vb_err_set(err, VB_ERR_INPUT, "t = %g: must be finite", t);
     s->frame_t = NAN;
+    if (s->obs) return vb_dem_obs_advance(s->obs, s->dem, t, err);
     return s->cg ? vb_cg_run_until(s->cg, t, err) : vb_dem_run_until(s->dem, t, err);
 }
 
@@ -150,21 +165,28 @@ static int fill(vb_sim *s, vb_err *err) {
     if (s->frame_t == t) return VB_OK;
     int rc = s->cg ? vb_cg_fill_frame(s->cg, s->frame) : vb_dem_fill_frame(s->dem, s->frame);
     if (rc) return vb_err_set(err, VB_ERR_RUNTIME, "out of memory filling a frame");
+    const double *ph = s->obs ? vb_dem_obs_phases(s->obs) : NULL;
+    if (ph) {
+        memcpy(s->frame->phase, ph, s->frame->n * sizeof(double));
+        s->frame->has_phase = 1;
+    }
     s->frame_t = t;
     return VB_OK;
 }
 
 int vb_sim_get(vb_sim *s, const char *name, double *out, vb_err *err) {
     vb_err_clear(err);
-    static const char *names[] = {"x", "y", "z", "vx", "vy", "vz", "since"};
+    static const char *names[] = {"x", "y", "z", "vx", "vy", "vz", "since", "phase"};
     int k = -1;
-    for (int i = 0; i < 7; i++)
+    for (int i = 0; i < 8; i++)
         if (name && !strcmp(name, names[i])) k = i;
     if (k < 0)
-        return vb_err_set(err, VB_ERR_INPUT, "array '%s': must be one of x, y, z, vx, vy, vz, since", name ? name : "");
+        return vb_err_set(err, VB_ERR_INPUT, "array '%s': must be one of x, y, z, vx, vy, vz, since, phase", name ? name : "");
+    if (k == 7 && !s->obs)
+        return vb_err_set(err, VB_ERR_INPUT, "array 'phase': a DEM cell made with dem.phase = true has vertical phases");
     if (fill(s, err)) return err->code;
     const vb_frame *f = s->frame;
-    const double *src[7] = {f->x, f->y, f->z, f->vx, f->vy, f->vz, f->since};
+    const double *src[8] = {f->x, f->y, f->z, f->vx, f->vy, f->vz, f->since, f->phase};
     memcpy(out, src[k], f->n * sizeof *out);
     return VB_OK;
 }

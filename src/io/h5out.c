@@ -24,7 +24,7 @@ struct vb_h5 {
     int ntraj; /* number of time-dependent elements in use */
     /* H5MD settings from the scene (output.author, output.h5md_units, output.h5md_3d) */
     char author[128];
-    int si, flat3d;
+    int si, flat3d, dem_phase;
     double sigma_si, f_si, m_si;   /* dem: grain diameter (m), drive frequency (Hz), grain mass (kg) */
     double scale[3], scale_energy; /* written = reduced x scale: length, velocity, time; energy */
     struct qty_s { const char *reduced, *si; double scale; } q_time;
@@ -189,6 +189,7 @@ vb_h5 *vb_h5_create(const char *path, int force, const vb_scene *scene, vb_err *
         snprintf(h->author, sizeof h->author, "%s", scene->output.author);
         h->si = !strcmp(scene->output.h5md_units, "si") && scene->engine == VB_ENGINE_DEM;
         h->flat3d = scene->output.h5md_3d;
+        h->dem_phase = scene->engine == VB_ENGINE_DEM && scene->dem.phase;
         h->sigma_si = scene->dem.sigma;
         h->f_si = scene->dem.f;
         h->m_si = scene->dem.m;
@@ -490,7 +491,9 @@ static int traj_open(vb_h5 *h, const vb_frame *f) {
     r |= traj_element(h, TRAJ_VEL, "/particles/all/velocity", 2, inner, H5T_NATIVE_DOUBLE, q_vel);
     hsize_t n1[1] = {f->n};
     if (f->has_since) r |= traj_element(h, TRAJ_SINCE, "/particles/all/time_since_collision", 1, n1, H5T_NATIVE_DOUBLE, h->q_time);
-    if (f->has_phase) r |= traj_element(h, TRAJ_PHASE, "/particles/all/phase", 1, n1, H5T_NATIVE_DOUBLE, (qty){"rad", "rad", 1.0});
+    /* dem.phase: the phases exist from the first frame on, NaN until measured (the first
+     * synchronization window) */
+    if (f->has_phase || h->dem_phase) r |= traj_element(h, TRAJ_PHASE, "/particles/all/phase", 1, n1, H5T_NATIVE_DOUBLE, (qty){"rad", "rad", 1.0});
     if (dem) r |= traj_element(h, TRAJ_ZFLOOR, "/observables/z_floor", 0, NULL, H5T_NATIVE_DOUBLE, q_len);
     r |= traj_element(h, TRAJ_T, "/observables/temperature", 0, NULL, H5T_NATIVE_DOUBLE, q_energy);
     if (h->ds_value[TRAJ_IMAGE] >= 0)
@@ -619,7 +622,13 @@ int vb_h5md_append(vb_h5 *h, const vb_frame *f, long step) {
     }
     free(buf);
     free(ibuf);
-    if (h->ds_value[TRAJ_PHASE] > 0) r |= traj_append(h, TRAJ_PHASE, step, t, f->phase, n, H5T_NATIVE_DOUBLE);
+    if (h->ds_value[TRAJ_PHASE] > 0) {
+        double *ph = f->has_phase ? NULL : malloc((n ? n : 1) * sizeof *ph);
+        if (ph)
+            for (size_t i = 0; i < n; i++) ph[i] = NAN;
+        r |= traj_append(h, TRAJ_PHASE, step, t, ph ? ph : f->phase, n, H5T_NATIVE_DOUBLE);
+        free(ph);
+    }
     double zf = f->z_floor * h->scale[0], T = f->T * h->scale_energy;
     if (h->ds_value[TRAJ_ZFLOOR] > 0) r |= traj_append(h, TRAJ_ZFLOOR, step, t, &zf, 1, H5T_NATIVE_DOUBLE);
     r |= traj_append(h, TRAJ_T, step, t, &T, 1, H5T_NATIVE_DOUBLE);

@@ -568,10 +568,21 @@ int vb_traj_read_frame(vb_traj *t, size_t k, vb_frame *f, vb_err *err) {
         const char *name;
         double *out;
     } sc[2] = {{t->since, TRAJ "/time_since_collision/value", f->since}, {t->phase, TRAJ "/phase/value", f->phase}};
+    int phase_undefined = 0;
     for (int v = 0; v < 2; v++) {
         if (sc[v].ds < 0) continue;
         if (read_row(sc[v].ds, k, n, sc[v].out) != 0)
             return vb_err_set(err, VB_ERR_INPUT, "%s: cannot read frame %zu (the file is damaged)", sc[v].name, k);
+        /* phases are NaN (every grain) in the frames before they are measured: drawn as "not
+         * defined yet" */
+        if (v == 1 && n && isnan(sc[v].out[0])) {
+            size_t i = 0;
+            while (i < n && isnan(sc[v].out[i])) i++;
+            if (i == n) {
+                phase_undefined = 1;
+                continue;
+            }
+        }
         /* a time since the last collision is +inf for a grain that never collided */
         for (size_t i = 0; i < n; i++)
             if (isnan(sc[v].out[i]) || (v == 1 && !isfinite(sc[v].out[i])))
@@ -587,7 +598,7 @@ int vb_traj_read_frame(vb_traj *t, size_t k, vb_frame *f, vb_err *err) {
     f->ly = t->edges[1];
     f->h = f->kind == VB_FRAME_DEM ? t->edges[2] : 0.0;
     f->has_since = t->since >= 0;
-    f->has_phase = t->phase >= 0;
+    f->has_phase = t->phase >= 0 && !phase_undefined;
     f->z_floor = 0.0;
     if (t->zfloor >= 0) {
         double z = 0;

@@ -48,7 +48,9 @@ int vb_sim_absorbing(const vb_sim *s);
 
 /// Copy one per-grain array at the current time into out (vb_sim_n doubles): "x", "y", "z",
 /// "vx", "vy", "vz" (lengths in grain diameters, velocities per engine time unit; z, vz = 0 for
-/// cg), "since" (cg: time since the last collision). VB_ERR_INPUT for another name.
+/// cg), "since" (cg: time since the last collision), "phase" (DEM made with dem.phase = true: the
+/// vertical phase in [0, 2 pi) as `vibro run` measures it, NAN before it is defined). VB_ERR_INPUT
+/// for another name.
 int vb_sim_get(vb_sim *s, const char *name, double *out, vb_err *err);
 
 /// Apply "key=value" assignments of render.* keys to the cell's scene (validated); the next

@@ -9,9 +9,13 @@
  *   - cost per event of cold, near-absorbing, collapsing and mostly frozen layers beside a hot
  *     elastic layer of the same N and phi measured just before (a third CSV block), at N = 20000
  *     and (not with --quick) N = 1e6.
- * Usage: bench_cg [--quick] [--repeat K] [--states]
+ * Usage: bench_cg [--quick] [--repeat K] [--states] [--states-n N] [--interleave] [--scaling] [--scaling-n N]
+ *                [--no-states]
  *   --quick: shorter runs, scaling up to N = 1e5;
- *   --states: only the third block;
+ *   --states: only the third block; --states-n N: only that block, at N only;
+ *   --scaling: only the second block (N = 1e3 to 1e6); --scaling-n N: that block's row at N only;
+ *   --no-states: the first two blocks only;
+ *   --interleave: a hot row after every state row too, and its ratio to both hot rows around it;
  *   --repeat K: measure every row K times in a row and report the run with the median rate (the
  *   machine may be shared: the median of 3 is robust to one disturbed run). Default 1. */
 #include <math.h>
@@ -276,7 +280,7 @@ static const char *mode_name(int m);
 
 /* A state row (median of `repeat` runs by cost per event) printed with its ratio to *hot. */
 static int state_row(long N, double phi, state_kind kind, double x, double target, int repeat, const char *name,
-                     srow *hot) {
+                     srow *hot, srow *out) {
     srow runs[16];
     if (repeat < 1) repeat = 1;
     if (repeat > 16) repeat = 16;
@@ -285,6 +289,7 @@ static int state_row(long N, double phi, state_kind kind, double x, double targe
     qsort(runs, (size_t)repeat, sizeof runs[0], cmp_srow);
     srow r = runs[repeat / 2];
     if (kind == ST_HOT) *hot = r;
+    if (out) *out = r;
     double ns = 1e9 * r.cpu / r.events, ns_hot = 1e9 * hot->cpu / hot->events;
     printf("state,%ld,%.2f,%s,%s,%.0f,%.0f,%.3f,%.3g,%.3g,%.3f,%.1f,%.1f,%.2f\n", N, phi, name, mode_name(r.mode), r.events,
            r.coll, r.cpu, r.T0, r.T1, r.idle, ns, r.coll > 0 ? 1e9 * r.cpu / r.coll : 0.0, ns / ns_hot);
@@ -292,34 +297,86 @@ static int state_row(long N, double phi, state_kind kind, double x, double targe
     return 0;
 }
 
-static int state_block(int quick, int repeat) {
+/* --interleave: every state row is followed by a new hot row of the same N and phi, and a "pair"
+ * line gives its ratio to the hot rows before and after it and to their mean (the host's speed
+ * drifts between rows; a ratio bracketed by two hot rows shows how much). */
+static int g_interleave = 0;
+
+static int srow_pair(long N, double phi, state_kind kind, double x, double E, int rp, const char *name, srow *hot) {
+    srow r, before = *hot;
+    if (state_row(N, phi, kind, x, E, rp, name, hot, &r)) return 1;
+    if (!g_interleave) return 0;
+    srow after;
+    if (state_row(N, phi, ST_HOT, 0, E, rp, "hot-elastic-T1", hot, &after)) return 1;
+    double ns = r.cpu / r.events, nb = before.cpu / before.events, na = after.cpu / after.events;
+    printf("pair,%ld,%.2f,%s,%.2f,%.2f,%.2f\n", N, phi, name, ns / nb, ns / na, ns / (0.5 * (nb + na)));
+    fflush(stdout);
+    return 0;
+}
+
+static int state_block(int quick, int repeat, long only_n) {
     printf("# cost per event by state, beside the hot elastic layer of the same N and phi measured just before "
            "(ratio_to_hot = ns_per_event / the hot row's); idle = fraction of disks without a collision in the window\n");
     printf("section,N,phi,state,neighbour,events,collisions,cpu_s,T_start,T_end,idle,ns_per_event,ns_per_collision,"
            "ratio_to_hot\n");
+    if (g_interleave)
+        printf("# pair lines: section,N,phi,state,ratio_to_hot_before,ratio_to_hot_after,ratio_to_mean_of_both\n");
     const long Ns[2] = {20000, 1000000};
     for (int k = 0; k < (quick ? 1 : 2); k++) {
         long N = Ns[k];
+        if (only_n > 0) {
+            if (k > 0) break;
+            N = only_n;
+        }
         int big = N > 100000;
         double E = big ? 2e6 : 2e6;
         int rp = big ? 1 : repeat;
         srow hot;
-        if (state_row(N, 0.10, ST_HOT, 0, E, rp, "hot-elastic-T1", &hot)) return 1;
-        if (state_row(N, 0.10, ST_COLD, 1e-4, E, rp, "elastic-T1e-4", &hot)) return 1;
-        if (state_row(N, 0.10, ST_COLD, 1e-8, E, rp, "elastic-T1e-8", &hot)) return 1;
-        if (state_row(N, 0.10, ST_NEARABS, 0, E, rp, "fig3-near-absorbing", &hot)) return 1;
+        if (state_row(N, 0.10, ST_HOT, 0, E, rp, "hot-elastic-T1", &hot, NULL)) return 1;
+        if (srow_pair(N, 0.10, ST_COLD, 1e-4, E, rp, "elastic-T1e-4", &hot)) return 1;
+        if (srow_pair(N, 0.10, ST_COLD, 1e-8, E, rp, "elastic-T1e-8", &hot)) return 1;
+        if (srow_pair(N, 0.10, ST_NEARABS, 0, E, rp, "fig3-near-absorbing", &hot)) return 1;
         if (!big) {
-            if (state_row(N, 0.08, ST_HOT, 0, E, rp, "hot-elastic-T1", &hot)) return 1;
-            if (state_row(N, 0.08, ST_DECAY, 1e-3, E, rp, "fig3-decay-from-T1e-3", &hot)) return 1;
-            if (state_row(N, 0.08, ST_DECAY, 1e-6, E, rp, "fig3-decay-from-T1e-6", &hot)) return 1;
+            if (state_row(N, 0.08, ST_HOT, 0, E, rp, "hot-elastic-T1", &hot, NULL)) return 1;
+            if (srow_pair(N, 0.08, ST_DECAY, 1e-3, E, rp, "fig3-decay-from-T1e-3", &hot)) return 1;
+            if (srow_pair(N, 0.08, ST_DECAY, 1e-6, E, rp, "fig3-decay-from-T1e-6", &hot)) return 1;
         }
-        if (state_row(N, 0.19, ST_HOT, 0, E, rp, "hot-elastic-T1", &hot)) return 1;
-        if (state_row(N, 0.19, ST_SYNC, 0, E, rp, "taus10-near-phistar", &hot)) return 1;
-        if (state_row(N, 0.30, ST_HOT, 0, E, rp, "hot-elastic-T1", &hot)) return 1;
-        if (state_row(N, 0.30, ST_FROZEN, 0.0, E, rp, "fig3-frozen-0pc", &hot)) return 1;
-        if (state_row(N, 0.30, ST_FROZEN, 0.5, E, rp, "fig3-frozen-50pc", &hot)) return 1;
-        if (state_row(N, 0.30, ST_FROZEN, 0.99, E, rp, "fig3-frozen-99pc", &hot)) return 1;
+        if (state_row(N, 0.19, ST_HOT, 0, E, rp, "hot-elastic-T1", &hot, NULL)) return 1;
+        if (srow_pair(N, 0.19, ST_SYNC, 0, E, rp, "taus10-near-phistar", &hot)) return 1;
+        if (state_row(N, 0.30, ST_HOT, 0, E, rp, "hot-elastic-T1", &hot, NULL)) return 1;
+        if (srow_pair(N, 0.30, ST_FROZEN, 0.0, E, rp, "fig3-frozen-0pc", &hot)) return 1;
+        if (srow_pair(N, 0.30, ST_FROZEN, 0.5, E, rp, "fig3-frozen-50pc", &hot)) return 1;
+        if (srow_pair(N, 0.30, ST_FROZEN, 0.99, E, rp, "fig3-frozen-99pc", &hot)) return 1;
     }
+    return 0;
+}
+
+/* Cost per collision from N = 1e3 to 1e6 (phi = 0.5, elastic), then the memory latency at each
+ * row's working set; only the row at N = only_n if given. */
+static int scaling_block(int quick, int repeat, long only_n) {
+    printf("section,N,phi,model,neighbour,collisions,cpu_s,mcoll_per_s,ref_mcoll_per_s,ratio_to_ref,"
+           "active_over_elastic,bytes_per_disk,ns_per_collision\n");
+    const long Ns[4] = {1000, 10000, 100000, 1000000};
+    int nscale = quick ? 3 : 4;
+    double ws[4];
+    long Nk[4];
+    for (int k = 0; k < 4; k++) Nk[k] = Ns[k];
+    if (only_n > 0) {
+        Nk[0] = only_n;
+        nscale = 1;
+    }
+    for (int k = 0; k < nscale; k++) {
+        result r;
+        if (measure_median(Nk[k], 0.5, 0, VB_CG_NEIGHBOUR_AUTO, quick ? 1e6 : 5e6, repeat, &r)) return 1;
+        printf("scaling,%ld,0.50,elastic,%s,%.0f,%.3f,%.4f,,,,%.1f,%.1f\n", Nk[k], mode_name(r.mode), r.coll, r.cpu,
+               r.rate / 1e6, r.bytes, 1e9 / r.rate);
+        ws[k] = r.bytes * (double)Nk[k];
+        fflush(stdout);
+    }
+    /* the machine's memory latency at the engine's working set of each scaling row */
+    printf("# memory latency at the working sets of the scaling rows (dependent random loads)\n");
+    printf("section,N,working_set_bytes,ns_per_dependent_load\n");
+    for (int k = 0; k < nscale; k++) printf("latency,%ld,%.0f,%.1f\n", Nk[k], ws[k], latency_ns((size_t)ws[k]));
     return 0;
 }
 
@@ -327,15 +384,29 @@ static const char *mode_name(int m) { return m == VB_CG_NEIGHBOUR_NLIST ? "nlist
 
 int main(int argc, char **argv) {
     int quick = 0, repeat = 1, states_only = 0;
+    long only_n = 0, scale_n = 0;
+    int scaling_only = 0, no_states = 0;
     for (int a = 1; a < argc; a++) {
         if (strcmp(argv[a], "--quick") == 0) {
             quick = 1;
         } else if (strcmp(argv[a], "--states") == 0) {
             states_only = 1;
+        } else if (strcmp(argv[a], "--scaling") == 0) {
+            scaling_only = 1;
+        } else if (strcmp(argv[a], "--scaling-n") == 0 && a + 1 < argc) {
+            scaling_only = 1;
+            scale_n = atol(argv[++a]);
+        } else if (strcmp(argv[a], "--no-states") == 0) {
+            no_states = 1;
+        } else if (strcmp(argv[a], "--interleave") == 0) {
+            g_interleave = 1;
+        } else if (strcmp(argv[a], "--states-n") == 0 && a + 1 < argc) {
+            states_only = 1;
+            only_n = atol(argv[++a]);
         } else if (strcmp(argv[a], "--repeat") == 0 && a + 1 < argc) {
             repeat = atoi(argv[++a]);
         } else {
-            fprintf(stderr, "usage: bench_cg [--quick] [--repeat K] [--states]\n");
+            fprintf(stderr, "usage: bench_cg [--quick] [--repeat K] [--states] [--states-n N] [--interleave] [--scaling] [--scaling-n N] [--no-states]\n");
             return 2;
         }
     }
@@ -347,7 +418,8 @@ int main(int argc, char **argv) {
     strftime(date, sizeof date, "%Y-%m-%d", gmtime(&now));
     printf("# bench_cg %s (vibro %s); rates in collisions per CPU-second; median of %d run(s) per row\n", date,
            VB_VERSION_STRING, repeat < 1 ? 1 : (repeat > 16 ? 16 : repeat));
-    if (states_only) return state_block(quick, repeat);
+    if (states_only) return state_block(quick, repeat, only_n);
+    if (scaling_only) return scaling_block(quick, repeat, scale_n);
     printf("section,N,phi,model,neighbour,collisions,cpu_s,mcoll_per_s,ref_mcoll_per_s,ratio_to_ref,"
            "active_over_elastic,bytes_per_disk,ns_per_collision\n");
     for (int k = 0; k < 4; k++) {
@@ -369,20 +441,6 @@ int main(int argc, char **argv) {
                    o.cpu, o.rate / 1e6, ref[k] / 1e6, o.rate / ref[k], o.bytes, 1e9 / o.rate);
         }
     }
-    const long Ns[4] = {1000, 10000, 100000, 1000000};
-    int nscale = quick ? 3 : 4;
-    double ws[4];
-    for (int k = 0; k < nscale; k++) {
-        result r;
-        if (measure_median(Ns[k], 0.5, 0, VB_CG_NEIGHBOUR_AUTO, quick ? 1e6 : 5e6, repeat, &r)) return 1;
-        printf("scaling,%ld,0.50,elastic,%s,%.0f,%.3f,%.4f,,,,%.1f,%.1f\n", Ns[k], mode_name(r.mode), r.coll, r.cpu,
-               r.rate / 1e6, r.bytes, 1e9 / r.rate);
-        ws[k] = r.bytes * (double)Ns[k];
-        fflush(stdout);
-    }
-    /* the machine's memory latency at the engine's working set of each scaling row */
-    printf("# memory latency at the working sets of the scaling rows (dependent random loads)\n");
-    printf("section,N,working_set_bytes,ns_per_dependent_load\n");
-    for (int k = 0; k < nscale; k++) printf("latency,%ld,%.0f,%.1f\n", Ns[k], ws[k], latency_ns((size_t)ws[k]));
-    return state_block(quick, repeat);
+    if (scaling_block(quick, repeat, 0)) return 1;
+    return no_states ? 0 : state_block(quick, repeat, 0);
 }

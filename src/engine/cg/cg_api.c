@@ -694,6 +694,7 @@ vb_cg *vb_cg_restore(vb_bytes *b, vb_err *err) {
         w->aset = keep.aset;
         w->emap = keep.emap;
         w->rng = keep.rng;
+        w->clog = NULL;
         /* capacities that grew: reallocate (contents come from the snapshot) */
         const size_t ncell = (size_t)w->nc * (size_t)w->nc;
         int ok = 1;

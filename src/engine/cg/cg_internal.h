@@ -64,6 +64,13 @@ typedef struct cg_event {
 } cg_event;
 _Static_assert(sizeof(cg_event) == 48, "event record");
 
+/* Tests: the collisions in the order processed (external indices, real time). */
+typedef struct cg_coll_log {
+    long n, cap;
+    int32_t *i, *j;
+    double *t;
+} cg_coll_log;
+
 struct vb_cg {
     vb_cg_params p;
     long n;
@@ -130,6 +137,7 @@ struct vb_cg {
     uint64_t cal_check;     /* cal_work at the next width check */
     int cal_pinned;         /* tests: the width stays as set by cg_calendar_pin_width */
     int eager_rebase;       /* tests: every disk is mapped at every rebase (no lazy frames) */
+    cg_coll_log *clog;      /* tests: every collision is appended here when set (not saved) */
 
     /* counters and observables */
     uint64_t ncoll, nev;    /* since t = 0 */

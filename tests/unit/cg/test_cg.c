@@ -571,6 +571,136 @@ static void test_calendar_width_independent(void) {
     }
 }
 
+/* The engine's collisions against an independent brute-force event-driven reference on a small
+ * elastic system: from one state, the reference finds the earliest of all pair collisions
+ * (every pair, nearest image: with L ~ 10 sigma the earliest collision is always between near
+ * disks), moves every disk there and collides, over and over. The engine (calendar, cells or
+ * lists, lazy updates, prefetching, rebases) must give the same pairs in the same order at the
+ * same times. Both are exact up to rounding, which chaos amplifies (about 1e-16 growing by a
+ * factor of ten every 50 collisions of 64 disks at phi = 0.3), so the run is kept to about 8
+ * collisions per disk, where the times still agree to 1e-9 (measured: 2e-11 with cells at
+ * phi = 0.3, 2e-13 with lists at 0.6; 2e-8 after 400; at phi = 0.05, where the growth is faster,
+ * N = 256 spreads the same 250 collisions over more disks: 2e-11) and no near-tie can swap. */
+static void reference_sequence(vb_cg_neighbour nb, double phi, long N, long K) {
+    vb_cg_params p = vb_cg_params_default();
+    p.N = N;
+    p.phi = phi;
+    p.alpha = 1;
+    p.delta = 0;
+    p.gamma = 0;
+    p.T0 = 1;
+    p.seed = 777;
+    p.neighbour = nb;
+    vb_err err;
+    vb_cg *w = vb_cg_create(&p, &err);
+    CHECK(w != NULL);
+    if (!w) return;
+    vb_frame *f = vb_frame_create((size_t)N);
+    CHECK(vb_cg_fill_frame(w, f) == VB_OK);
+    const double L = f->lx, hL = 0.5 * L;
+    double *x = malloc((size_t)N * sizeof *x), *y = malloc((size_t)N * sizeof *y);
+    double *vx = malloc((size_t)N * sizeof *vx), *vy = malloc((size_t)N * sizeof *vy);
+    int32_t *ri = malloc((size_t)K * sizeof *ri), *rj = malloc((size_t)K * sizeof *rj);
+    double *rt = malloc((size_t)K * sizeof *rt);
+    for (long i = 0; i < N; i++) {
+        x[i] = f->x[i];
+        y[i] = f->y[i];
+        vx[i] = f->vx[i];
+        vy[i] = f->vy[i];
+    }
+    /* the engine restarts from exactly these numbers */
+    CHECK(vb_cg_set_state(w, x, y, vx, vy, NULL, &err) == VB_OK);
+    double t = vb_cg_time(w);
+    for (long i = 0; i < N; i++) { /* (set_state wraps positions into the box the same way) */
+        x[i] -= L * floor(x[i] / L);
+        y[i] -= L * floor(y[i] / L);
+    }
+    for (long k = 0; k < K; k++) {
+        double best = INFINITY;
+        long bi = -1, bj = -1;
+        for (long i = 0; i < N; i++)
+            for (long j = i + 1; j < N; j++) {
+                double dx = x[i] - x[j], dy = y[i] - y[j];
+                dx = dx > hL ? dx - L : (dx < -hL ? dx + L : dx);
+                dy = dy > hL ? dy - L : (dy < -hL ? dy + L : dy);
+                double dvx = vx[i] - vx[j], dvy = vy[i] - vy[j];
+                double b = dx * dvx + dy * dvy;
+                if (!(b < 0)) continue;
+                double a = dvx * dvx + dvy * dvy, c = dx * dx + dy * dy - 1.0;
+                double disc = b * b - a * c;
+                if (!(disc > 0)) continue;
+                double s = c > 0 ? (-b - sqrt(disc)) / a : 0.0;
+                if (s < best) {
+                    best = s;
+                    bi = i;
+                    bj = j;
+                }
+            }
+        CHECK(bi >= 0);
+        if (bi < 0) break;
+        for (long i = 0; i < N; i++) {
+            x[i] += vx[i] * best;
+            y[i] += vy[i] * best;
+            x[i] -= L * floor(x[i] / L);
+            y[i] -= L * floor(y[i] / L);
+        }
+        t += best;
+        double dx = x[bi] - x[bj], dy = y[bi] - y[bj];
+        dx = dx > hL ? dx - L : (dx < -hL ? dx + L : dx);
+        dy = dy > hL ? dy - L : (dy < -hL ? dy + L : dy);
+        double r = sqrt(dx * dx + dy * dy), nx = dx / r, ny = dy / r;
+        double G = (vx[bi] - vx[bj]) * nx + (vy[bi] - vy[bj]) * ny;
+        vx[bi] -= G * nx;
+        vy[bi] -= G * ny;
+        vx[bj] += G * nx;
+        vy[bj] += G * ny;
+        ri[k] = (int32_t)bi;
+        rj[k] = (int32_t)bj;
+        rt[k] = t;
+    }
+    cg_coll_log log = {0};
+    w->clog = &log;
+    /* stop between collision K and K + 1 of the reference (the gap is about 1/(N rate)) */
+    double t_end = rt[K - 1] + 1e-6;
+    for (int s = 1; s <= 8; s++) CHECK(vb_cg_run_until(w, vb_cg_time(w) + (t_end - vb_cg_time(w)) / (9 - s), &err) == VB_OK);
+    w->clog = NULL;
+    CHECK(log.n == K);
+    long same = 0;
+    double dt_max = 0;
+    for (long k = 0; k < K && k < log.n; k++) {
+        int32_t a = log.i[k] < log.j[k] ? log.i[k] : log.j[k], b = log.i[k] < log.j[k] ? log.j[k] : log.i[k];
+        int ok = a == ri[k] && b == rj[k];
+        same += ok;
+        if (!ok && same == k) {
+            for (long q = k > 3 ? k - 3 : 0; q < k + 4 && q < K && q < log.n; q++)
+                printf("  %ld: ref %d-%d t=%.15g  engine %d-%d t=%.15g\n", q, ri[q], rj[q], rt[q], log.i[q], log.j[q], log.t[q]);
+        }
+        if (ok) dt_max = fmax(dt_max, fabs(log.t[k] - rt[k]));
+    }
+    CHECK(same == K);
+    CHECK(dt_max < 1e-9);
+    printf("reference_sequence(%s, phi = %.2f, N = %ld): %ld of %ld collisions equal, max |dt| = %.2e\n",
+           nb == VB_CG_NEIGHBOUR_NLIST ? "nlist" : "cells", phi, N, same, K, dt_max);
+    free(log.i);
+    free(log.j);
+    free(log.t);
+    free(x);
+    free(y);
+    free(vx);
+    free(vy);
+    free(ri);
+    free(rj);
+    free(rt);
+    vb_frame_destroy(f);
+    vb_cg_destroy(w);
+}
+
+static void test_reference_sequence(void) {
+    reference_sequence(VB_CG_NEIGHBOUR_CELLS, 0.3, 64, 250);
+    reference_sequence(VB_CG_NEIGHBOUR_NLIST, 0.6, 64, 250);
+    reference_sequence(VB_CG_NEIGHBOUR_CELLS, 0.05, 256, 250);
+}
+
 /* Lazy frames: an affine rebase maps only the disks that had events since the previous one, the
  * others when they are next read. A layer decaying below phi_c (most disks at rest for hundreds
  * of frames, the ring of frame maps wrapping around) gives the same state hash and counts as the
@@ -858,6 +988,7 @@ int main(int argc, char **argv) {
         {"memory_budget", test_memory_budget},
         {"calendar_width_independent", test_calendar_width_independent},
         {"lazy_rebase", test_lazy_rebase},
+        {"reference_sequence", test_reference_sequence},
     };
     return check_main(argc, argv, cases, (int)(sizeof cases / sizeof cases[0]));
 }

@@ -10,11 +10,11 @@
  *     elastic layer of the same N and phi measured just before (a third CSV block), at N = 20000
  *     and (not with --quick) N = 1e6.
  * Usage: bench_cg [--quick] [--repeat K] [--states] [--states-n N] [--interleave] [--scaling] [--scaling-n N]
- *                [--no-states]
+ *                [--no-states] [--rates]
  *   --quick: shorter runs, scaling up to N = 1e5;
  *   --states: only the third block; --states-n N: only that block, at N only;
  *   --scaling: only the second block (N = 1e3 to 1e6); --scaling-n N: that block's row at N only;
- *   --no-states: the first two blocks only;
+ *   --no-states: the first two blocks only; --rates: the first block only;
  *   --interleave: a hot row after every state row too, and its ratio to both hot rows around it;
  *   --repeat K: measure every row K times in a row and report the run with the median rate (the
  *   machine may be shared: the median of 3 is robust to one disturbed run). Default 1. */
@@ -385,7 +385,7 @@ static const char *mode_name(int m) { return m == VB_CG_NEIGHBOUR_NLIST ? "nlist
 int main(int argc, char **argv) {
     int quick = 0, repeat = 1, states_only = 0;
     long only_n = 0, scale_n = 0;
-    int scaling_only = 0, no_states = 0;
+    int scaling_only = 0, no_states = 0, rates_only = 0;
     for (int a = 1; a < argc; a++) {
         if (strcmp(argv[a], "--quick") == 0) {
             quick = 1;
@@ -396,6 +396,8 @@ int main(int argc, char **argv) {
         } else if (strcmp(argv[a], "--scaling-n") == 0 && a + 1 < argc) {
             scaling_only = 1;
             scale_n = atol(argv[++a]);
+        } else if (strcmp(argv[a], "--rates") == 0) {
+            rates_only = 1;
         } else if (strcmp(argv[a], "--no-states") == 0) {
             no_states = 1;
         } else if (strcmp(argv[a], "--interleave") == 0) {
@@ -406,7 +408,7 @@ int main(int argc, char **argv) {
         } else if (strcmp(argv[a], "--repeat") == 0 && a + 1 < argc) {
             repeat = atoi(argv[++a]);
         } else {
-            fprintf(stderr, "usage: bench_cg [--quick] [--repeat K] [--states] [--states-n N] [--interleave] [--scaling] [--scaling-n N] [--no-states]\n");
+            fprintf(stderr, "usage: bench_cg [--quick] [--repeat K] [--states] [--states-n N] [--interleave] [--scaling] [--scaling-n N] [--no-states] [--rates]\n");
             return 2;
         }
     }
@@ -441,6 +443,7 @@ int main(int argc, char **argv) {
                    o.cpu, o.rate / 1e6, ref[k] / 1e6, o.rate / ref[k], o.bytes, 1e9 / o.rate);
         }
     }
+    if (rates_only) return 0;
     if (scaling_block(quick, repeat, 0)) return 1;
     return no_states ? 0 : state_block(quick, repeat, 0);
 }

@@ -63,6 +63,14 @@ case "$mode" in
     cp -r tests/fuzz/corpus tests/fuzz/corpus-traj tests/fuzz/corpus-checkpoint build-fuzz/
     LSAN_OPTIONS=suppressions=$here/tests/lsan.supp \
       ./build-fuzz/tests/fuzz/fuzz_scene -max_total_time=60 -timeout=5 build-fuzz/corpus
+    # the checkpoint seeds must restore in this build (a seed an engine change made stale only
+    # exercises the first refusal): each is run once and must say "restored"
+    for f in tests/fuzz/corpus-checkpoint/c[cd]-*; do
+      out=$(FUZZ_VERBOSE=1 LSAN_OPTIONS=suppressions=$here/tests/lsan.supp ./build-fuzz/tests/fuzz/fuzz_checkpoint "$f" 2>&1)
+      case "$out" in *"fuzz_checkpoint: restored"*) ;; *)
+        echo "setup.sh: seed $f does not restore in this build; regenerate: tests/fuzz/make_corpus.sh build/src/cli/vibro" >&2; exit 1 ;;
+      esac
+    done
     for t in traj checkpoint; do
       LSAN_OPTIONS=suppressions=$here/tests/lsan.supp \
         ./build-fuzz/tests/fuzz/fuzz_$t -max_total_time=25 -timeout=10 -rss_limit_mb=1024 build-fuzz/corpus-$t

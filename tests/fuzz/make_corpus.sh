@@ -35,7 +35,8 @@ output = { checkpoint = true; };
 CFG
 for s in tc td cc cd; do "$vibro" run $s.cfg --quiet; done
 mkdir -p "$here/corpus-traj" "$here/corpus-checkpoint"
-rm -f "$here"/corpus-traj/* "$here"/corpus-checkpoint/*
+# the seeds made here are replaced; regression inputs kept from campaigns (oom-*, crash-*) stay
+rm -f "$here"/corpus-traj/t[cd] "$here"/corpus-checkpoint/c[cd]-[01]
 for s in tc td; do
   $conv $s.h5 "$here/corpus-traj/$s" --only /scene/text --only /particles --only /observables/z_floor
 done

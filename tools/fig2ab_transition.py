@@ -93,7 +93,7 @@ def main(argv):
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=7, loc="upper left")
     axes[0].set_ylabel("T_ss (sigma f)^2, mean over seeds (absorbed = 0)")
-    fig.suptitle("DEM, steel E = 200 GPa, N = 1000, vibro transition per path point: hot starts filled/solid, "
+    fig.suptitle("DEM, steel E = 200 GPa, N = 1000 (N = 2000 where labelled), vibro transition per path point: hot starts filled/solid, "
                  "cold (v0 = 0.02 sigma f) open/dashed; bars below 0: phi_c (hot) +- error", fontsize=9)
     fig.tight_layout()
     fig.savefig(a.out, dpi=130)

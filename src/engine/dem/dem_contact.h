@@ -77,6 +77,24 @@ static inline void mark_busy(vb_dem *w, size_t i, dem_slot *ts) {
     }
 }
 
+/* Add pair k's terms to grain g (the stepped grain phase and the free-flight step loop), its i (side = 1: + the force) or its j (side = -1: - the force;
+ * the torque is the same for both, equal spheres). */
+static inline void dem_pair_term(vb_dem *w, const dem_pairs *P, int k, size_t g, int side, dem_slot *ts) {
+    if (side > 0) {
+        w->awx[g] += P->fx[k];
+        w->awy[g] += P->fy[k];
+        w->awz[g] += P->fz[k];
+    } else {
+        w->awx[g] -= P->fx[k];
+        w->awy[g] -= P->fy[k];
+        w->awz[g] -= P->fz[k];
+    }
+    w->twx[g] += P->tx[k];
+    w->twy[g] += P->ty[k];
+    w->twz[g] += P->tz[k];
+    mark_busy(w, g, ts);
+}
+
 /* Plate forces on grain i at the current position (plate at zb moving at vw): the wall
  * acceleration goes to aw / tw (zero beforehand) and the grain joins the thread's busy list.
  * Records an overlap beyond max_overlap in ts. */

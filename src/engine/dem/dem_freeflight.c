@@ -403,22 +403,6 @@ static int ff_try_free(vb_dem *w, size_t i, long m) {
 
 /* ---------------------------------------------------------------- the step loop */
 
-/* Add pair k's terms to grain g (side +1: i, -1: j), as the stepped grain phase does. */
-static inline void ff_pair_term(vb_dem *w, const dem_pairs *P, int k, size_t g, int side, dem_slot *ts) {
-    if (side > 0) {
-        w->awx[g] += P->fx[k];
-        w->awy[g] += P->fy[k];
-        w->awz[g] += P->fz[k];
-    } else {
-        w->awx[g] -= P->fx[k];
-        w->awy[g] -= P->fy[k];
-        w->awz[g] -= P->fz[k];
-    }
-    w->twx[g] += P->tx[k];
-    w->twy[g] += P->ty[k];
-    w->twz[g] += P->tz[k];
-    mark_busy(w, g, ts);
-}
 
 /* Contact kicks of the busy grains, keeping half of each as the damping's velocity prediction
  * (the stepped grain phase's kick, on the same lists). Returns nonzero on a runaway spin. */
@@ -548,8 +532,8 @@ void dem_ff_body(vb_dem *w) {
         /* pair terms of the last step's contacts (pair order), kicks */
         for (size_t q = 0; q < ts->nact; q++) {
             int k = ts->act[q];
-            ff_pair_term(w, P, k, (size_t)P->i[k], 1, ts);
-            ff_pair_term(w, P, k, (size_t)P->j[k], -1, ts);
+            dem_pair_term(w, P, k, (size_t)P->i[k], 1, ts);
+            dem_pair_term(w, P, k, (size_t)P->j[k], -1, ts);
         }
         int esc = ff_kick(w, ts, m);
         if (ts->spin_all) {

@@ -286,23 +286,6 @@ static int spin_runaway(const double *restrict wx, const double *restrict wy, co
     return es;
 }
 
-/* Add pair k's terms to grain g, its i (side = 1: + the force) or its j (side = -1: - the force;
- * the torque is the same for both, equal spheres). */
-static inline void pair_term(vb_dem *w, const dem_pairs *P, int k, size_t g, int side, dem_slot *ts) {
-    if (side > 0) {
-        w->awx[g] += P->fx[k];
-        w->awy[g] += P->fy[k];
-        w->awz[g] += P->fz[k];
-    } else {
-        w->awx[g] -= P->fx[k];
-        w->awy[g] -= P->fy[k];
-        w->awz[g] -= P->fz[k];
-    }
-    w->twx[g] += P->tx[k];
-    w->twy[g] += P->ty[k];
-    w->twz[g] += P->tz[k];
-    mark_busy(w, g, ts);
-}
 
 /* One thread's share of the per-grain phase of a step: kicks with the contact accelerations
  * of the previous step (plates first, then pairs in pair order), gravity kick, drift, plate
@@ -321,14 +304,14 @@ static int grain_phase(vb_dem *w, dem_slot *ts, size_t g0, size_t g1, long stepn
         for (size_t q = 0; q < os->nxact; q++) {
             int k = os->xact[q];
             size_t j = (size_t)P->j[k];
-            if (j >= g0 && j < g1) pair_term(w, P, k, j, -1, ts);
+            if (j >= g0 && j < g1) dem_pair_term(w, P, k, j, -1, ts);
         }
     }
     for (size_t q = 0; q < ts->nact; q++) {
         int k = ts->act[q];
         size_t j = (size_t)P->j[k];
-        pair_term(w, P, k, (size_t)P->i[k], 1, ts);
-        if (j < g1) pair_term(w, P, k, j, -1, ts);
+        dem_pair_term(w, P, k, (size_t)P->i[k], 1, ts);
+        if (j < g1) dem_pair_term(w, P, k, j, -1, ts);
     }
     /* contact kicks (sparse), keeping half of each as the velocity prediction of the damping
      * terms, then clear the contact accelerations; the kicked grains' list becomes the list of

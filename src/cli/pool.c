@@ -144,8 +144,20 @@ static pid_t launch(vb_pool *p, vb_pool_task *t, long i) {
     argv[n + 1] = NULL;
     fflush(stdout);
     fflush(stderr);
+    /* SIGINT / SIGTERM stay blocked across the fork: a child that inherited this process's
+     * handler would take a stop signal sent before its execv into that handler's copy of the
+     * cancel flag, which execv discards, and run its point to the end. The child restores the
+     * default action first, so such a signal ends it as an interrupted point. */
+    sigset_t stop, old;
+    sigemptyset(&stop);
+    sigaddset(&stop, SIGINT);
+    sigaddset(&stop, SIGTERM);
+    sigprocmask(SIG_BLOCK, &stop, &old);
     pid_t pid = fork();
     if (pid == 0) {
+        signal(SIGINT, SIG_DFL);
+        signal(SIGTERM, SIG_DFL);
+        sigprocmask(SIG_SETMASK, &old, NULL);
         setpgid(0, 0);
         prctl(PR_SET_PDEATHSIG, SIGTERM);
         int o = open(fo, O_WRONLY | O_CREAT | O_TRUNC, 0644), e = open(fe, O_WRONLY | O_CREAT | O_TRUNC, 0644);
@@ -161,6 +173,7 @@ static pid_t launch(vb_pool *p, vb_pool_task *t, long i) {
         execv(p->exe, argv);
         _exit(127);
     }
+    sigprocmask(SIG_SETMASK, &old, NULL);
     free(argv);
     free_argv(args);
     if (pid > 0) {

@@ -23,19 +23,8 @@ if not LMP:
     sys.exit(77)
 VIBRO = os.environ.get("VIBRO_BIN", "vibro")
 SCENES = os.environ["VIBRO_SCENES"]
-fails = []
-
-
-def pclose(a, b, L, atol):
-    """a == b on a periodic axis of side L (a DEM /state may hold a grain just outside [0, L))."""
-    d = np.asarray(a, float) - np.asarray(b, float)
-    return np.all(np.abs(d - L * np.round(d / L)) <= atol)
-
-
-def check(cond, what):
-    if not cond:
-        fails.append(what)
-        print("FAIL:", what)
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from interop_common import check, fails, pclose  # noqa: E402
 
 
 NOOUT = ["--set", "output.mp4=", "--set", "output.png=", "--set", "output.still=", "--quiet"]

@@ -29,8 +29,9 @@
 #define DEM_BYTES_PER_GRAIN_THREAD 8.0
 /* dem.skip: the scheduler's arrays (act, wake, pwake, mstep, lists, adjacency, pair stamps, heap
  * and the rollback copy); measured peak resident set at N = 1e5, phi = 0.3: 160.2 MB with
- * skipping, 151.9 MB without (83 bytes per grain). */
-#define DEM_BYTES_PER_GRAIN_SKIP 84.0
+ * skipping, 151.9 MB without (83 bytes per grain); since then the pair times of the shared list
+ * build, 8 bytes per pair (0.7 pairs per grain at phi = 0.3, skin 0.1; allowed 1.5). */
+#define DEM_BYTES_PER_GRAIN_SKIP (84.0 + 12.0)
 /* With dem.phase (the default) the phase tracker keeps 16 periods x 32 samples of z and vz per
  * grain (8192 bytes), and a checkpoint (Ctrl-C, output.checkpoint) copies it once more: measured
  * 15.7 kB per grain more than without, peak RSS of an 18-period run of N = 5000 with a final

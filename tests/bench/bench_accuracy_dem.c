@@ -22,6 +22,16 @@
  *       amplifies any difference); FROM near PERIODS on a stable periodic orbit measures how far
  *       dt and E move the attractor itself.
  *       CSV: A,h,from,periods,E,n,steps_per_period,max_dz_dt,max_dvx_dt,max_dz_E,max_dvx_E,cpu_s
+ *
+ *   skip REPS
+ *       The run time of free-flight skipping (dem.skip) at every (E, n) of the observables study,
+ *       on its T_ss point (N = 1000, phi = 0.5, h = 1.88, A = 0.105, v0 = 1, seed 7, one thread):
+ *       the stepped and the skipping engine interleaved, each 1 period untimed then 1 period
+ *       stopped every 1/32 period (as a run's observables stop it), CPU seconds, median of REPS.
+ *       Skipping gives the stepped engine's numbers bit for bit, so only the time changes; the
+ *       ratio skip / stepped scales the study's cost model (tools/accuracy/analyze.py). Settings
+ *       under VB_DEM_SKIP_MIN_STEPS steps per period are stepped either way (skip_used = 0).
+ *       CSV: E,n,steps_per_period,skip_used,stepped_cpu_s,skip_cpu_s,skip_over_stepped,steps_per_grain_period
  */
 #include <math.h>
 #include <stdio.h>
@@ -290,10 +300,86 @@ static int mode_traj(double A, double h, int periods, double from) {
     return 0;
 }
 
+/* One T_ss-point run of the skip mode: CPU seconds of the timed period; -1 when the engine refuses
+ * the setting. */
+static double skip_run(double E, double n, int skip, long *spp, int *used, double *steps_pg) {
+    vb_dem_params p = base_params(E, n);
+    p.N = 1000;
+    p.phi = 0.5;
+    p.h = 1.88;
+    p.A = 0.105;
+    p.v0 = 1.0;
+    p.seed = 7;
+    p.skip = skip;
+    vb_err err;
+    vb_dem *w = vb_dem_create(&p, &err);
+    if (!w) {
+        fprintf(stderr, "bench_accuracy_dem: E = %g, n = %g: %s\n", E, n, err.msg);
+        return -1;
+    }
+    vb_dem_info info;
+    vb_dem_get_info(w, &info);
+    *spp = info.steps_per_period;
+    *used = info.skip;
+    double t = -1;
+    if (vb_dem_run_until(w, 1.0, &err) == VB_OK) {
+        vb_dem_counts c0, c1;
+        vb_dem_get_counts(w, &c0);
+        double q0 = cpu_seconds();
+        int ok = 1;
+        for (int k = 1; k <= 32 && ok; k++) ok = vb_dem_run_until(w, 1.0 + k / 32.0, &err) == VB_OK;
+        if (ok) {
+            t = cpu_seconds() - q0;
+            vb_dem_get_counts(w, &c1);
+            *steps_pg = (double)(c1.grain_steps - c0.grain_steps) / 1000.0;
+        }
+    }
+    if (t < 0) fprintf(stderr, "bench_accuracy_dem: E = %g, n = %g: %s\n", E, n, err.msg);
+    vb_dem_destroy(w);
+    return t;
+}
+
+static int cmp_dbl(const void *a, const void *b) {
+    double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
+}
+
+static int mode_skip(int reps) {
+    /* the (E, n) settings of tools/accuracy/dem_obs.sh full */
+    static const double stiff_n[] = {10, 15, 20, 30, 60, 120}, soft_n[] = {10, 30, 120};
+    if (reps < 1 || reps > 15) reps = 3;
+    printf("E,n,steps_per_period,skip_used,stepped_cpu_s,skip_cpu_s,skip_over_stepped,steps_per_grain_period\n");
+    for (int iE = 0; iE < NE; iE++) {
+        const double E = E_LIST[iE];
+        const double *ns = iE == 0 ? stiff_n : soft_n;
+        const int nn = iE == 0 ? 6 : 3;
+        for (int in = 0; in < nn; in++) {
+            double ts[15], tk[15], sg[15], dummy;
+            long spp = 0;
+            int used = 0, du, bad = 0;
+            for (int r = 0; r < reps && !bad; r++) {
+                ts[r] = skip_run(E, ns[in], 0, &spp, &du, &dummy);
+                tk[r] = skip_run(E, ns[in], 1, &spp, &used, &sg[r]);
+                bad = ts[r] < 0 || tk[r] < 0;
+            }
+            if (bad) continue;
+            qsort(ts, (size_t)reps, sizeof *ts, cmp_dbl);
+            qsort(tk, (size_t)reps, sizeof *tk, cmp_dbl);
+            qsort(sg, (size_t)reps, sizeof *sg, cmp_dbl);
+            double ms = ts[reps / 2], mk = tk[reps / 2];
+            printf("%g,%g,%ld,%d,%.4g,%.4g,%.4f,%.1f\n", E, ns[in], spp, used, ms, mk, mk / ms, sg[reps / 2]);
+            fflush(stdout);
+        }
+    }
+    return 0;
+}
+
 int main(int argc, char **argv) {
+    if (argc >= 2 && strcmp(argv[1], "skip") == 0) return mode_skip(argc >= 3 ? atoi(argv[2]) : 3);
     if (argc >= 2 && strcmp(argv[1], "impact") == 0) return mode_impact();
     if (argc >= 6 && strcmp(argv[1], "traj") == 0)
         return mode_traj(atof(argv[2]), atof(argv[3]), atoi(argv[4]), atof(argv[5]));
-    fprintf(stderr, "usage: bench_accuracy_dem impact\n       bench_accuracy_dem traj A H PERIODS FROM\n");
+    fprintf(stderr, "usage: bench_accuracy_dem impact\n       bench_accuracy_dem traj A H PERIODS FROM\n       "
+                    "bench_accuracy_dem skip [REPS]\n");
     return 2;
 }

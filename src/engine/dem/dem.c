@@ -136,7 +136,6 @@ vb_dem *vb_dem_create(const vb_dem_params *p, vb_err *err) {
     w->nthreads = 1;
 #endif
     int skip = p->skip && spp >= VB_DEM_SKIP_MIN_STEPS;
-    if (skip) w->nthreads = 1; /* free-flight skipping steps on the calling thread alone */
 
     /* Damping calibrated at the engine's dimensionless step dtau = dt / t0 (dem_contact.c). */
     double e_meas_gg = 1, e_meas_gw = 1, c_gg = 0, c_gw = 0;

@@ -26,8 +26,11 @@
  * Determinism: everything that decides when a grain is woken or freed is in the arrays act,
  * wake, pwake, mstep and the flight bases (kept by snapshots and the rollback checkpoint); grains
  * are freed in index order and woken in (step, index) order, and the derived structures (active
- * list, heap, adjacency) are rebuilt from them, so a resumed run takes the same decisions. The
- * skipping path runs on the calling thread alone. */
+ * list, heap, adjacency) are rebuilt from them, so a resumed run takes the same decisions.
+ * Threads: the calling thread steps; the team (the pool's workers, asleep in dem_ff_helper
+ * between builds) shares each neighbour-list build, the largest serial cost of a big cell
+ * (at N = 20 000, phi = 0.3: ~55 builds a period, a third of the time), with results that do
+ * not depend on the thread count (ff_rebuild_team). */
 #include "dem_contact.h"
 
 #include <limits.h>
@@ -84,6 +87,7 @@ void dem_ff_free(vb_dem *w) {
     free(F->adj_off);
     free(F->adj);
     free(F->pstamp);
+    free(F->pt);
     memset(F, 0, sizeof *F);
 }
 
@@ -237,12 +241,7 @@ static int heap_push(dem_ff *F, long key, int g) {
     return 0;
 }
 
-static void heap_pop(dem_ff *F) {
-    F->hn--;
-    if (F->hn == 0) return;
-    F->hk[0] = F->hk[F->hn];
-    F->hg[0] = F->hg[F->hn];
-    size_t q = 0;
+static void heap_down(dem_ff *F, size_t q) {
     for (;;) {
         size_t l = 2 * q + 1, r = l + 1, s = q;
         if (l < F->hn && heap_less(F, l, s)) s = l;
@@ -251,6 +250,40 @@ static void heap_pop(dem_ff *F) {
         heap_swap(F, q, s);
         q = s;
     }
+}
+
+static void heap_pop(dem_ff *F) {
+    F->hn--;
+    if (F->hn == 0) return;
+    F->hk[0] = F->hk[F->hn];
+    F->hg[0] = F->hg[F->hn];
+    heap_down(F, 0);
+}
+
+/* The heap of every free grain at its wake time, built in linear time (the order in which
+ * grains leave it depends only on the keys and grain indices, not on the layout). -1 when out
+ * of memory. */
+static int heap_build(vb_dem *w) {
+    dem_ff *F = &w->ff;
+    size_t n = w->n;
+    if (F->hcap < n || !F->hk) {
+        size_t cap = n < 256 ? 256 : n;
+        long *hk = realloc(F->hk, cap * sizeof *hk);
+        if (!hk) return -1;
+        F->hk = hk;
+        int *hg = realloc(F->hg, cap * sizeof *hg);
+        if (!hg) return -1;
+        F->hg = hg;
+        F->hcap = cap;
+    }
+    F->hn = 0;
+    for (size_t i = 0; i < n; i++)
+        if (!F->act[i]) {
+            F->hk[F->hn] = F->wake[i];
+            F->hg[F->hn++] = (int)i;
+        }
+    for (size_t q = F->hn / 2; q-- > 0;) heap_down(F, q);
+    return 0;
 }
 
 /* ---------------------------------------------------------------- derived structures */
@@ -290,30 +323,6 @@ static int ff_adjacency(vb_dem *w) {
     return 0;
 }
 
-/* Wake times of the free grains from their plate times and the pairs of two free grains, the
- * heap and the next list-rebuild check, after a rebuild or a restore (step m). */
-static int ff_schedule_free(vb_dem *w, long m) {
-    dem_ff *F = &w->ff;
-    const dem_pairs *P = &w->pairs;
-    F->hn = 0;
-    F->next_move = LONG_MAX;
-    for (size_t i = 0; i < w->n; i++) {
-        if (F->act[i]) continue;
-        F->wake[i] = F->pwake[i];
-        if (F->mstep[i] < F->next_move) F->next_move = F->mstep[i];
-    }
-    for (size_t k = 0; k < P->n; k++) {
-        int i = P->i[k], j = P->j[k];
-        if (F->act[i] || F->act[j]) continue;
-        long t = ff_pair_wake(w, k, m);
-        if (t < F->wake[i]) F->wake[i] = t;
-        if (t < F->wake[j]) F->wake[j] = t;
-    }
-    for (size_t i = 0; i < w->n; i++)
-        if (!F->act[i] && heap_push(F, F->wake[i], (int)i) != 0) return -1;
-    return 0;
-}
-
 /* Rebuild the active list, adjacency and heap from the arrays (after creation, restore, a
  * rollback or a flush). */
 static int ff_derive(vb_dem *w) {
@@ -323,13 +332,10 @@ static int ff_derive(vb_dem *w) {
         if (F->act[i]) F->al[F->na++] = (int)i;
     if (ff_adjacency(w) != 0) return -1;
     /* the heap from the stored wake times (pair times are already in them) */
-    F->hn = 0;
+    if (heap_build(w) != 0) return -1;
     F->next_move = LONG_MAX;
-    for (size_t i = 0; i < w->n; i++) {
-        if (F->act[i]) continue;
-        if (heap_push(F, F->wake[i], (int)i) != 0) return -1;
-        if (F->mstep[i] < F->next_move) F->next_move = F->mstep[i];
-    }
+    for (size_t i = 0; i < w->n; i++)
+        if (!F->act[i] && F->mstep[i] < F->next_move) F->next_move = F->mstep[i];
     F->dirty = 0;
     return 0;
 }
@@ -448,37 +454,127 @@ static int ff_kick(vb_dem *w, dem_slot *ts, long m) {
     return spin_bad;
 }
 
-/* The neighbour-list build at step m: every free grain is brought to m first (the build wraps
- * and may re-sort the positions), the scheduler's arrays follow the re-sort, and the free
- * grains' pair times and rebuild checks are taken again for the new list. -1 when out of memory. */
-static int ff_rebuild(vb_dem *w, long m) {
+/* The neighbour-list build at step m by thread tid of a team of nt (bar: the team's barrier, NULL
+ * for one): every free grain is brought to m first (the build wraps and may re-sort the
+ * positions), the scheduler's arrays follow the re-sort, and the free grains' pair times and
+ * rebuild checks are taken again for the new list. The team shares the list build itself
+ * (dem_rebuild_team), the flights, the rebuild checks and the pair times (each a function of
+ * one grain or one pair, reduced by minima): the result is the same for any nt. -1 (on
+ * every thread) when out of memory. */
+static int ff_rebuild_team(vb_dem *w, int tid, int nt, dem_barrier *bar, long m) {
     dem_ff *F = &w->ff;
-    size_t n = w->n;
-    for (size_t i = 0; i < n; i++)
+    const size_t n = w->n, g0 = n * (size_t)tid / (size_t)nt, g1 = n * (size_t)(tid + 1) / (size_t)nt;
+    for (size_t i = g0; i < g1; i++)
         if (!F->act[i]) ff_materialize(w, i, m);
-    if (dem_rebuild_team(w, 0, 1, NULL, m) != 0 || dem_slots_reserve(w) != 0) return -1;
-    if (w->rb.sort) {
-        const int *perm = w->cell_list; /* new q holds old perm[q] */
-        long *sd = (long *)w->sort_d;
-        long *arr[] = {F->wake, F->pwake};
-        for (size_t a = 0; a < sizeof arr / sizeof arr[0]; a++) {
-            for (size_t q = 0; q < n; q++) sd[q] = arr[a][perm[q]];
-            memcpy(arr[a], sd, n * sizeof(long));
+    team_barrier(bar);
+    int rc = dem_rebuild_team(w, tid, nt, bar, m);
+    if (tid == 0) {
+        F->rb_fail = rc != 0 || dem_slots_reserve(w) != 0;
+        size_t np = w->pairs.n;
+        if (!F->rb_fail && (F->ptcap < np || !F->pt)) {
+            size_t cap = w->pairs.cap + 1;
+            long *pt = realloc(F->pt, cap * sizeof *pt);
+            if (pt) {
+                F->pt = pt;
+                F->ptcap = cap;
+            } else {
+                F->rb_fail = 1;
+            }
         }
-        unsigned char *bs = (unsigned char *)sd;
-        for (size_t q = 0; q < n; q++) bs[q] = F->act[perm[q]];
-        memcpy(F->act, bs, n);
-        dem_chunk_lists(w, 0); /* the grains were renumbered */
+        if (!F->rb_fail && w->rb.sort) {
+            const int *perm = w->cell_list; /* new q holds old perm[q] */
+            long *sd = (long *)w->sort_d;
+            long *arr[] = {F->wake, F->pwake};
+            for (size_t a = 0; a < sizeof arr / sizeof arr[0]; a++) {
+                for (size_t q = 0; q < n; q++) sd[q] = arr[a][perm[q]];
+                memcpy(arr[a], sd, n * sizeof(long));
+            }
+            unsigned char *bs = (unsigned char *)sd;
+            for (size_t q = 0; q < n; q++) bs[q] = F->act[perm[q]];
+            memcpy(F->act, bs, n);
+            dem_chunk_lists(w, 0, 1); /* the grains were renumbered */
+        }
     }
-    for (size_t i = 0; i < n; i++) {
-        if (F->act[i]) F->wake[i] = m; /* active grains may be freed at once */
-        else F->mstep[i] = ff_move_step(w, i, m);
+    team_barrier_serial(bar);
+    if (F->rb_fail) return -1;
+    /* rebuild checks of the free grains; active grains may be freed at once */
+    long nm = LONG_MAX;
+    for (size_t i = g0; i < g1; i++) {
+        if (F->act[i]) {
+            F->wake[i] = m;
+        } else {
+            F->mstep[i] = ff_move_step(w, i, m);
+            if (F->mstep[i] < nm) nm = F->mstep[i];
+        }
     }
-    F->na = 0;
-    for (size_t i = 0; i < n; i++)
-        if (F->act[i]) F->al[F->na++] = (int)i;
-    if (ff_adjacency(w) != 0 || ff_schedule_free(w, m) != 0) return -1;
-    return 0;
+    w->slots[tid].ff_nm = nm;
+    /* pair times of two free grains (a share of the list each); thread 0 also the adjacency */
+    const dem_pairs *P = &w->pairs;
+    const size_t np = P->n, k0 = np * (size_t)tid / (size_t)nt, k1 = np * (size_t)(tid + 1) / (size_t)nt;
+    for (size_t k = k0; k < k1; k++)
+        F->pt[k] = F->act[P->i[k]] || F->act[P->j[k]] ? LONG_MAX : ff_pair_wake(w, k, m);
+    if (tid == 0) {
+        F->na = 0;
+        for (size_t i = 0; i < n; i++)
+            if (F->act[i]) F->al[F->na++] = (int)i;
+        if (ff_adjacency(w) != 0) F->rb_fail = 1;
+    }
+    team_barrier_serial(bar);
+    if (F->rb_fail) return -1;
+    /* wake times of the free grains: their plates' and the earliest of their pairs' */
+    for (size_t i = g0; i < g1; i++) {
+        if (F->act[i]) continue;
+        long wk = F->pwake[i];
+        for (int q = F->adj_off[i]; q < F->adj_off[i + 1]; q++) {
+            long t = F->pt[F->adj[q]];
+            if (t < wk) wk = t;
+        }
+        F->wake[i] = wk;
+    }
+    team_barrier(bar);
+    if (tid == 0) {
+        F->next_move = LONG_MAX;
+        for (int t = 0; t < nt; t++)
+            if (w->slots[t].ff_nm < F->next_move) F->next_move = w->slots[t].ff_nm;
+        if (heap_build(w) != 0) F->rb_fail = 1;
+    }
+    /* (the helpers wait at the next command; thread 0 reads rb_fail itself) */
+    return tid == 0 && F->rb_fail ? -1 : 0;
+}
+
+/* Thread tid >= 1 of the team during a chunk of free-flight skipping: sleep until thread 0 sends
+ * a command, join the list build it names, until it says the chunk is done. */
+void dem_ff_helper(vb_dem *w, int tid) {
+    dem_ff *F = &w->ff;
+    dem_barrier *bar = &w->pool.bar;
+    for (;;) {
+        dem_barrier_wait_idle(bar);
+        int cmd = F->cmd;
+        long m = F->cmd_step;
+        if (!cmd) break;
+        ff_rebuild_team(w, tid, w->nthreads, bar, m);
+    }
+    team_barrier(bar); /* thread 0 continues once every helper has read the command */
+}
+
+/* Thread 0: the list build at step m with the team of the chunk. */
+static int ff_rebuild(vb_dem *w, long m) {
+    int nt = w->nthreads;
+    dem_barrier *bar = nt > 1 ? &w->pool.bar : NULL;
+    if (bar) {
+        w->ff.cmd = 1;
+        w->ff.cmd_step = m;
+        dem_barrier_wait_idle(bar);
+    }
+    return ff_rebuild_team(w, 0, nt, bar, m);
+}
+
+/* Thread 0: release the helpers at the end of a chunk. */
+static void ff_helpers_done(vb_dem *w) {
+    if (w->nthreads <= 1) return;
+    w->ff.cmd = 0;
+    dem_barrier_wait_idle(&w->pool.bar);
+    team_barrier(&w->pool.bar);
 }
 
 /* A free grain's rebuild check is due at step m: has one really moved skin / 2? Resets the
@@ -507,12 +603,13 @@ void dem_ff_body(vb_dem *w) {
     const long nsteps = J->nsteps, step0 = w->step;
     long s = 0;
     if (F->dirty && ff_derive(w) != 0) {
+        ff_helpers_done(w);
         J->fail = 1;
         J->rebuild_fail = 1;
         J->done = 0;
         return;
     }
-    dem_chunk_lists(w, 0);
+    dem_chunk_lists(w, 0, 1);
     /* the contacts of the last pair phase, in pair order */
     for (; s < nsteps; s++) {
         const long m = step0 + s + 1;
@@ -656,5 +753,6 @@ void dem_ff_body(vb_dem *w) {
             break;
         }
     }
+    ff_helpers_done(w);
     J->done = s;
 }

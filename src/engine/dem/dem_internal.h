@@ -86,6 +86,7 @@ typedef struct dem_slot {
     double *psx, *psy;
     size_t pn, pcap;
     int rb_fail;
+    long ff_nm;               /* the lowest rebuild check (mstep) of the range's free grains (dem_freeflight.c) */
 } dem_slot;
 
 enum { DEM_FLAG_MOVED = 1, DEM_FLAG_ERR = 2 };
@@ -156,6 +157,11 @@ typedef struct dem_ff {
     size_t pcap;
     long next_move;           /* lowest mstep of the free grains (or later: then checked) */
     int dirty;                /* derived structures to rebuild before the next step */
+    long *pt;                 /* npairs: scratch of a list build, the pair wake of two free grains */
+    size_t ptcap;
+    int cmd;                  /* to the helper threads: 1 = join a list build at step cmd_step, 0 = chunk done */
+    long cmd_step;
+    int rb_fail;              /* a list build ran out of memory (seen by the whole team) */
     long grain_steps, flights; /* counters since creation */
 } dem_ff;
 
@@ -260,16 +266,19 @@ void dem_forces_in_place(vb_dem *w);
 int dem_shift_velocities(vb_dem *w, double sign);
 /* Runaway or non-finite half-step velocity or spin of grain i: its largest component, else 0. */
 double dem_runaway_speed(const vb_dem *w, size_t i);
-/* Thread tid's lists at the start of a chunk (its pair range and contacts, busy and kicked grains). */
-void dem_chunk_lists(vb_dem *w, int tid);
+/* Thread tid's lists at the start of a chunk (its pair range and contacts, busy and kicked grains),
+ * for a team of nt threads. */
+void dem_chunk_lists(vb_dem *w, int tid, int nt);
 /* The step loop of one chunk, run by thread tid of the team. */
 void dem_team_body(vb_dem *w, int tid);
 
 /* dem_freeflight.c (dem.skip) */
 int dem_ff_alloc(vb_dem *w);
 void dem_ff_free(vb_dem *w);
-/* One chunk of w->job.nsteps steps on the calling thread, filling w->job as dem_team_body. */
+/* One chunk of w->job.nsteps steps on the calling thread, filling w->job as dem_team_body; the
+ * pool's workers (started for the chunk) run dem_ff_helper and join its neighbour-list builds. */
 void dem_ff_body(vb_dem *w);
+void dem_ff_helper(vb_dem *w, int tid);
 /* Grain i's position at the current step and half-step velocity (analytic for a free grain). */
 void dem_ff_state(const vb_dem *w, size_t i, double s[6]);
 /* Bring every free grain to the current step and make it active (before the state is changed
@@ -279,6 +288,7 @@ void dem_ff_flush(vb_dem *w);
 void dem_barrier_init(dem_barrier *b, int n);
 void dem_barrier_wait(dem_barrier *b);
 void dem_barrier_wait_serial(dem_barrier *b);
+void dem_barrier_wait_idle(dem_barrier *b);
 void dem_pool_start(vb_dem *w);
 void dem_pool_stop(vb_dem *w);
 void dem_pool_wake(vb_dem *w);

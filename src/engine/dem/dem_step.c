@@ -443,9 +443,8 @@ static void pair_phase(vb_dem *w, dem_slot *ts, size_t g1) {
 }
 
 /* Pair range of thread tid: the pairs whose i lies in its grain range (the list is sorted by i). */
-static void pair_range(vb_dem *w, int tid) {
+static void pair_range(vb_dem *w, int tid, int nt) {
     dem_slot *ts = &w->slots[tid];
-    const int nt = w->nthreads;
     const size_t n = w->n, np = w->pairs.n;
     size_t b[2];
     for (int e = 0; e < 2; e++) {
@@ -461,11 +460,10 @@ static void pair_range(vb_dem *w, int tid) {
     ts->k1 = b[1];
 }
 
-void dem_chunk_lists(vb_dem *w, int tid) {
-    int nt = w->nthreads;
+void dem_chunk_lists(vb_dem *w, int tid, int nt) {
     dem_slot *ts = &w->slots[tid];
     size_t n = w->n, g0 = n * (size_t)tid / (size_t)nt, g1 = n * (size_t)(tid + 1) / (size_t)nt;
-    pair_range(w, tid);
+    pair_range(w, tid, nt);
     ts->nact = ts->nxact = 0;
     for (size_t k = ts->k0; k < ts->k1; k++)
         if (w->pairs.c[k]) {
@@ -496,7 +494,7 @@ void dem_team_body(vb_dem *w, int tid) {
     const double zlim = J->zlim;
     dem_slot *ts = &w->slots[tid];
     size_t g0 = n * (size_t)tid / (size_t)nt, g1 = n * (size_t)(tid + 1) / (size_t)nt;
-    dem_chunk_lists(w, tid);
+    dem_chunk_lists(w, tid, nt);
     team_barrier(bar);
     const long nsteps = J->nsteps, step0 = w->step;
     long s = 0;
@@ -531,8 +529,8 @@ void dem_team_body(vb_dem *w, int tid) {
             }
             team_barrier_serial(bar); /* thread 0 joined the pair list alone */
             if (J->rebuild_fail) break;
-            if (w->rb.sort) dem_chunk_lists(w, tid); /* the grains were renumbered: the lists again */
-            else pair_range(w, tid);
+            if (w->rb.sort) dem_chunk_lists(w, tid, nt); /* the grains were renumbered: the lists again */
+            else pair_range(w, tid, nt);
         }
         pair_phase(w, ts, g1);
         ts->pflag = ts->bad != LONG_MAX;
@@ -557,7 +555,10 @@ static int run_chunk_team(vb_dem *w, long nsteps, vb_err *err) {
     J->zlim = 0.5 * w->h + 0.5; /* centre beyond a plate's surface plus a radius: escaped */
     J->fail_kind = BAD_NONE;
     if (w->ff.on) {
-        dem_ff_body(w); /* free-flight skipping: the calling thread alone (run_chunk) */
+        /* free-flight skipping: the calling thread steps; the workers join its neighbour-list
+         * builds (dem_ff_helper) */
+        if (nt > 1) dem_pool_wake(w);
+        dem_ff_body(w);
     } else {
         if (nt > 1) dem_pool_wake(w); /* publish the job and wake the workers */
         dem_team_body(w, 0);
@@ -672,7 +673,6 @@ static int run_chunk(vb_dem *w, long nsteps, vb_err *err) {
 #ifdef _OPENMP
     if (nt_saved > 1 && omp_in_parallel()) w->nthreads = 1;
 #endif
-    if (w->ff.on) w->nthreads = 1;
     int st = run_chunk_team(w, nsteps, err);
     w->nthreads = nt_saved;
     return st;

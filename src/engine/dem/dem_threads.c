@@ -147,6 +147,15 @@ void dem_barrier_wait_serial(dem_barrier *b) {
     barrier_sleep(b, g);
 }
 
+/* The barrier of a thread that waits for work that may be milliseconds away (the helpers of
+ * free-flight skipping between neighbour-list builds): it sleeps at once (no polling, which
+ * would take a core from the stepping thread and the machine's other jobs) and leaves the
+ * polling budget alone. */
+void dem_barrier_wait_idle(dem_barrier *b) {
+    unsigned g;
+    if (b->n <= 1 || barrier_arrive(b, &g)) return;
+    barrier_sleep(b, g);
+}
 
 /* ---------------------------------------------------------------- thread pool */
 
@@ -196,7 +205,8 @@ static void *worker_main(void *arg) {
         }
         seen = j;
         if (atomic_load(&pl->quit)) return NULL;
-        dem_team_body(w, tid);
+        if (w->ff.on) dem_ff_helper(w, tid);
+        else dem_team_body(w, tid);
     }
 }
 

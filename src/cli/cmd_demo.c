@@ -43,41 +43,42 @@ static const demo_scene scenes[] = {
      "render = { view = \"top\"; colour = \"sync\"; width = 960; height = 540; };"
      "panels = ( { name = \"cg_tau_inf\"; label = \"τₛ = ∞ (no synchronization)\"; set = (\"cg.tau_s=inf\"); },"
      "           { name = \"cg_tau_10\"; label = \"τₛ = 10\"; set = (\"cg.tau_s=10\"); } );"},
-    /* DEM at h = 1.88, A = 0.105 with a softened E = 2 GPa (7100 steps per drive period instead
-     * of 45008): hot starts at phi = 0.1 reach the absorbing state within ~40 periods, at
-     * phi = 0.5 they stay active (T_ss ~ 0.33 m (sigma f)^2). */
+    /* DEM at h = 1.88, A = 0.105, real steel (E = 200 GPa, 45008 steps per drive period, free-flight
+     * skipping): hot starts at phi = 0.1 reach the absorbing state within ~40 periods, at
+     * phi = 0.5 they stay active. */
     {"dem_absorbing_vs_active",
      "movie: DEM, same hot start at phi = 0.1 (absorbing) and phi = 0.5 (active), energy colouring",
      "engine = \"dem\"; run = { label = \"dem_absorbing_vs_active\"; duration = 60.0; sample_dt = 0.25; seed = 13; };"
-     "dem = { N = 200; phi = 0.1; h = 1.88; A = 0.105; E = 2e9; v0 = 1.0; phase = true; };"
+     "dem = { N = 200; phi = 0.1; h = 1.88; A = 0.105; E = 2e11; v0 = 1.0; phase = true; };"
      "output = { mp4 = \"dem_absorbing_vs_active.mp4\"; still = \"dem_absorbing_vs_active.png\"; still_t = 40.0;"
      "  frame_dt = 0.25; fps = 30.0; crf = 26; };"
      "render = { view = \"top\"; colour = \"energy\"; scale = \"log\"; cmin = 1e-5; cmax = 2.0; width = 960; height = 540; };"
      "panels = ( { name = \"dem_phi010\"; label = \"φ = 0.1: absorbing\"; set = (\"dem.phi=0.1\", \"dem.N=200\"); },"
      "           { name = \"dem_phi050\"; label = \"φ = 0.5: active\"; set = (\"dem.phi=0.5\", \"dem.N=1000\"); } );"},
-    /* Synchronization: isolated grains at E = 1e8 Pa, h = 1.63 lock onto one period-1 orbit at
-     * A = 0.115 (s = 0.98 in the isolated-grain map) and bounce aperiodically at A = 0.105
-     * (s at the random floor); a dilute cell (phi = 0.05) soon stops meeting (absorbing after
-     * ~30 periods), so each grain shows its own vertical dynamics. Phases are defined once a
-     * 16-period window is recorded; the locking then takes ~100 periods (s: 0.3 -> 0.97). */
+    /* Synchronization at the real steel (E = 200 GPa, free-flight skipping), from the converged
+     * isolated-grain map on the h = 1.63 path (docs/fig2.md): at A = 0.14 every grain locks onto
+     * one period-1 orbit (c = s = 1.00), at A = 0.095 the grains bounce aperiodically (c < 0.01,
+     * s at its random floor); a dilute cell (phi = 0.05) soon stops meeting (absorbing after
+     * ~30-40 periods), so each grain shows its own vertical dynamics. Phases are defined once a
+     * 16-period window is recorded; the locking is complete by ~80 periods. */
     {"dem_sync_vs_async_side",
-     "movie: DEM side view, vertical phase: h = 1.63, A = 0.115 (synchronized) and A = 0.105 (not)",
+     "movie: DEM side view, vertical phase: h = 1.63, A = 0.14 (synchronized) and A = 0.095 (not)",
      "engine = \"dem\"; run = { label = \"dem_sync_vs_async_side\"; duration = 160.0; sample_dt = 0.25; seed = 14; };"
-     "dem = { N = 300; phi = 0.05; h = 1.63; A = 0.115; E = 1e8; v0 = 0.5; phase = true; };"
+     "dem = { N = 300; phi = 0.05; h = 1.63; A = 0.14; E = 2e11; v0 = 0.5; phase = true; };"
      "output = { mp4 = \"dem_sync_vs_async_side.mp4\"; still = \"dem_sync_vs_async_side.png\"; still_t = -1.0;"
      "  frame_dt = 0.25; fps = 32.0; crf = 26; };"
      "render = { view = \"side\"; colour = \"phase\"; width = 960; height = 540; };"
-     "panels = ( { name = \"dem_sync_A0115\"; label = \"A = 0.115: synchronized\"; set = (\"dem.A=0.115\"); },"
-     "           { name = \"dem_async_A0105\"; label = \"A = 0.105: asynchronized\"; set = (\"dem.A=0.105\"); } );"},
+     "panels = ( { name = \"dem_sync_A014\"; label = \"A = 0.14: synchronized\"; set = (\"dem.A=0.14\"); },"
+     "           { name = \"dem_async_A0095\"; label = \"A = 0.095: asynchronized\"; set = (\"dem.A=0.095\"); } );"},
     {"dem_sync_vs_async_top",
      "movie: the same two cells from above, coloured by vertical phase",
      "engine = \"dem\"; run = { label = \"dem_sync_vs_async_top\"; duration = 160.0; sample_dt = 0.25; seed = 14; };"
-     "dem = { N = 300; phi = 0.05; h = 1.63; A = 0.115; E = 1e8; v0 = 0.5; phase = true; };"
+     "dem = { N = 300; phi = 0.05; h = 1.63; A = 0.14; E = 2e11; v0 = 0.5; phase = true; };"
      "output = { mp4 = \"dem_sync_vs_async_top.mp4\"; still = \"dem_sync_vs_async_top.png\"; still_t = -1.0;"
      "  frame_dt = 0.25; fps = 32.0; crf = 26; };"
      "render = { view = \"top\"; colour = \"phase\"; width = 960; height = 540; };"
-     "panels = ( { name = \"dem_sync_top_A0115\"; label = \"A = 0.115: synchronized\"; set = (\"dem.A=0.115\"); },"
-     "           { name = \"dem_async_top_A0105\"; label = \"A = 0.105: asynchronized\"; set = (\"dem.A=0.105\"); } );"},
+     "panels = ( { name = \"dem_sync_top_A014\"; label = \"A = 0.14: synchronized\"; set = (\"dem.A=0.14\"); },"
+     "           { name = \"dem_async_top_A0095\"; label = \"A = 0.095: asynchronized\"; set = (\"dem.A=0.095\"); } );"},
 };
 
 static const char *demo_usage =

@@ -4,6 +4,10 @@ foreach(c version usage small_things help_topics bad_scene bad_set syntax_error 
   set_tests_properties(cli.${c} PROPERTIES LABELS "cli;unit" TIMEOUT 300)
 endforeach()
 
+# the demo's synchronization movie (about 10 CPU-seconds: a 160-period DEM run per panel, rendered)
+add_test(NAME cli.demo_sync COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE:vibro> demo_sync)
+set_tests_properties(cli.demo_sync PROPERTIES LABELS "cli" TIMEOUT 600)
+
 # vibro transition: bad input, the protocol on small cg cases, continuing an interrupted scan
 foreach(c transition_bad transition_continuous transition_discontinuous transition_resume)
   add_test(NAME cli.${c} COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/transition_test.sh $<TARGET_FILE:vibro> ${c})

@@ -574,6 +574,22 @@ assert s["results"].attrs["stopped_absorbing"] == 1 and s["results"].attrs["t_en
 assert act["stopped_absorbing"] is False and act["t_end"] == 3 and not act["absorbing"], act
 PY
     ;;
+  demo_sync)
+    # the demo's synchronization movie shows what its caption says (README "What vibro demo
+    # makes"): real steel (200 GPa), h = 1.63; at A = 0.14 the dilute cell (300 grains) ends on one
+    # period-1 orbit, at A = 0.095 the grains stay aperiodic with s near its random floor
+    # sqrt(pi / (4 N)) = 0.051 (random phases give s > 4 x floor with probability ~ exp(-4 pi) = 3e-6)
+    expect_status 0 "$vibro" demo --scene dem_sync_vs_async_side -o d --quiet
+    [ -s d/dem_sync_vs_async_side.mp4 ] || { echo "FAIL: no movie"; fail=1; }
+    /usr/bin/python3 - <<'PY' || fail=1
+import h5py
+sync, asyn = (h5py.File("d/%s.h5" % n, "r")["results"].attrs for n in ("dem_sync_A014", "dem_async_A0095"))
+for r in (sync, asyn):
+    assert r["absorbing"] == 1 and r["steps_per_period"] > 40000, dict(r)   # E = 200 GPa: ~45000 steps
+assert sync["s"] > 0.99 and sync["c"] > 0.99 and sync["c_period"] == 1, dict(sync)
+assert asyn["c"] < 0.05 and asyn["s"] < 4 * asyn["s_floor"], dict(asyn)
+PY
+    ;;
   *) echo "unknown case $case_name"; exit 2 ;;
 esac
 exit $fail

@@ -87,6 +87,11 @@ static void *fill(hid_t t, unsigned code, size_t nelem, const uint8_t *data, siz
 hid_t recipe_build(const uint8_t *data, size_t n, unsigned *flags) {
     static unsigned long serial = 0;
     H5Eset_auto2(H5E_DEFAULT, NULL, NULL);
+    /* HDF5 frees through its own free lists only blocks up to 64 KiB per list by default, so each
+     * file's metadata cache (one 0.5 MiB block) went back to the allocator and came back as a fresh
+     * mapping (page faults; under AddressSanitizer 30-40 % of an input's CPU). Keeping up to 8 MiB per
+     * list reuses it. Only HDF5's own blocks are reused: vibro's allocations stay in the sanitizer's. */
+    if (serial == 0) H5set_free_list_limits(64 << 20, 8 << 20, 64 << 20, 8 << 20, 64 << 20, 8 << 20);
     *flags = n ? data[0] : 0;
     hid_t fapl = H5Pcreate(H5P_FILE_ACCESS);
     H5Pset_fapl_core(fapl, 1 << 12, 0); /* in memory, never written to disk */

@@ -103,6 +103,8 @@ hid_t recipe_build(const uint8_t *data, size_t n, unsigned *flags) {
     H5Pclose(fapl);
     if (f < 0) return -1;
     reader r = {data, n, n ? 1 : 0};
+    hid_t p = lcpl(); /* (one for the whole file: creating and closing property lists per record
+                       * was a tenth of an input's time) */
     for (int rec = 0; rec < 256 && r.pos < r.n; rec++) {
         uint8_t hdr[4];
         char path[256], aname[128] = {0};
@@ -124,9 +126,7 @@ hid_t recipe_build(const uint8_t *data, size_t n, unsigned *flags) {
         const uint8_t *payload = r.p + r.pos;
         r.pos += len;
         if (op == 2) {
-            hid_t p = lcpl();
             hid_t g = H5Gcreate2(f, path, p, H5P_DEFAULT, H5P_DEFAULT);
-            H5Pclose(p);
             if (g >= 0) H5Gclose(g);
             continue;
         }
@@ -135,9 +135,7 @@ hid_t recipe_build(const uint8_t *data, size_t n, unsigned *flags) {
             size_t m = len < sizeof target - 1 ? len : sizeof target - 1;
             memcpy(target, payload, m);
             target[m] = '\0';
-            hid_t p = lcpl();
             H5Lcreate_soft(target, f, path, p, H5P_DEFAULT);
-            H5Pclose(p);
             continue;
         }
         int unwritten = (store & 4) != 0;
@@ -156,11 +154,8 @@ hid_t recipe_build(const uint8_t *data, size_t n, unsigned *flags) {
         if (is_attr) {
             if (nelem <= 4096) { /* attributes live in the object header: keep them small */
                 hid_t o = H5Oopen(f, path, H5P_DEFAULT);
-                if (o < 0) { /* attach to a new group at path */
-                    hid_t p = lcpl();
+                if (o < 0) /* attach to a new group at path */
                     o = H5Gcreate2(f, path, p, H5P_DEFAULT, H5P_DEFAULT);
-                    H5Pclose(p);
-                }
                 if (o >= 0) {
                     if (H5Aexists(o, aname) > 0) H5Adelete(o, aname);
                     obj = H5Acreate2(o, aname, t, s, H5P_DEFAULT, H5P_DEFAULT);
@@ -168,20 +163,21 @@ hid_t recipe_build(const uint8_t *data, size_t n, unsigned *flags) {
                 }
             }
         } else {
-            hid_t dcpl = H5Pcreate(H5P_DATASET_CREATE);
+            hid_t dcpl = H5P_DEFAULT;
             if ((store & 1) && rank && nelem) {
-                hsize_t ch[3];
-                for (unsigned i = 0; i < rank; i++) ch[i] = dims[i] > 64 ? 64 : (dims[i] ? dims[i] : 1);
+                /* chunks of up to 64 per dimension, 4096 for a one-dimensional dataset (64-element
+                 * chunks of a snapshot's bytes made hundreds of chunks, most of an input's time) */
+                hsize_t ch[3], cap = rank == 1 ? 4096 : 64;
+                for (unsigned i = 0; i < rank; i++) ch[i] = dims[i] > cap ? cap : (dims[i] ? dims[i] : 1);
+                dcpl = H5Pcreate(H5P_DATASET_CREATE);
                 H5Pset_chunk(dcpl, (int)rank, ch);
                 /* deflating is the harness's own cost: only small datasets (a campaign input of
                  * 2^20 deflated doubles took 0.6 s) */
                 if ((store & 2) && nelem <= RECIPE_MAX_DEFLATED) H5Pset_deflate(dcpl, 1);
             }
-            hid_t p = lcpl();
             if (H5Lexists(f, path, H5P_DEFAULT) > 0) H5Ldelete(f, path, H5P_DEFAULT);
             obj = H5Dcreate2(f, path, t, s, p, dcpl, H5P_DEFAULT);
-            H5Pclose(p);
-            H5Pclose(dcpl);
+            if (dcpl != H5P_DEFAULT) H5Pclose(dcpl);
         }
         if (obj >= 0 && (!unwritten || is_attr) && nelem <= RECIPE_MAX_WRITTEN) {
             char *str = NULL;
@@ -200,5 +196,6 @@ hid_t recipe_build(const uint8_t *data, size_t n, unsigned *flags) {
         H5Sclose(s);
         H5Tclose(t);
     }
+    H5Pclose(p);
     return f;
 }

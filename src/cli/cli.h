@@ -23,6 +23,7 @@ typedef struct vb_run_ctx {
     vb_bytes *resume_rec;  /* and its record of samples; NULL for a fresh run */
     cJSON *summary;        /* JSON object to fill */
     vb_err err;            /* runtime error message */
+    int no_state;          /* set by the driver: the run stopped before its engine existed */
 } vb_run_ctx;
 
 /* Options of one scene run (vibro run, vibro demo). */

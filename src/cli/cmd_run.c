@@ -242,8 +242,14 @@ int vb_run_scene(const vb_scene *sc, const vb_run_opts *o, cJSON **summary) {
     if (rc != VB_OK && rc != VB_ERR_CANCEL) {
         if (!ctx.err.msg[0]) snprintf(ctx.err.msg, sizeof ctx.err.msg, "run failed");
         fprintf(stderr, "vibro: %s\n", ctx.err.msg);
-    } else if (rc == VB_ERR_CANCEL) {
+    } else if (rc == VB_ERR_CANCEL && !(ctx.no_state && o->resume_from)) {
         fprintf(stderr, "vibro: interrupted; saving what was produced\n");
+    }
+    if (ctx.h5 && rc == VB_ERR_CANCEL && ctx.no_state && o->resume_from) {
+        /* interrupted while the engine was restored: a continuation without a state would
+         * replace the checkpoint it was resumed from; nothing is written (the driver said so) */
+        vb_h5_abort(ctx.h5);
+        ctx.h5 = NULL;
     }
     if (ctx.h5) {
         vb_h5_attr_string(ctx.h5, "/results", "status", status);

@@ -208,7 +208,12 @@ static int drive_lanes(const vb_scene *movie, lane *ln, int n, vb_run_ctx *ctx) 
         if (!ln[i].ready) {
             /* stopped (Ctrl-C, SIGTERM) or failed while the engine was being built: there is no
              * state to checkpoint or analyse; the results file says so */
-            if (rc == VB_ERR_CANCEL)
+            ctx->no_state = 1;
+            if (rc == VB_ERR_CANCEL && ctx->resume_eng)
+                fprintf(stderr, "vibro: %s: interrupted while the engine was restored from the checkpoint: no "
+                                "continuation written; the file resumed from is left as it was (resume it again)\n",
+                        ln[i].sc->run.label);
+            else if (rc == VB_ERR_CANCEL)
                 fprintf(stderr, "vibro: %s: interrupted during start-up, before the engine existed: no state and no "
                                 "/checkpoint to resume from (run the scene again)\n", ln[i].sc->run.label);
             if (ln[i].h5)

@@ -416,25 +416,48 @@ CFG
     [ -e r.h5 ] && { echo "FAIL: r.h5 in place after a failed write"; fail=1; }
     ;;
   dem_startup_signal)
-    # SIGINT while the DEM builds its initial state (2e5 grains: placement and the damping
-    # calibration take about a second), sent once the run says it is in start-up: exit 130, no
-    # crash, the results file "interrupted" with a checkpoint of the state as built (the engine
-    # does not poll during its creation, so the first step sees the signal: t = 0), from which
-    # --resume runs on to the same numbers as a straight run (phase = false: the phase tracker's
-    # history, 8 kB per grain, would make the checkpoint 1.6 GB before compression)
+    # Ctrl-C or SIGTERM while the DEM builds its initial state stops the build, as in cg: exit
+    # 130, no crash, a results file "interrupted" that says the run stopped in start-up and has no
+    # /checkpoint (no state existed), nothing temporary left. Before, the placement and the damping
+    # calibration ran to their end first (the engine then saved its state as built, t = 0).
+    startup_stopped() { # WHAT OUTPUT: the checks after a signal in start-up
+      [ $st -eq 130 ] || { echo "FAIL: $1: exit status $st after a signal in DEM start-up, expected 130"; cat err.txt; fail=1; }
+      expect_err "interrupted during start-up, before the engine existed: no state and no /checkpoint"
+      expect_out '"status":"interrupted"'
+      expect_out '"stopped_in":"start-up"'
+      [ -f $2 ] || { echo "FAIL: $1: $2 missing"; ls; fail=1; }
+      ls | grep -q 'tmp-' && { echo "FAIL: $1: temporary file left behind"; ls; fail=1; }
+      h5dump -a /results/status $2 | grep -q '"interrupted"' || { echo "FAIL: $1: /results/status is not interrupted"; fail=1; }
+      h5dump -a /results/stopped_in $2 | grep -q 'start-up' || { echo "FAIL: $1: /results/stopped_in does not say start-up"; fail=1; }
+      h5dump -g /checkpoint $2 > /dev/null 2>&1 && { echo "FAIL: $1: a /checkpoint without an engine state"; fail=1; }
+    }
+    # (a) SIGINT in the placement of 2e5 grains (about a second), sent at its first progress line
+    # (a tenth placed): the placement stops there, it never reports its last tenth
     printf 'engine = "dem";\nrun = { duration = 0.001; sample_dt = 0.001; seed = 1; threads = 1; };\ndem = { N = 200000; phi = 0.3; phase = false; };\noutput = { hdf5 = "big.h5"; };\n' > d.cfg
-    signal_when INT 'grep -q "start-up: placing 200000 grains" err.txt' "$vibro" run d.cfg --verbose --json
-    [ $st -eq 130 ] || { echo "FAIL: exit status $st after SIGINT in DEM start-up, expected 130"; cat err.txt; fail=1; }
+    signal_when INT 'grep -q "DEM start-up: placed 20000 of 200000 grains" err.txt' "$vibro" run d.cfg --verbose --json
+    startup_stopped placement big.h5
+    grep -q "placed 180000 of 200000" err.txt && { echo "FAIL: the placement ran on after SIGINT"; cat err.txt; fail=1; }
+    # (b) SIGTERM in the damping calibration of a step of t_c / 1e5 (about 20 s: millions of
+    # steps per calibration impact), sent when the run says it starts up
+    printf 'engine = "dem";\nrun = { duration = 1e-6; sample_dt = 1e-6; seed = 1; threads = 1; };\ndem = { N = 20; phi = 0.3; phase = false; dt_per_tc = 1e5; };\noutput = { hdf5 = "cal.h5"; };\n' > c.cfg
+    signal_when TERM 'grep -q "start-up: placing 20 grains and calibrating the damping" err.txt' "$vibro" run c.cfg --verbose --json
+    startup_stopped calibration cal.h5
+    # (c) SIGINT while --resume rebuilds the engine (the restore places and calibrates as a new
+    # cell does before it loads the snapshot): exit 130 and no continuation written, so the file
+    # resumed from, which the continuation would replace, keeps its checkpoint; it resumes after
+    rm -f big.h5
+    expect_status 0 "$vibro" run d.cfg --quiet --set output.checkpoint=true
+    cp big.h5 before.h5
+    signal_when INT 'grep -q "DEM start-up: placed 20000 of 200000 grains" err.txt' "$vibro" run --resume big.h5 --set run.duration=0.002 --verbose --json
+    [ $st -eq 130 ] || { echo "FAIL: exit status $st after SIGINT in the restore, expected 130"; cat err.txt; fail=1; }
+    expect_err "interrupted while the engine was restored from the checkpoint: no continuation written; the file resumed from is left as it was"
     expect_out '"status":"interrupted"'
-    [ -f big.h5 ] || { echo "FAIL: big.h5 missing"; ls; fail=1; }
-    h5dump -a /results/status big.h5 | grep -q '"interrupted"' || { echo "FAIL: /results/status is not interrupted"; fail=1; }
-    h5dump -a /checkpoint/t big.h5 | grep -q '(0): 0$' \
-      || { echo "FAIL: the checkpoint is not the state as built (t = 0): the signal came after start-up"; h5dump -a /checkpoint/t big.h5; fail=1; }
-    expect_status 0 "$vibro" run --resume big.h5 -o res --quiet
-    expect_status 0 "$vibro" run d.cfg -o straight --quiet
-    for d in /timeseries/T /state/z /state/vz; do
-      h5diff res/big.h5 straight/big.h5 $d $d > /dev/null || { echo "FAIL: $d of the resumed run differs from the straight run"; fail=1; }
-    done
+    cmp -s big.h5 before.h5 || { echo "FAIL: the file resumed from changed after SIGINT in the restore"; fail=1; }
+    ls | grep -q 'tmp-' && { echo "FAIL: temporary file left behind after SIGINT in the restore"; ls; fail=1; }
+    expect_status 0 "$vibro" run --resume big.h5 --set run.duration=0.002 --quiet
+    # (t_end: the first step at or after 0.002 periods; the first run ended at 0.00102)
+    te=$(h5dump -a /results/t_end big.h5 | sed -n 's/.*(0): \(.*\)/\1/p')
+    awk -v t="$te" 'BEGIN { exit !(t >= 0.002 && t < 0.0021) }' || { echo "FAIL: the resume after the interrupted one ended at t = '$te', not 0.002"; fail=1; }
     ;;
   movie_write_failure)
     # a frame of the movie cannot be written (a file size limit: writes fail with EFBIG, as on a

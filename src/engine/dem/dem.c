@@ -150,6 +150,11 @@ vb_dem *vb_dem_create(const vb_dem_params *p, vb_err *err) {
         c_gg = vb_dem_damping_for_restitution(p->e_gg, 0, &e_meas_gg);
         c_gw = vb_dem_damping_for_restitution(p->e_gw, 0, &e_meas_gw);
     }
+    if (isnan(c_gg) || isnan(c_gw)) { /* Ctrl-C or SIGTERM during the calibration */
+        free(w);
+        vb_err_set(err, VB_ERR_CANCEL, "DEM: interrupted while calibrating the damping");
+        return NULL;
+    }
     if (lmp) {
         /* LAMMPS' fit of the damping to e; the restitution it gives is LAMMPS' (not e) */
         c_gg = vb_dem_tsuji_lammps(p->e_gg);

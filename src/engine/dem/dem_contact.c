@@ -43,6 +43,8 @@ static double impact_restitution(double c, double dtau, double frac) {
     double u = -frac * dtau, w = 1.0, a = 0.0;
     int touched = 0;
     for (long k = 0; k < 100000000L; k++) {
+        /* (a small dtau makes an impact millions of steps: Ctrl-C must not wait for it) */
+        if ((k & 0xFFFF) == 0 && vb_cancel_requested()) return NAN;
         double kick = a * dtau;
         w += kick;
         u += w * dtau;
@@ -70,12 +72,14 @@ static double mean_restitution(double c, double dtau) {
 double vb_dem_damping_for_restitution(double e, double dtau, double *e_meas) {
     double lo = 0.0, hi = 0.5;
     double e0 = mean_restitution(0.0, dtau);
+    if (isnan(e0)) return NAN; /* interrupted */
     if (e >= e0) { /* e = 1 (or above what the integrator gives undamped): no damping */
         if (e_meas) *e_meas = e0;
         return 0.0;
     }
     while (mean_restitution(hi, dtau) > e && hi < 1e3) hi *= 2;
     for (int it = 0; it < CAL_BISECT; it++) {
+        if (vb_cancel_requested()) return NAN;
         double mid = 0.5 * (lo + hi);
         if (mean_restitution(mid, dtau) > e)
             lo = mid;

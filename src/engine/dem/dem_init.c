@@ -5,7 +5,10 @@
  * Positions: random sequential addition (RSA) while phi <= RSA_PHI_MAX (RSA jams at 0.547 in 2D,
  * Feder 1980); denser states start from a triangular-like lattice of even row count that fits
  * the square periodic box, randomised by hard-disk Monte Carlo sweeps (moves that would overlap
- * are rejected), which keeps every pair apart by at least sigma. */
+ * are rejected), which keeps every pair apart by at least sigma.
+ *
+ * Placing 10^5 grains takes a second or more: the loops poll vb_cancel_requested() (Ctrl-C,
+ * SIGTERM) and then return VB_ERR_CANCEL, and report their progress at the info level. */
 #include "dem_internal.h"
 
 #include <math.h>
@@ -87,9 +90,25 @@ static double wrap(double x, double L) {
     return x < L ? x : 0;
 }
 
-static int place_rsa(vb_dem *w, gsl_rng *rng, grid *gd) {
+/* Polls of the cancel flag and progress lines: every CANCEL_POLL grains (or moves), a line every
+ * tenth of the work. */
+enum { CANCEL_POLL = 256, PROGRESS_PARTS = 10 };
+
+static int cancelled(vb_err *err) {
+    if (!vb_cancel_requested()) return 0;
+    vb_err_set(err, VB_ERR_CANCEL, "DEM: interrupted while placing the initial grains");
+    return 1;
+}
+
+/* Random sequential addition: 0, -1 if a grain found no place (the lattice start follows), or
+ * VB_ERR_CANCEL. */
+static int place_rsa(vb_dem *w, gsl_rng *rng, grid *gd, vb_err *err) {
     double L = w->L;
+    size_t part = w->n / PROGRESS_PARTS;
     for (size_t i = 0; i < w->n; i++) {
+        if (i % CANCEL_POLL == 0 && cancelled(err)) return VB_ERR_CANCEL;
+        if (part >= CANCEL_POLL && i > 0 && i % part == 0)
+            vb_log(VB_LOG_INFO, "DEM start-up: placed %zu of %zu grains", i, w->n);
         int ok = 0;
         for (int t = 0; t < RSA_TRIES_PER_GRAIN && !ok; t++) {
             double x = wrap(L * gsl_rng_uniform(rng), L), y = wrap(L * gsl_rng_uniform(rng), L);
@@ -176,7 +195,10 @@ static int place_lattice(vb_dem *w, gsl_rng *rng, grid *gd, vb_err *err) {
     double step = fmax(0.5 * (best_d - 1.0), 0.02);
     for (int sw = 0; sw < MC_SWEEPS; sw++) {
         long acc = 0;
+        if (n >= (size_t)CANCEL_POLL * PROGRESS_PARTS && sw > 0 && sw % (MC_SWEEPS / PROGRESS_PARTS) == 0)
+            vb_log(VB_LOG_INFO, "DEM start-up: lattice start, %d of %d Monte Carlo sweeps", sw, MC_SWEEPS);
         for (size_t q = 0; q < n; q++) {
+            if (q % CANCEL_POLL == 0 && cancelled(err)) return VB_ERR_CANCEL;
             int i = (int)gsl_rng_uniform_int(rng, n);
             double nx = wrap(w->x[i] + step * (2 * gsl_rng_uniform(rng) - 1), L);
             double ny = wrap(w->y[i] + step * (2 * gsl_rng_uniform(rng) - 1), L);
@@ -202,8 +224,8 @@ int dem_init_state(vb_dem *w, gsl_rng *rng, vb_err *err) {
         grid_free(&gd);
         return vb_err_set(err, VB_ERR_RUNTIME, "DEM: out of memory");
     }
-    int st = VB_OK;
-    if (w->p.phi > RSA_PHI_MAX || place_rsa(w, rng, &gd) != 0) {
+    int st = w->p.phi > RSA_PHI_MAX ? -1 : place_rsa(w, rng, &gd, err);
+    if (st == -1) {
         for (int c = 0; c < gd.nc * gd.nc; c++) gd.head[c] = -1;
         st = place_lattice(w, rng, &gd, err);
     }

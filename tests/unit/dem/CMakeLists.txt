@@ -3,7 +3,7 @@ target_link_libraries(test_dem PRIVATE vb_dem)
 vibro_add_cases(test_dem unit
   headon_grain_grain headon_grain_plate damping_relation rolling oblique_impact
   energy_conservation vibrating_plate_vs_rk8pd thread_determinism thread_determinism_sorted snapshot_resume sort_invariance initial_states
-  validation failures guards no_rotation_without_friction default_time_step)
+  validation failures guards no_rotation_without_friction default_time_step cancel_startup)
 vibro_test_exe(test_dem_skip test_dem_skip.c)
 target_link_libraries(test_dem_skip PRIVATE vb_dem)
 vibro_add_cases(test_dem_skip unit

@@ -12,6 +12,7 @@
 #include <gsl/gsl_sf_gamma.h>
 #include <math.h>
 #include <stdlib.h>
+#include <string.h>
 
 static const double TWO_PI = 6.283185307179586;
 
@@ -815,6 +816,42 @@ static void test_default_time_step(void) {
     vb_dem_destroy(w);
 }
 
+/* A raised cancel flag (Ctrl-C, SIGTERM) stops the start-up: the damping calibration returns
+ * NaN and vb_dem_create VB_ERR_CANCEL, in the calibration or (LAMMPS' contact law, which has
+ * none) in the placement by random addition and by the lattice; once reset, the cell built is the
+ * one a run that was never interrupted builds. */
+static void test_cancel_startup(void) {
+    vb_err err;
+    vb_dem_params p = vb_dem_params_default();
+    p.N = 400;
+    vb_dem *ref = vb_dem_create(&p, &err);
+    CHECK(ref != NULL);
+    vb_cancel_request();
+    double em = 0;
+    CHECK(isnan(vb_dem_damping_for_restitution(0.9, 0.01, &em)));
+    CHECK(isnan(vb_dem_damping_for_restitution(0.9, 0, &em)));
+    CHECK(vb_dem_create(&p, &err) == NULL);
+    CHECK(err.code == VB_ERR_CANCEL);
+    CHECK(strstr(err.msg, "interrupted while calibrating the damping") != NULL);
+    vb_dem_params q = p;
+    q.contact = VB_DEM_CONTACT_LAMMPS;
+    q.N = 800;
+    const double phis[] = {0.3, 0.8};
+    for (int k = 0; k < 2; k++) {
+        q.phi = phis[k];
+        vb_err_clear(&err);
+        CHECK(vb_dem_create(&q, &err) == NULL);
+        CHECK(err.code == VB_ERR_CANCEL);
+        CHECK(strstr(err.msg, "interrupted while placing the initial grains") != NULL);
+    }
+    vb_cancel_reset();
+    vb_dem *w = vb_dem_create(&p, &err);
+    CHECK(w != NULL);
+    if (w && ref) CHECK(vb_dem_hash(w) == vb_dem_hash(ref));
+    vb_dem_destroy(w);
+    vb_dem_destroy(ref);
+}
+
 int main(int argc, char **argv) {
     static const check_case cases[] = {
         {"headon_grain_grain", test_headon_grain_grain},
@@ -834,6 +871,7 @@ int main(int argc, char **argv) {
         {"guards", test_guards},
         {"no_rotation_without_friction", test_no_rotation_without_friction},
         {"default_time_step", test_default_time_step},
+        {"cancel_startup", test_cancel_startup},
     };
     return check_main(argc, argv, cases, (int)(sizeof cases / sizeof cases[0]));
 }

@@ -96,7 +96,8 @@ int vb_dem_params_validate(const vb_dem_params *p, vb_err *err);
 double vb_dem_phi_max(long N);
 
 /// Validate every field of p (message names field, value, range, unit), derive the contact
-/// constants, calibrate the damping and draw the initial state. NULL with err set on failure.
+/// constants, calibrate the damping and draw the initial state. NULL with err set on failure;
+/// the calibration and the placement poll vb_cancel_requested() (NULL with VB_ERR_CANCEL).
 vb_dem *vb_dem_create(const vb_dem_params *p, vb_err *err);
 void vb_dem_destroy(vb_dem *w);
 
@@ -243,6 +244,7 @@ int vb_dem_set_step(vb_dem *w, long step, vb_err *err);
 /// the first contact step with vb_dem_onset_mean)
 /// with dimensionless step dtau = dt / t0 (t0 = d0 / v, d0 = (m* v^2 / K)^(2/5)); dtau = 0: the
 /// exact (continuous-time) relation. Returns c >= 0; *e_meas gets the restitution found.
+/// Polls vb_cancel_requested() and returns NaN (*e_meas unset) once it is raised.
 double vb_dem_damping_for_restitution(double e, double dtau, double *e_meas);
 
 /* ---------------------------------------------------------------- observables */

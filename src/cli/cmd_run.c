@@ -424,6 +424,18 @@ static int run_resume(const char *path, const char **sets, int nsets, vb_run_opt
         } else if (ops->check(&sc, &ck.eng, &rerr) != VB_OK) {
             fprintf(stderr, "vibro run: --resume %s: %s\n", path, rerr.msg);
             rc = VB_ERR_INPUT;
+        } else {
+            /* a trial restore of engine and record: a snapshot that passed its checksum but is
+             * incomplete or inconsistent is refused here too, before any output exists */
+            void *st = NULL;
+            double t0 = 0;
+            vb_err_clear(&rerr);
+            int r2 = ops->resume(&sc, &ck.eng, &ck.rec, &st, &t0, &rerr);
+            if (st) ops->close(st);
+            if (r2 != VB_OK) {
+                fprintf(stderr, "vibro run: --resume %s: %s\n", path, rerr.msg);
+                rc = r2 == VB_ERR_RUNTIME ? VB_ERR_RUNTIME : VB_ERR_INPUT;
+            }
         }
     }
     if (rc == VB_OK && print_scene) vb_scene_write(&sc, stdout);

@@ -72,8 +72,8 @@ static int write_checkpoint(lane *l, const char *at, vb_err *err) {
     double t = 0;
     int rc = l->ops->save(l->st, &eng, &rec, &t, err);
     if (rc == VB_OK) {
-        int fail = vb_h5_write_bytes(l->h5, "checkpoint/engine", eng.p, eng.n);
-        fail |= vb_h5_write_bytes(l->h5, "checkpoint/record", rec.p, rec.n);
+        int fail = vb_h5_write_snap(l->h5, "checkpoint/engine", &eng);
+        fail |= vb_h5_write_snap(l->h5, "checkpoint/record", &rec);
         fail |= vb_h5_attr_double(l->h5, "/checkpoint", "t", t, "engine time");
         fail |= vb_h5_attr_string(l->h5, "/checkpoint", "at", at);
         fail |= vb_h5_attr_string(l->h5, "/checkpoint", "vibro_version", VB_VERSION_STRING);

@@ -297,16 +297,19 @@ static void cg_close(void *state) {
     free(r);
 }
 
-/* The record: the sample counter, the (t, T) series, then the other sample columns. */
+/* The record as snapshot fields: the sample counter (ks), the (t, T) series (T.t, T.y), then the
+ * other sample columns, one value per sample. */
+static const char *const CG_REC_COLS[4] = {"sync", "coll", "cum_t", "cum_vir"};
+
 static int cg_save(void *state, vb_bytes *eng, vb_bytes *rec, double *t, vb_err *err) {
     cg_run *r = state;
     *t = vb_cg_time(r->w);
     if (vb_cg_snapshot(r->w, eng, err) != VB_OK) return err->code;
     const cg_samples *s = &r->smp;
-    vb_bytes_put(rec, &r->ks, sizeof r->ks);
-    vb_series_save(&s->T, rec);
+    vb_snap_put(rec, "ks", VB_C_LONG, &r->ks, sizeof r->ks, 1);
+    vb_series_save(&s->T, rec, "T");
     const double *cols[4] = {s->sync, s->coll, s->cum_t, s->cum_vir};
-    for (int k = 0; k < 4; k++) vb_bytes_put(rec, cols[k], s->T.n * sizeof(double));
+    for (int k = 0; k < 4; k++) vb_snap_put(rec, CG_REC_COLS[k], VB_C_DOUBLE, cols[k], sizeof(double), s->T.n);
     return rec->fail ? vb_err_set(err, VB_ERR_RUNTIME, "cg: out of memory for the checkpoint") : VB_OK;
 }
 
@@ -320,13 +323,13 @@ static int cg_resume(const vb_scene *sc, vb_bytes *eng, vb_bytes *rec, void **st
     r->w = vb_cg_restore(eng, err);
     if (!r->w) return err->code ? err->code : VB_ERR_RUNTIME;
     cg_samples *s = &r->smp;
-    int bad = vb_bytes_get(rec, &r->ks, sizeof r->ks) || vb_series_load(&s->T, rec) != 0;
+    int bad = vb_snap_get(rec, "ks", VB_C_LONG, &r->ks, sizeof r->ks, 1) || vb_series_load(&s->T, rec, "T") != 0;
     size_t n = s->T.n;
     if (!bad && n) {
         double **cols[4] = {&s->sync, &s->coll, &s->cum_t, &s->cum_vir};
         for (int k = 0; k < 4 && !bad; k++) {
             *cols[k] = malloc(n * sizeof(double));
-            bad = !*cols[k] || vb_bytes_get(rec, *cols[k], n * sizeof(double));
+            bad = !*cols[k] || vb_snap_get(rec, CG_REC_COLS[k], VB_C_DOUBLE, *cols[k], sizeof(double), n);
         }
         s->cap = n;
     }
@@ -340,11 +343,11 @@ static int cg_resume(const vb_scene *sc, vb_bytes *eng, vb_bytes *rec, void **st
  * snapshot from another run) would resume physics that /scene no longer describes. */
 static int cg_check(const vb_scene *sc, const vb_bytes *eng, vb_err *err) {
     vb_cg_params s, want = vb_scene_cg_params(sc);
-    if (vb_cg_snapshot_params(eng, &s, err) != VB_OK)
-        return vb_err_set(err, VB_ERR_INPUT,
-                          "/checkpoint/engine is not a cg snapshot of this build of vibro %s, but the scene in /scene/text "
-                          "has engine = \"cg\"",
-                          VB_VERSION_STRING);
+    if (vb_cg_snapshot_params(eng, &s, err) != VB_OK) {
+        char why[sizeof err->msg];
+        snprintf(why, sizeof why, "%s", err->msg);
+        return vb_err_set(err, VB_ERR_INPUT, "/checkpoint/engine: %s, but the scene in /scene/text has engine = \"cg\"", why);
+    }
     static const char *tail = "the scene in /scene/text does not describe the snapshot (edited after the checkpoint?)";
     if (s.N != want.N)
         return vb_err_set(err, VB_ERR_INPUT, "/checkpoint/engine holds N = %ld disks, /scene/text has cg.N = %ld: %s", s.N,

@@ -301,11 +301,11 @@ static void dem_close(void *state) {
  * run may change): see cg_check. */
 static int dem_check(const vb_scene *sc, const vb_bytes *eng, vb_err *err) {
     vb_dem_params s, want = vb_scene_dem_params(sc);
-    if (vb_dem_snapshot_params(eng, &s, err) != VB_OK)
-        return vb_err_set(err, VB_ERR_INPUT,
-                          "/checkpoint/engine is not a DEM snapshot of vibro %s, but the scene in /scene/text has engine = "
-                          "\"dem\"",
-                          VB_VERSION_STRING);
+    if (vb_dem_snapshot_params(eng, &s, err) != VB_OK) {
+        char why[sizeof err->msg];
+        snprintf(why, sizeof why, "%s", err->msg);
+        return vb_err_set(err, VB_ERR_INPUT, "/checkpoint/engine: %s, but the scene in /scene/text has engine = \"dem\"", why);
+    }
     static const char *tail = "the scene in /scene/text does not describe the snapshot (edited after the checkpoint?)";
     if (s.N != want.N)
         return vb_err_set(err, VB_ERR_INPUT, "/checkpoint/engine holds N = %ld grains, /scene/text has dem.N = %ld: %s", s.N,

@@ -271,9 +271,24 @@ int vb_h5_write_1d_long(vb_h5 *h, const char *path, const long *data, size_t n, 
     return r;
 }
 
-int vb_h5_write_bytes(vb_h5 *h, const char *path, const void *data, size_t n) {
-    hsize_t d = n;
-    return write_nd(h, path, H5T_NATIVE_UCHAR, data, 1, &d, "bytes");
+int vb_h5_write_snap(vb_h5 *h, const char *path, const vb_bytes *snap) {
+    if (H5Lexists(h->file, path, H5P_DEFAULT) > 0 && H5Ldelete(h->file, path, H5P_DEFAULT) < 0) return -1;
+    hid_t g = open_group(h->file, path);
+    if (g < 0) return -1;
+    H5Gclose(g);
+    /* the stream's elements are little-endian already: file and memory type are the same */
+    const hid_t types[VB_SNAP_NTYPES] = {H5T_IEEE_F64LE, H5T_STD_I64LE, H5T_STD_U64LE,
+                                         H5T_STD_I32LE,  H5T_STD_U16LE, H5T_STD_U8LE};
+    size_t pos = 0;
+    vb_snap_item it;
+    int r;
+    while ((r = vb_snap_next(snap, &pos, &it)) == 1) {
+        char p[600];
+        snprintf(p, sizeof p, "%s/%s", path, it.name);
+        hsize_t d = it.n;
+        if (write_nd(h, p, types[it.type], it.data, 1, &d, NULL) != 0) return -1;
+    }
+    return r == 0 ? 0 : -1;
 }
 
 char *vb_h5_read_string(hid_t file, const char *path) {

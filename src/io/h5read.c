@@ -220,34 +220,109 @@ int vb_h5r_string(hid_t file, const char *path, char **out, vb_err *err) {
     return rc;
 }
 
-int vb_h5r_bytes(hid_t file, const char *path, vb_bytes *b, vb_err *err) {
+/* The field type of a dataset's type (class, size, sign; any byte order), or -1. */
+static int snap_type_of(hid_t ft) {
+    H5T_class_t c = H5Tget_class(ft);
+    size_t sz = H5Tget_size(ft);
+    if (c == H5T_FLOAT) return sz == 8 && H5Tequal(ft, H5T_IEEE_F64LE) + H5Tequal(ft, H5T_IEEE_F64BE) > 0 ? VB_SNAP_F64 : -1;
+    if (c != H5T_INTEGER) return -1;
+    int sgn = H5Tget_sign(ft) == H5T_SGN_2;
+    if (sz == 8) return sgn ? VB_SNAP_I64 : VB_SNAP_U64;
+    if (sz == 4 && sgn) return VB_SNAP_I32;
+    if (sz == 2 && !sgn) return VB_SNAP_U16;
+    if (sz == 1 && !sgn) return VB_SNAP_U8;
+    return -1;
+}
+
+typedef struct snap_ctx {
+    const char *path;
+    vb_bytes *b;
+    vb_err *err;
+    size_t total; /* bytes read so far */
+} snap_ctx;
+
+static herr_t snap_member(hid_t g, const char *name, const H5L_info_t *li, void *data) {
+    snap_ctx *c = data;
+    const char *p = c->path;
+    size_t len = strlen(name);
+    int ok = len >= 1 && len <= VB_SNAP_NAME_MAX;
+    for (size_t i = 0; i < len && ok; i++) {
+        char ch = name[i];
+        ok = (ch >= 'a' && ch <= 'z') || (ch >= 'A' && ch <= 'Z') || (ch >= '0' && ch <= '9') || ch == '_' || ch == '.';
+    }
+    if (!ok)
+        return bad(c->err, VB_ERR_INPUT,
+                   "%s: member \"%.80s\" is not a field name (1 to %d letters, digits, '_' or '.')", p, name,
+                   VB_SNAP_NAME_MAX);
+    if (li->type != H5L_TYPE_HARD)
+        return bad(c->err, VB_ERR_INPUT, "%s/%s: a soft or external link, not followed", p, name);
+    hid_t d = H5Oopen(g, name, H5P_DEFAULT);
+    if (d < 0) return bad(c->err, VB_ERR_INPUT, "%s/%s: cannot open it (the file is damaged)", p, name);
+    if (H5Iget_type(d) != H5I_DATASET) {
+        H5Oclose(d);
+        return bad(c->err, VB_ERR_INPUT, "%s/%s: not a dataset", p, name);
+    }
+    hid_t ft = H5Dget_type(d), s = H5Dget_space(d);
+    int rc = 0, type = ft >= 0 ? snap_type_of(ft) : -1;
     hsize_t n = 0;
-    int absent;
-    hid_t d = open_checked(file, path, H5T_INTEGER, 1, &n, &absent, err);
-    if (d < 0) return absent ? 1 : -1;
-    hid_t ft = H5Dget_type(d);
-    size_t es = H5Tget_size(ft);
-    H5Tclose(ft);
-    int rc = 0;
     unsigned char *buf = NULL;
-    if (es != 1) {
-        rc = bad(err, VB_ERR_INPUT, "%s: %zu-byte integers, expected bytes (1-byte integers)", path, es);
-    } else if (n > read_limit) {
-        rc = bad(err, VB_ERR_INPUT, "%s: %llu bytes, larger than the %zu allowed", path, (unsigned long long)n,
-                        read_limit);
-    } else if (!(buf = malloc(n ? (size_t)n : 1))) {
-        rc = bad(err, VB_ERR_RUNTIME, "%s: out of memory for %llu bytes", path, (unsigned long long)n);
-    } else if (n && H5Dread(d, H5T_NATIVE_UCHAR, H5S_ALL, H5S_ALL, H5P_DEFAULT, buf) < 0) {
-        rc = bad(err, VB_ERR_INPUT,
-                        "%s: cannot read its %llu bytes: the data does not decode (a damaged or truncated "
-                        "compressed chunk)",
-                        path, (unsigned long long)n);
-    } else if (vb_bytes_put(b, buf, (size_t)n) != 0) {
-        rc = bad(err, VB_ERR_RUNTIME, "%s: out of memory for %llu bytes", path, (unsigned long long)n);
+    char sh[128] = "no dataspace";
+    if (s >= 0) shape_str(s, sh, sizeof sh);
+    if (type < 0) {
+        H5T_class_t cl = ft >= 0 ? H5Tget_class(ft) : H5T_NO_CLASS;
+        rc = bad(c->err, VB_ERR_INPUT,
+                 "%s/%s: holds %s data of %zu bytes, expected f64 (64-bit float) or an integer i64, u64, i32, u16 or u8",
+                 p, name, class_name(cl), ft >= 0 ? H5Tget_size(ft) : (size_t)0);
+    } else if (s < 0 || H5Sget_simple_extent_type(s) != H5S_SIMPLE || H5Sget_simple_extent_ndims(s) != 1 ||
+               H5Sget_simple_extent_dims(s, &n, NULL) < 0) {
+        rc = bad(c->err, VB_ERR_INPUT, "%s/%s: has %s, expected 1 dimension", p, name, sh);
+    } else {
+        size_t es = vb_snap_type_size(type);
+        if (n > (read_limit - c->total) / es) {
+            rc = bad(c->err, VB_ERR_INPUT, "%s/%s: %llu elements, more than the %zu bytes allowed for %s", p, name,
+                     (unsigned long long)n, read_limit, p);
+        } else if (!(buf = malloc(n ? (size_t)n * es : 1))) {
+            rc = bad(c->err, VB_ERR_RUNTIME, "%s/%s: out of memory for %llu elements", p, name, (unsigned long long)n);
+        } else {
+            const hid_t mt[VB_SNAP_NTYPES] = {H5T_IEEE_F64LE, H5T_STD_I64LE, H5T_STD_U64LE,
+                                              H5T_STD_I32LE,  H5T_STD_U16LE, H5T_STD_U8LE};
+            if (n && H5Dread(d, mt[type], H5S_ALL, H5S_ALL, H5P_DEFAULT, buf) < 0)
+                rc = bad(c->err, VB_ERR_INPUT,
+                         "%s/%s: cannot read its %llu elements: the data does not decode (a damaged or truncated "
+                         "compressed chunk)",
+                         p, name, (unsigned long long)n);
+            else if (vb_snap_put_raw(c->b, name, type, buf, (uint64_t)n) != 0)
+                rc = bad(c->err, VB_ERR_RUNTIME, "%s/%s: out of memory for %llu elements", p, name, (unsigned long long)n);
+            else
+                c->total += (size_t)n * es;
+        }
     }
     free(buf);
+    if (ft >= 0) H5Tclose(ft);
+    if (s >= 0) H5Sclose(s);
     H5Dclose(d);
-    return rc;
+    return rc < 0 ? -1 : 0;
+}
+
+int vb_h5r_snap(hid_t file, const char *path, vb_bytes *b, vb_err *err) {
+    quiet();
+    if (!vb_h5r_exists(file, path)) return 1;
+    hid_t g = H5Oopen(file, path, H5P_DEFAULT);
+    if (g < 0) return bad(err, VB_ERR_INPUT, "%s: cannot open it (the file is damaged)", path);
+    if (H5Iget_type(g) != H5I_GROUP) {
+        H5Oclose(g);
+        return bad(err, VB_ERR_INPUT, "%s: not a group (a checkpoint of format version 2 holds one dataset per field there)",
+                   path);
+    }
+    snap_ctx c = {path, b, err, 0};
+    err->code = VB_OK;
+    herr_t r = H5Literate(g, H5_INDEX_NAME, H5_ITER_INC, NULL, snap_member, &c);
+    H5Gclose(g);
+    if (r < 0) {
+        if (err->code == VB_OK) vb_err_set(err, VB_ERR_INPUT, "%s: cannot list its members (the file is damaged)", path);
+        return -1;
+    }
+    return 0;
 }
 
 /* Open attribute name of obj: present (obj reached through hard links), one element. Returns
@@ -625,7 +700,7 @@ void vb_traj_close(vb_traj *t) {
 /* ---- checkpoints ------------------------------------------------------------------------ */
 
 /* The format of the checksummed stream; a change of it changes this tag. */
-#define CK_TAG "vibro checkpoint crc32 v1"
+#define CK_TAG "vibro checkpoint crc32 v2"
 
 static uLong crc_part(uLong c, const void *p, size_t n) {
     uint64_t len = n;
@@ -643,8 +718,15 @@ static uLong crc_part(uLong c, const void *p, size_t n) {
 uint32_t vb_ck_crc32(const vb_bytes *eng, const vb_bytes *rec, const char *text, double t, const char *at) {
     uLong c = crc32(0L, Z_NULL, 0);
     c = crc_part(c, CK_TAG, strlen(CK_TAG));
-    c = crc_part(c, eng->p, eng->n);
-    c = crc_part(c, rec->p, rec->n);
+    /* the snapshot parts in canonical form (fields in name order); a stream that has none (it
+     * is malformed or out of memory) enters as it is */
+    const vb_bytes *parts[2] = {eng, rec};
+    for (int k = 0; k < 2; k++) {
+        vb_bytes cf = {0};
+        if (vb_snap_canonical(parts[k], &cf) == 0) c = crc_part(c, cf.p, cf.n);
+        else c = crc_part(c, parts[k]->p, parts[k]->n);
+        vb_bytes_free(&cf);
+    }
     c = crc_part(c, text, strlen(text));
     c = crc_part(c, &t, sizeof t);
     c = crc_part(c, at, strlen(at));
@@ -686,7 +768,7 @@ int vb_ck_read(hid_t file, vb_checkpoint *ck, vb_err *err) {
     static const char *parts[2] = {"/checkpoint/engine", "/checkpoint/record"};
     vb_bytes *bs[2] = {&ck->eng, &ck->rec};
     for (int k = 0; k < 2; k++) {
-        r = vb_h5r_bytes(file, parts[k], bs[k], err);
+        r = vb_h5r_snap(file, parts[k], bs[k], err);
         if (r > 0) vb_err_set(err, VB_ERR_INPUT, "%s is missing (a checkpoint has engine and record)", parts[k]);
         if (r) goto fail;
     }

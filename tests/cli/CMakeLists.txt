@@ -35,3 +35,26 @@ foreach(c int64 not_a_file engine_limits)
   add_test(NAME cli.scene_${c} COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/scene_test.sh $<TARGET_FILE:vibro> ${c})
   set_tests_properties(cli.scene_${c} PROPERTIES LABELS "cli" TIMEOUT 300)
 endforeach()
+
+# the portable checkpoint (tests/cli/portable_test.sh): its schema read by h5py, a big-endian
+# rewrite of it, and (with the other of gcc / clang installed) a second build of vibro, by that
+# compiler at -O0 without -march=native, that resumes this build's checkpoints and whose
+# checkpoints this build resumes
+foreach(c schema byteorder)
+  add_test(NAME cli.portable_${c} COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/portable_test.sh $<TARGET_FILE:vibro> ${c})
+  set_tests_properties(cli.portable_${c} PROPERTIES LABELS "cli" TIMEOUT 300)
+endforeach()
+if(CMAKE_C_COMPILER_ID STREQUAL "GNU")
+  find_program(VIBRO_OTHER_CC NAMES clang)
+else()
+  find_program(VIBRO_OTHER_CC NAMES gcc)
+endif()
+if(VIBRO_OTHER_CC)
+  set(b2 ${CMAKE_BINARY_DIR}/portable-build2)
+  add_test(NAME cli.portable_build2
+           COMMAND sh -c "CC='${VIBRO_OTHER_CC}' cmake -S '${PROJECT_SOURCE_DIR}' -B '${b2}' -DCMAKE_BUILD_TYPE=Debug -DVIBRO_NATIVE=OFF -DVIBRO_RENDER=OFF -DVIBRO_TESTS=OFF -DVIBRO_BENCH=OFF -DVIBRO_MPI=OFF > '${b2}.log' 2>&1 && cmake --build '${b2}' --target vibro -j2 >> '${b2}.log' 2>&1 || { tail -30 '${b2}.log'; exit 1; }")
+  set_tests_properties(cli.portable_build2 PROPERTIES LABELS "cli" TIMEOUT 1200 FIXTURES_SETUP vibro_build2)
+  add_test(NAME cli.portable_crossbuild COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/portable_test.sh $<TARGET_FILE:vibro> crossbuild
+                                                ${b2}/src/cli/vibro)
+  set_tests_properties(cli.portable_crossbuild PROPERTIES LABELS "cli" TIMEOUT 300 FIXTURES_REQUIRED vibro_build2)
+endif()

@@ -26,11 +26,22 @@ edit() { # edit SRC DST PYTHON: copy SRC to DST and run PYTHON on it with f = h5
   $py - "$2" <<EOF || { echo "FAIL: the edit of $2 failed"; fail=1; }
 import sys, h5py, numpy as np, zlib, struct
 f = h5py.File(sys.argv[1], "r+")
+CODES = {"<f8": 0, "<i8": 1, "<u8": 2, "<i4": 3, "<u2": 4, "|u1": 5}
+def fields(g):
+    # a snapshot group in canonical form: every dataset in name order as
+    # u8 name length, name, u8 type code, u64 count, little-endian elements
+    out = b""
+    for name in sorted(g):
+        d = g[name]
+        le = d.dtype.newbyteorder("<") if d.dtype.byteorder == ">" else d.dtype
+        x = d[()].astype(le)
+        out += bytes([len(name)]) + name.encode() + bytes([CODES[le.str]]) + struct.pack("<Q", x.size) + x.tobytes()
+    return out
 def crc(f):
     # the checkpoint checksum as README "Resuming a run" documents it
-    tag = b"vibro checkpoint crc32 v1"
+    tag = b"vibro checkpoint crc32 v2"
     ck = f["/checkpoint"]
-    parts = [tag, f["/checkpoint/engine"][()].tobytes(), f["/checkpoint/record"][()].tobytes(),
+    parts = [tag, fields(f["/checkpoint/engine"]), fields(f["/checkpoint/record"]),
              f["/scene/text"][()], struct.pack("<d", ck.attrs["t"]), ck.attrs["at"].encode()]
     c = 0
     for p in parts:
@@ -99,7 +110,7 @@ CFG
     cat > d.cfg <<'CFG'
 engine = "dem";
 run = { duration = 1.0; sample_dt = 0.25; seed = 3; label = "d"; };
-dem = { N = 60; phi = 0.3; E = 1e8; };
+dem = { N = 60; phi = 0.3; E = 1e8; phase = true; };
 output = { checkpoint = true; };
 CFG
     "$vibro" run d.cfg --quiet > /dev/null 2>&1 || { echo "FAIL: the dem run failed"; exit 1; }
@@ -114,15 +125,26 @@ CFG
     for obj in /timeseries/T /state/z /state/wx; do
       h5diff good/d.h5 straight/d.h5 $obj $obj > /dev/null || { echo "FAIL: dem $obj differs between the resumed and the straight run"; fail=1; }
     done
+    # the checksum of the file as written is the one this test computes (README's definition)
+    edit c.h5 same.h5 "assert f['/checkpoint'].attrs['crc32'] == crc(f), (f['/checkpoint'].attrs['crc32'], crc(f))"
     # single bit flips anywhere in what --resume trusts: every one refused (before: 300 of 300
     # flips in /checkpoint/record resumed with exit 0 and wrong time series)
     $py - c.h5 > flips.txt <<'EOF'
 import sys, h5py, random
 f = h5py.File(sys.argv[1], "r")
 random.seed(7)
-for part in ["/checkpoint/record"] * 12 + ["/checkpoint/engine"] * 12 + ["/scene/text"] * 6:
-    n = len(f[part][()]) if part != "/scene/text" else len(f[part][()])
-    print(part, random.randrange(n), random.randrange(8))
+for g in ["/checkpoint/record"] * 12 + ["/checkpoint/engine"] * 12 + ["/scene/text"] * 6:
+    if g == "/scene/text":
+        t = f[g][()]
+        while True:  # a flip that makes a NUL byte is refused before the checksum: not this case
+            k, b = random.randrange(len(t)), random.randrange(8)
+            if t[k] ^ (1 << b):
+                break
+        print(g, k, b)
+        continue
+    names = sorted(n for n in f[g] if f[g][n].size > 0)
+    part = g + "/" + random.choice(names)
+    print(part, random.randrange(f[part].size * f[part].dtype.itemsize), random.randrange(8))
 EOF
     i=0
     while read -r part byte bit; do
@@ -130,7 +152,7 @@ EOF
       if [ "$part" = /scene/text ]; then
         edit c.h5 flip.h5 "t = bytearray(f['$part'][()]); t[$byte] ^= 1 << $bit; rewrite('$part', bytes(t).decode('latin-1'))"
       else
-        edit c.h5 flip.h5 "d = f['$part']; x = d[...]; x[$byte] ^= 1 << $bit; d[...] = x"
+        edit c.h5 flip.h5 "d = f['$part']; x = d[...]; b = x.view(np.uint8); b[$byte] ^= 1 << $bit; d[...] = b.view(x.dtype)"
       fi
       expect_refused "/checkpoint fails its checksum" "$vibro" run --resume flip.h5 --set run.duration=31
     done < flips.txt
@@ -147,14 +169,23 @@ EOF
     edit d.h5 dn.h5 "t = f['/scene/text'][()].decode().replace('N = 60', 'N = 61'); rewrite('/scene/text', t); f['/checkpoint'].attrs['crc32'] = crc(f)"
     expect_refused "/checkpoint/engine holds N = 60 grains, /scene/text has dem.N = 61" "$vibro" run --resume dn.h5 --set run.duration=2
     # another engine's snapshot under the scene
-    edit c.h5 e.h5 "g = h5py.File('d.h5', 'r'); rewrite('/checkpoint/engine', g['/checkpoint/engine'][()]); f['/checkpoint'].attrs['crc32'] = crc(f)"
-    expect_refused "/checkpoint/engine is not a cg snapshot of this build" "$vibro" run --resume e.h5 --set run.duration=31
+    edit c.h5 e.h5 "g = h5py.File('d.h5', 'r'); del f['/checkpoint/engine']; g.copy(g['/checkpoint/engine'], f['/checkpoint'], 'engine'); f['/checkpoint'].attrs['crc32'] = crc(f)"
+    expect_refused "/checkpoint/engine: cg restore: not a cg snapshot (no field cg_snapshot of type u64), but the scene in /scene/text has engine = \"cg\"" "$vibro" run --resume e.h5 --set run.duration=31
+    # a field missing, or of another width, with the checksum made to match
+    edit c.h5 f1.h5 "del f['/checkpoint/engine/event.qnode']; f['/checkpoint'].attrs['crc32'] = crc(f)"
+    expect_refused "cg restore: the snapshot is truncated" "$vibro" run --resume f1.h5 --set run.duration=31
+    edit c.h5 f2.h5 "rewrite('/checkpoint/engine/cell.t_now', np.array([1.0], dtype=np.float32))"
+    expect_refused "/checkpoint/engine/cell.t_now: holds floating-point data of 4 bytes, expected f64" "$vibro" run --resume f2.h5 --set run.duration=31
+    edit c.h5 f3.h5 "del f['/checkpoint/engine/params.tau_s']; f['/checkpoint'].attrs['crc32'] = crc(f)"
+    expect_refused "/checkpoint/engine: cg restore: field params.tau_s is missing" "$vibro" run --resume f3.h5 --set run.duration=31
+    edit d.h5 f4.h5 "del f['/checkpoint/record/sync.z']; f['/checkpoint'].attrs['crc32'] = crc(f)"
+    expect_refused "DEM observables: the checkpoint is truncated" "$vibro" run --resume f4.h5 --set run.duration=2
     # a compressed chunk that does not decode (before: reported as "no /checkpoint in it")
-    cp c.h5 z.h5
+    cp d.h5 z.h5
     $py - z.h5 <<'EOF' || { echo "FAIL: chunk edit"; fail=1; }
 import sys, h5py
 f = h5py.File(sys.argv[1], "r")
-d = f["/checkpoint/engine"]
+d = f["/checkpoint/record/sync.z"]
 assert d.compression == "gzip", d.compression
 info = d.id.get_chunk_info(0)
 f.close()
@@ -162,24 +193,29 @@ with open(sys.argv[1], "r+b") as g:
     g.seek(info.byte_offset + info.size // 2)
     g.write(b"\xff" * 16)
 EOF
-    expect_refused "/checkpoint/engine: cannot read its" "$vibro" run --resume z.h5 --set run.duration=31
+    expect_refused "/checkpoint/record/sync.z: cannot read its" "$vibro" run --resume z.h5 --set run.duration=2
     expect_err_z=$(grep -c "does not decode" err.txt); [ "$expect_err_z" = 1 ] || { echo "FAIL: no 'does not decode'"; fail=1; }
     # malformed parts
     edit c.h5 m1.h5 "del f['/checkpoint'].attrs['crc32']"
     expect_refused "/checkpoint has no checksum (attribute crc32): written by a vibro before checkpoints carried one" "$vibro" run --resume m1.h5 --set run.duration=31
     edit c.h5 m2.h5 "f['/checkpoint'].attrs['t'] = 'soon'"
     expect_refused "/checkpoint attribute t: holds string data, expected floating-point" "$vibro" run --resume m2.h5 --set run.duration=31
-    edit c.h5 m3.h5 "rewrite('/checkpoint/record', np.zeros(10))"
-    expect_refused "/checkpoint/record: holds floating-point data, expected integer" "$vibro" run --resume m3.h5 --set run.duration=31
-    edit c.h5 m4.h5 "rewrite('/checkpoint/engine', np.zeros((4, 4), dtype=np.uint8))"
-    expect_refused "/checkpoint/engine: has [4][4], expected 1 dimension" "$vibro" run --resume m4.h5 --set run.duration=31
+    edit c.h5 m3.h5 "del f['/checkpoint/record']; f['/checkpoint/record'] = np.zeros(10)"
+    expect_refused "/checkpoint/record: not a group" "$vibro" run --resume m3.h5 --set run.duration=31
+    edit c.h5 m4.h5 "rewrite('/checkpoint/engine/disk.x', np.zeros((300, 2)))"
+    expect_refused "/checkpoint/engine/disk.x: has [300][2], expected 1 dimension" "$vibro" run --resume m4.h5 --set run.duration=31
+    edit c.h5 m7.h5 "f['/checkpoint/engine/bad-name'] = np.zeros(3)"
+    expect_refused "/checkpoint/engine: member \"bad-name\" is not a field name" "$vibro" run --resume m7.h5 --set run.duration=31
     edit c.h5 m5.h5 "f['/checkpoint'].attrs['t'] = np.array([1.0, 2.0])"
     expect_refused "/checkpoint attribute t: has [2], expected one value" "$vibro" run --resume m5.h5 --set run.duration=31
     edit c.h5 m6.h5 "del f['/checkpoint/record']"
     expect_refused "/checkpoint/record is missing" "$vibro" run --resume m6.h5 --set run.duration=31
     # a checkpoint of a later layout version is refused, naming both versions
-    edit c.h5 v2.h5 "f['/checkpoint'].attrs['format_version'] = np.int64(2)"
-    expect_refused "/checkpoint format_version = 2 (written by vibro" "$vibro" run --resume v2.h5 --set run.duration=31
+    edit c.h5 v2.h5 "f['/checkpoint'].attrs['format_version'] = np.int64(3)"
+    expect_refused "/checkpoint format_version = 3 (written by vibro" "$vibro" run --resume v2.h5 --set run.duration=31
+    # and so is one of the first layout (the raw memory of one build; no format_version)
+    edit c.h5 v1.h5 "del f['/checkpoint'].attrs['format_version']"
+    expect_refused "/checkpoint format_version = 1 (written by vibro" "$vibro" run --resume v1.h5 --set run.duration=31
     edit c.h5 v3.h5 "f['/checkpoint'].attrs['format_version'] = 'one'"
     expect_refused "/checkpoint attribute format_version: holds string data" "$vibro" run --resume v3.h5 --set run.duration=31
     ;;

@@ -26,8 +26,8 @@ static void fix_crc(hid_t f) {
     vb_bytes eng = {0}, rec = {0};
     char *text = NULL, *at = NULL;
     double t = 0;
-    if (vb_h5r_string(f, "/scene/text", &text, &err) == 0 && vb_h5r_bytes(f, "/checkpoint/engine", &eng, &err) == 0 &&
-        vb_h5r_bytes(f, "/checkpoint/record", &rec, &err) == 0 &&
+    if (vb_h5r_string(f, "/scene/text", &text, &err) == 0 && vb_h5r_snap(f, "/checkpoint/engine", &eng, &err) == 0 &&
+        vb_h5r_snap(f, "/checkpoint/record", &rec, &err) == 0 &&
         vb_h5r_attr_double(f, "/checkpoint", "t", &t, &err) == 0 &&
         vb_h5r_attr_string(f, "/checkpoint", "at", &at, &err) == 0) {
         long long crc = vb_ck_crc32(&eng, &rec, text, t, at);

@@ -1,6 +1,7 @@
 /* Coarse-grained engine: parameters, validation, creation, the run loop with frame rebasing and
  * the absorbing-state fast-forward, state access and frames, and the model's closed forms. */
 #include <float.h>
+#include <stddef.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -532,55 +533,103 @@ double vb_cg_pair_contact_time(double gamma, double sigma, const double dr[2], c
 
 /* ---------------------------------------------------------------- snapshots */
 
-/* Snapshot layout: a tag with the version and the sizes of the engine's structures (a snapshot
- * is the engine's memory, so it is read by the same build only), the parameters, the state
- * structure as bytes, then every array it points to at its current size, then the random
- * generator's state. The scratch arrays (gj, gq, perm) are not saved. */
-#define CG_SNAP_TAG "vibro-cg-snapshot " VB_VERSION_STRING
+/* A snapshot is the engine's state as named fields (vibro/common.h: typed, little-endian, read by
+ * any build): the parameters (params.*), every scalar of the cell (cell.*), the disks and their
+ * events as columns (disk.*, event.*), the calendar (qnode.*, cal.*), the cells (cells.*), the
+ * neighbour lists (nl.*), the lazy-frame ring (emap) and the disks with events since the last
+ * rebase (aset). Field cg_snapshot holds the layout version. The random generator is not saved:
+ * it only builds the initial state. The scratch arrays (gj, gq, perm) are not saved either. */
+#define CG_SNAP_LAYOUT 1
+
+_Static_assert(sizeof(vb_cg_neighbour) == sizeof(int), "the neighbour mode is saved as an int");
+
+#define PF(name, c) {#name, c, offsetof(vb_cg_params, name), 1}
+static const vb_snap_field CG_PARAMS[] = {
+    PF(N, VB_C_LONG),      PF(phi, VB_C_DOUBLE),  PF(alpha, VB_C_DOUBLE), PF(delta, VB_C_DOUBLE),
+    PF(gamma, VB_C_DOUBLE), PF(tau_s, VB_C_DOUBLE), PF(T0, VB_C_DOUBLE),   PF(seed, VB_C_ULONG),
+    PF(last_coll, VB_C_DOUBLE), PF(tc, VB_C_DOUBLE), PF(neighbour, VB_C_INT), PF(melt, VB_C_DOUBLE),
+    PF(fast_forward, VB_C_INT)};
+#undef PF
+
+#define CF(name, c) {#name, c, offsetof(vb_cg, name), 1}
+static const vb_snap_field CG_CELL[] = {
+    CF(n, VB_C_LONG),           CF(L, VB_C_DOUBLE),          CF(hL, VB_C_DOUBLE),
+    CF(alpha, VB_C_DOUBLE),     CF(delta, VB_C_DOUBLE),      CF(gamma, VB_C_DOUBLE),
+    CF(tau_s, VB_C_DOUBLE),     CF(tc, VB_C_DOUBLE),         CF(always_active, VB_C_INT),
+    CF(t_ref, VB_C_DOUBLE),     CF(t_now, VB_C_DOUBLE),      CF(w_now, VB_C_DOUBLE),
+    CF(w_inf, VB_C_DOUBLE),     CF(w_rb, VB_C_DOUBLE),       CF(wd_t, VB_C_DOUBLE),
+    CF(wd_stalls, VB_C_INT),    CF(rb_events, VB_C_U64),     CF(ev_since_rb, VB_C_U64),
+    CF(epoch, VB_C_U32),        CF(n_stale, VB_C_LONG),      CF(n_aset, VB_C_LONG),
+    CF(mode, VB_C_INT),         CF(nc, VB_C_INT),            CF(lc, VB_C_DOUBLE),
+    CF(inv_lc, VB_C_DOUBLE),    CF(ccap, VB_C_I32),          CF(shell, VB_C_DOUBLE),
+    CF(rlist2, VB_C_DOUBLE),    CF(nl_cap, VB_C_INT),        {"img", VB_C_DOUBLE, offsetof(vb_cg, img), 4},
+    CF(q_cap, VB_C_I32),        CF(q_free, VB_C_I32),        CF(q_ovfh, VB_C_I32),
+    CF(nslot, VB_C_U32),        CF(mask, VB_C_U32),          CF(cur, VB_C_I64),
+    CF(next_migrate, VB_C_I64), CF(bw, VB_C_DOUBLE),         CF(inv_bw, VB_C_DOUBLE),
+    CF(n_cal, VB_C_LONG),       CF(n_ovf, VB_C_LONG),        CF(tune_pops, VB_C_U64),
+    CF(tune_w, VB_C_DOUBLE),    CF(cal_work, VB_C_U64),      CF(cal_check, VB_C_U64),
+    CF(cal_pinned, VB_C_INT),   CF(eager_rebase, VB_C_INT),  CF(ncoll, VB_C_U64),
+    CF(nev, VB_C_U64),          CF(coll_stop, VB_C_U64),     CF(S, VB_C_DOUBLE),
+    CF(t_last_coll, VB_C_DOUBLE), CF(win_t0, VB_C_DOUBLE),   CF(acc_tdt, VB_C_DOUBLE),
+    CF(w_acc, VB_C_DOUBLE),     CF(vir, VB_C_DOUBLE),        CF(win_coll0, VB_C_U64),
+    CF(absorbing, VB_C_INT),    CF(bytes, VB_C_SIZE)};
+#undef CF
+
+#define DF(name, c) {#name, c, offsetof(cg_disk, name), 1}
+static const vb_snap_field CG_DISK[] = {DF(x, VB_C_DOUBLE),  DF(y, VB_C_DOUBLE),   DF(vx, VB_C_DOUBLE), DF(vy, VB_C_DOUBLE),
+                                        DF(w, VB_C_DOUBLE),  DF(t_last, VB_C_DOUBLE), DF(cslot, VB_C_I16), DF(ep, VB_C_U16),
+                                        DF(ncoll, VB_C_U32), DF(cx, VB_C_I16),    DF(cy, VB_C_I16),    DF(id, VB_C_I32)};
+#undef DF
+#define EF(name, c) {#name, c, offsetof(cg_event, name), 1}
+static const vb_snap_field CG_EVENT[] = {EF(w, VB_C_DOUBLE),     EF(cw, VB_C_DOUBLE),   EF(type, VB_C_I32),
+                                         EF(partner, VB_C_I32),  EF(pcount, VB_C_U32),  EF(cpartner, VB_C_I32),
+                                         EF(cpcount, VB_C_U32),  EF(qslot, VB_C_I32),   EF(qnode, VB_C_I32),
+                                         EF(apos, VB_C_I32)};
+#undef EF
+#define QF(name, c) {#name, c, offsetof(cg_qnode, name), 1}
+static const vb_snap_field CG_QNODE[] = {QF(t, VB_C_DOUBLE), QF(disk, VB_C_I32), QF(next, VB_C_I32)};
+#undef QF
+#define NF(t) (sizeof t / sizeof t[0])
 
 typedef struct cg_array {
+    const char *name;
+    vb_ctype c;
     void **ptr;
-    size_t bytes;
+    size_t n, es;
 } cg_array;
 
-/* The saved arrays of w and their sizes as w's own fields give them. */
-static int cg_arrays(vb_cg *w, cg_array a[16]) {
+/* The saved plain arrays of w and their sizes as w's own fields give them. */
+static int cg_arrays(vb_cg *w, cg_array a[12]) {
     const size_t n = (size_t)w->n, ncell = (size_t)w->nc * (size_t)w->nc;
     int k = 0;
-    a[k++] = (cg_array){(void **)&w->d, n * sizeof(cg_disk)};
-    a[k++] = (cg_array){(void **)&w->e, n * sizeof(cg_event)};
-    a[k++] = (cg_array){(void **)&w->cn, ncell * sizeof(int32_t)};
-    a[k++] = (cg_array){(void **)&w->ce, ncell * (size_t)w->ccap * sizeof(int32_t)};
-    a[k++] = (cg_array){(void **)&w->crank, ncell * sizeof(int32_t)};
-    a[k++] = (cg_array){(void **)&w->cb, ((size_t)w->nc + 1) * sizeof(double)};
-    a[k++] = (cg_array){(void **)&w->q, (size_t)w->q_cap * sizeof(cg_qnode)};
-    a[k++] = (cg_array){(void **)&w->qhead, (size_t)w->nslot * sizeof(int32_t)};
-    a[k++] = (cg_array){(void **)&w->qbits, (size_t)(w->nslot / 64) * sizeof(uint64_t)};
-    a[k++] = (cg_array){(void **)&w->aset, (size_t)w->n_aset * sizeof(int32_t)};
-    a[k++] = (cg_array){(void **)&w->emap, 2 * CG_EMAP * sizeof(double)};
+    a[k++] = (cg_array){"cells.n", VB_C_I32, (void **)&w->cn, ncell, sizeof(int32_t)};
+    a[k++] = (cg_array){"cells.disks", VB_C_I32, (void **)&w->ce, ncell * (size_t)w->ccap, sizeof(int32_t)};
+    a[k++] = (cg_array){"cells.rank", VB_C_I32, (void **)&w->crank, ncell, sizeof(int32_t)};
+    a[k++] = (cg_array){"cells.walls", VB_C_DOUBLE, (void **)&w->cb, (size_t)w->nc + 1, sizeof(double)};
+    a[k++] = (cg_array){"cal.head", VB_C_I32, (void **)&w->qhead, (size_t)w->nslot, sizeof(int32_t)};
+    a[k++] = (cg_array){"cal.bits", VB_C_U64, (void **)&w->qbits, (size_t)(w->nslot / 64), sizeof(uint64_t)};
+    a[k++] = (cg_array){"aset", VB_C_I32, (void **)&w->aset, (size_t)w->n_aset, sizeof(int32_t)};
+    a[k++] = (cg_array){"emap", VB_C_DOUBLE, (void **)&w->emap, 2 * CG_EMAP, sizeof(double)};
     if (w->mode == VB_CG_NEIGHBOUR_NLIST) {
-        a[k++] = (cg_array){(void **)&w->nl, n * (size_t)w->nl_cap * sizeof(uint32_t)};
-        a[k++] = (cg_array){(void **)&w->nl_n, n * sizeof(int32_t)};
-        a[k++] = (cg_array){(void **)&w->lcx, n * sizeof(double)};
-        a[k++] = (cg_array){(void **)&w->lcy, n * sizeof(double)};
+        a[k++] = (cg_array){"nl.list", VB_C_U32, (void **)&w->nl, n * (size_t)w->nl_cap, sizeof(uint32_t)};
+        a[k++] = (cg_array){"nl.n", VB_C_I32, (void **)&w->nl_n, n, sizeof(int32_t)};
+        a[k++] = (cg_array){"nl.cx", VB_C_DOUBLE, (void **)&w->lcx, n, sizeof(double)};
+        a[k++] = (cg_array){"nl.cy", VB_C_DOUBLE, (void **)&w->lcy, n, sizeof(double)};
     }
     return k;
 }
 
 int vb_cg_snapshot(const vb_cg *w, vb_bytes *b, vb_err *err) {
-    char tag[64] = {0};
-    snprintf(tag, sizeof tag, "%s", CG_SNAP_TAG);
-    uint64_t hdr[4] = {sizeof(vb_cg_params), sizeof(vb_cg), sizeof(cg_disk), sizeof(cg_event)};
-    vb_bytes_put(b, tag, sizeof tag);
-    vb_bytes_put(b, hdr, sizeof hdr);
-    vb_bytes_put(b, &w->p, sizeof w->p);
-    vb_bytes_put(b, w, sizeof *w);
-    cg_array a[16];
+    uint64_t layout = CG_SNAP_LAYOUT;
+    vb_snap_put(b, "cg_snapshot", VB_C_U64, &layout, sizeof layout, 1);
+    vb_snap_put_struct(b, "params", CG_PARAMS, NF(CG_PARAMS), &w->p);
+    vb_snap_put_struct(b, "cell", CG_CELL, NF(CG_CELL), w);
+    vb_snap_put_columns(b, "disk", CG_DISK, NF(CG_DISK), w->d, sizeof(cg_disk), (size_t)w->n);
+    vb_snap_put_columns(b, "event", CG_EVENT, NF(CG_EVENT), w->e, sizeof(cg_event), (size_t)w->n);
+    vb_snap_put_columns(b, "qnode", CG_QNODE, NF(CG_QNODE), w->q, sizeof(cg_qnode), (size_t)w->q_cap);
+    cg_array a[12];
     int na = cg_arrays((vb_cg *)w, a);
-    for (int k = 0; k < na; k++) vb_bytes_put(b, *a[k].ptr, a[k].bytes);
-    uint64_t rs = gsl_rng_size(w->rng);
-    vb_bytes_put(b, &rs, sizeof rs);
-    vb_bytes_put(b, gsl_rng_state(w->rng), (size_t)rs);
+    for (int k = 0; k < na; k++) vb_snap_put(b, a[k].name, a[k].c, *a[k].ptr, a[k].es, a[k].n);
     return b->fail ? vb_err_set(err, VB_ERR_RUNTIME, "cg snapshot: out of memory") : VB_OK;
 }
 
@@ -621,6 +670,8 @@ static int cg_indices_ok(const vb_cg *w) {
             if (++steps > w->q_cap || w->q[j].disk < -1 || w->q[j].disk >= n) return 0;
         }
     }
+    for (long k = 0; k < w->n_aset; k++)
+        if (w->aset[k] < 0 || w->aset[k] >= n) return 0;
     if (w->mode == VB_CG_NEIGHBOUR_NLIST)
         for (int32_t i = 0; i < n; i++)
             if (w->nl_n[i] < 0 || w->nl_n[i] > w->nl_cap) return 0;
@@ -628,72 +679,61 @@ static int cg_indices_ok(const vb_cg *w) {
 }
 
 int vb_cg_snapshot_params(const vb_bytes *b, vb_cg_params *p, vb_err *err) {
-    vb_bytes v = vb_bytes_view(b->p, b->n);
-    char tag[64];
-    uint64_t hdr[4];
-    if (vb_bytes_get(&v, tag, sizeof tag) || memcmp(tag, CG_SNAP_TAG, sizeof CG_SNAP_TAG) != 0 ||
-        vb_bytes_get(&v, hdr, sizeof hdr) || hdr[0] != sizeof *p || hdr[1] != sizeof(vb_cg) ||
-        hdr[2] != sizeof(cg_disk) || hdr[3] != sizeof(cg_event) || vb_bytes_get(&v, p, sizeof *p))
-        return vb_err_set(err, VB_ERR_INPUT, "cg restore: not a cg snapshot of this build of vibro %s", VB_VERSION_STRING);
+    uint64_t layout = 0;
+    if (vb_snap_get(b, "cg_snapshot", VB_C_U64, &layout, sizeof layout, 1) != 0)
+        return vb_err_set(err, VB_ERR_INPUT, "cg restore: not a cg snapshot (no field cg_snapshot of type u64)");
+    if (layout != CG_SNAP_LAYOUT)
+        return vb_err_set(err, VB_ERR_INPUT, "cg restore: a cg snapshot of layout %llu; this vibro %s reads layout %d only",
+                          (unsigned long long)layout, VB_VERSION_STRING, CG_SNAP_LAYOUT);
+    *p = vb_cg_params_default();
+    const char *miss = NULL;
+    if (vb_snap_get_struct(b, "params", CG_PARAMS, NF(CG_PARAMS), p, &miss) != 0)
+        return vb_err_set(err, VB_ERR_INPUT, "cg restore: field params.%s is missing or of another type or size", miss);
     return VB_OK;
+}
+
+/* The snapshot's field name holds exactly n elements. */
+static int has_count(const vb_bytes *b, const char *name, uint64_t n) {
+    uint64_t got;
+    return vb_snap_count(b, name, &got) == 0 && got == n;
 }
 
 vb_cg *vb_cg_restore(vb_bytes *b, vb_err *err) {
     vb_err_clear(err);
-    char tag[64];
-    uint64_t hdr[4];
     vb_cg_params p;
-    if (vb_bytes_get(b, tag, sizeof tag) || memcmp(tag, CG_SNAP_TAG, sizeof CG_SNAP_TAG) != 0 ||
-        vb_bytes_get(b, hdr, sizeof hdr) || hdr[0] != sizeof p || hdr[1] != sizeof(vb_cg) ||
-        hdr[2] != sizeof(cg_disk) || hdr[3] != sizeof(cg_event) || vb_bytes_get(b, &p, sizeof p)) {
-        vb_err_set(err, VB_ERR_INPUT, "cg restore: not a cg snapshot of this build of vibro %s", VB_VERSION_STRING);
-        return NULL;
-    }
-    /* a cell of the same parameters owns arrays of the initial sizes (and its own generator);
-     * the saved structure replaces its fields, the pointers excepted, and the arrays that grew
-     * during the run (cell, node pool and list capacities) are reallocated to the saved size */
+    if (vb_cg_snapshot_params(b, &p, err) != VB_OK) return NULL;
+    /* a cell of the same parameters owns arrays of the initial sizes; the saved scalars replace
+     * its fields (the pointers are not among them), and the arrays that grew during the run
+     * (cell, node pool and list capacities) are reallocated to the saved size */
+    const double melt = p.melt;
     p.melt = 0; /* (the initial state is replaced anyway: no need to melt it) */
     vb_cg *w = vb_cg_create(&p, err);
     if (!w) return NULL;
-    vb_cg saved;
-    int bad = vb_bytes_get(b, &saved, sizeof saved) || saved.n != w->n || saved.nc != w->nc ||
-              saved.nslot != w->nslot || saved.mode != w->mode;
-    /* the capacities come from the snapshot: positive, and the arrays they size must be in the
-     * snapshot (a damaged one could otherwise ask for any amount of memory) */
+    vb_cg saved = *w;
+    const char *miss = NULL;
+    int bad = vb_snap_get_struct(b, "cell", CG_CELL, NF(CG_CELL), &saved, &miss) != 0;
+    if (bad) {
+        vb_cg_destroy(w);
+        vb_err_set(err, VB_ERR_INPUT, "cg restore: field cell.%s is missing or of another type or size", miss);
+        return NULL;
+    }
+    bad = saved.n != w->n || saved.nc != w->nc || saved.nslot != w->nslot || saved.mode != w->mode;
+    /* the capacities come from the snapshot: in range, and the arrays they size must be in it
+     * at that size (a damaged one could otherwise ask for any amount of memory) */
     if (!bad) {
         const size_t n = (size_t)w->n, ncell = (size_t)w->nc * (size_t)w->nc;
-        bad = saved.ccap < 4 || saved.ccap > (int32_t)(n + 4) || saved.q_cap < 1 ||
+        bad = saved.ccap < 4 || saved.ccap > (int32_t)(n + 4) || saved.q_cap < 1 || saved.n_aset < 0 ||
+              saved.n_aset > w->n ||
               (saved.mode == VB_CG_NEIGHBOUR_NLIST && (saved.nl_cap < 1 || (size_t)saved.nl_cap > n + 2));
-        if (!bad) {
-            double need = (double)ncell * (double)saved.ccap * sizeof(int32_t) + (double)saved.q_cap * sizeof(cg_qnode);
-            if (saved.mode == VB_CG_NEIGHBOUR_NLIST) need += (double)n * (double)saved.nl_cap * sizeof(uint32_t);
-            bad = need > (double)(b->n - b->pos);
-        }
+        bad = bad || !has_count(b, "cells.disks", (uint64_t)ncell * (uint64_t)saved.ccap) ||
+              !has_count(b, "qnode.t", (uint64_t)saved.q_cap) ||
+              (saved.mode == VB_CG_NEIGHBOUR_NLIST && !has_count(b, "nl.list", (uint64_t)n * (uint64_t)saved.nl_cap));
     }
     if (!bad) {
         vb_cg keep = *w;
         *w = saved;
         w->p = keep.p;
-        w->p.melt = saved.p.melt;
-        w->d = keep.d;
-        w->e = keep.e;
-        w->cn = keep.cn;
-        w->ce = keep.ce;
-        w->crank = keep.crank;
-        w->cb = keep.cb;
-        w->gj = keep.gj;
-        w->gq = keep.gq;
-        w->nl = keep.nl;
-        w->nl_n = keep.nl_n;
-        w->lcx = keep.lcx;
-        w->lcy = keep.lcy;
-        w->q = keep.q;
-        w->qhead = keep.qhead;
-        w->qbits = keep.qbits;
-        w->perm = keep.perm;
-        w->aset = keep.aset;
-        w->emap = keep.emap;
-        w->rng = keep.rng;
+        w->p.melt = melt;
         w->clog = NULL;
         /* capacities that grew: reallocate (contents come from the snapshot) */
         const size_t ncell = (size_t)w->nc * (size_t)w->nc;
@@ -722,17 +762,19 @@ vb_cg *vb_cg_restore(vb_bytes *b, vb_err *err) {
             vb_err_set(err, VB_ERR_RUNTIME, "cg restore: out of memory");
             return NULL;
         }
-        cg_array a[16];
+        const size_t n = (size_t)w->n;
+        bad = vb_snap_get_columns(b, "disk", CG_DISK, NF(CG_DISK), w->d, sizeof(cg_disk), n, &miss) ||
+              vb_snap_get_columns(b, "event", CG_EVENT, NF(CG_EVENT), w->e, sizeof(cg_event), n, &miss) ||
+              vb_snap_get_columns(b, "qnode", CG_QNODE, NF(CG_QNODE), w->q, sizeof(cg_qnode), (size_t)w->q_cap, &miss);
+        cg_array a[12];
         int na = cg_arrays(w, a);
-        for (int k = 0; k < na && !bad; k++) bad = vb_bytes_get(b, *a[k].ptr, a[k].bytes);
-        uint64_t rs = 0;
-        bad = bad || vb_bytes_get(b, &rs, sizeof rs) || rs != gsl_rng_size(w->rng) ||
-              vb_bytes_get(b, gsl_rng_state(w->rng), (size_t)rs);
+        for (int k = 0; k < na && !bad; k++) bad = vb_snap_get(b, a[k].name, a[k].c, *a[k].ptr, a[k].es, a[k].n) != 0;
         bad = bad || !cg_indices_ok(w);
     }
     if (bad) {
         vb_cg_destroy(w);
-        vb_err_set(err, VB_ERR_INPUT, "cg restore: the snapshot is truncated or does not match its parameters");
+        vb_err_set(err, VB_ERR_INPUT, "cg restore: the snapshot is truncated, does not match its parameters or holds "
+                                      "indices out of range");
         return NULL;
     }
     return w;

@@ -15,6 +15,7 @@
 #include "vibro/stats.h"
 
 #include <math.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -41,17 +42,21 @@ void vb_series_free(vb_series *s) {
     memset(s, 0, sizeof *s);
 }
 
-int vb_series_save(const vb_series *s, vb_bytes *b) {
-    uint64_t n = s->n;
-    vb_bytes_put(b, &n, sizeof n);
-    vb_bytes_put(b, s->t, s->n * sizeof(double));
-    vb_bytes_put(b, s->y, s->n * sizeof(double));
+int vb_series_save(const vb_series *s, vb_bytes *b, const char *name) {
+    char nm[2 * VB_SNAP_NAME_MAX];
+    snprintf(nm, sizeof nm, "%s.t", name);
+    vb_snap_put(b, nm, VB_C_DOUBLE, s->t, sizeof(double), s->n);
+    snprintf(nm, sizeof nm, "%s.y", name);
+    vb_snap_put(b, nm, VB_C_DOUBLE, s->y, sizeof(double), s->n);
     return b->fail ? -1 : 0;
 }
 
-int vb_series_load(vb_series *s, vb_bytes *b) {
-    uint64_t n;
-    if (vb_bytes_get(b, &n, sizeof n) || n > (b->n - b->pos) / (2 * sizeof(double))) return -1;
+int vb_series_load(vb_series *s, const vb_bytes *b, const char *name) {
+    char nt[2 * VB_SNAP_NAME_MAX], ny[2 * VB_SNAP_NAME_MAX];
+    snprintf(nt, sizeof nt, "%s.t", name);
+    snprintf(ny, sizeof ny, "%s.y", name);
+    uint64_t n; /* the field's length: backed by the snapshot's own bytes */
+    if (vb_snap_count(b, nt, &n) != 0) return -1;
     vb_series_free(s);
     if (n) {
         s->t = malloc((size_t)n * sizeof(double));
@@ -59,7 +64,10 @@ int vb_series_load(vb_series *s, vb_bytes *b) {
         if (!s->t || !s->y) return -1;
         s->cap = s->n = (size_t)n;
     }
-    return vb_bytes_get(b, s->t, s->n * sizeof(double)) || vb_bytes_get(b, s->y, s->n * sizeof(double)) ? -1 : 0;
+    return vb_snap_get(b, nt, VB_C_DOUBLE, s->t, sizeof(double), s->n) ||
+                   vb_snap_get(b, ny, VB_C_DOUBLE, s->y, sizeof(double), s->n)
+               ? -1
+               : 0;
 }
 
 enum { MSER_BATCH = 5, MIN_SAMPLES = 8, MIN_BLOCKS = 16 };

@@ -7,6 +7,7 @@
 #include "vibro/sync.h"
 
 #include <math.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -112,26 +113,40 @@ oom:
     return NULL;
 }
 
-int vb_sync_save(const vb_sync *s, vb_bytes *b) {
-    uint64_t hdr[3] = {s->n, (uint64_t)s->m, (uint64_t)s->count};
-    vb_bytes_put(b, hdr, sizeof hdr);
-    vb_bytes_put(b, &s->rng, sizeof s->rng);
-    vb_bytes_put(b, s->z, (size_t)s->m * s->n * sizeof(double));
-    vb_bytes_put(b, s->vz, (size_t)s->m * s->n * sizeof(double));
-    vb_bytes_put(b, s->period, s->n * sizeof(int));
-    vb_bytes_put(b, s->phase, s->n * sizeof(double));
+/* The saved fields: the sizes (checked against the measurement's own), the sample count and
+ * generator, the window ring [m][n] of z and vz, the last measurement. */
+int vb_sync_save(const vb_sync *s, vb_bytes *b, const char *prefix) {
+    char nm[2 * VB_SNAP_NAME_MAX];
+    const size_t ring = (size_t)s->m * s->n;
+#define PUT(name, c, p, es, n) (snprintf(nm, sizeof nm, "%s." name, prefix), vb_snap_put(b, nm, c, p, es, n))
+    PUT("n", VB_C_SIZE, &s->n, sizeof s->n, 1);
+    PUT("m", VB_C_LONG, &s->m, sizeof s->m, 1);
+    PUT("count", VB_C_LONG, &s->count, sizeof s->count, 1);
+    PUT("rng", VB_C_U64, &s->rng, sizeof s->rng, 1);
+    PUT("z", VB_C_DOUBLE, s->z, sizeof(double), ring);
+    PUT("vz", VB_C_DOUBLE, s->vz, sizeof(double), ring);
+    PUT("period", VB_C_INT, s->period, sizeof(int), s->n);
+    PUT("phase", VB_C_DOUBLE, s->phase, sizeof(double), s->n);
+#undef PUT
     return b->fail ? -1 : 0;
 }
 
-int vb_sync_load(vb_sync *s, vb_bytes *b) {
-    uint64_t hdr[3];
-    if (vb_bytes_get(b, hdr, sizeof hdr) || hdr[0] != s->n || hdr[1] != (uint64_t)s->m) return -1;
-    s->count = (long)hdr[2];
-    return vb_bytes_get(b, &s->rng, sizeof s->rng) || vb_bytes_get(b, s->z, (size_t)s->m * s->n * sizeof(double)) ||
-                   vb_bytes_get(b, s->vz, (size_t)s->m * s->n * sizeof(double)) ||
-                   vb_bytes_get(b, s->period, s->n * sizeof(int)) || vb_bytes_get(b, s->phase, s->n * sizeof(double))
-               ? -1
-               : 0;
+int vb_sync_load(vb_sync *s, const vb_bytes *b, const char *prefix) {
+    char nm[2 * VB_SNAP_NAME_MAX];
+    const size_t ring = (size_t)s->m * s->n;
+    size_t n = 0;
+    long m = 0, count = 0;
+    uint64_t rng = 0;
+#define GET(name, c, p, es, k) (snprintf(nm, sizeof nm, "%s." name, prefix), vb_snap_get(b, nm, c, p, es, k) != 0)
+    if (GET("n", VB_C_SIZE, &n, sizeof n, 1) || GET("m", VB_C_LONG, &m, sizeof m, 1) || n != s->n || m != s->m ||
+        GET("count", VB_C_LONG, &count, sizeof count, 1) || count < 0 || GET("rng", VB_C_U64, &rng, sizeof rng, 1) ||
+        GET("z", VB_C_DOUBLE, s->z, sizeof(double), ring) || GET("vz", VB_C_DOUBLE, s->vz, sizeof(double), ring) ||
+        GET("period", VB_C_INT, s->period, sizeof(int), s->n) || GET("phase", VB_C_DOUBLE, s->phase, sizeof(double), s->n))
+        return -1;
+#undef GET
+    s->count = count;
+    s->rng = rng;
+    return 0;
 }
 
 void vb_sync_destroy(vb_sync *s) {

@@ -7,6 +7,7 @@
 #include "dem_internal.h"
 
 #include <math.h>
+#include <stddef.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -563,115 +564,140 @@ int vb_dem_fill_frame(const vb_dem *w, vb_frame *f) {
 
 /* ---------------------------------------------------------------- snapshots */
 
-/* Snapshot layout: a tag with the version, sizeof(vb_dem_params) and the parameters, then the
- * dynamical state. Everything else is derived from the parameters by vb_dem_create or rebuilt
- * at the start of every chunk (the per-thread lists, busy marks, scratch; the rollback
- * checkpoint is taken at the start of every vb_dem_step). */
-#define DEM_SNAP_TAG "vibro-dem-snapshot " VB_VERSION_STRING
+/* A snapshot is the cell's dynamical state as named fields (vibro/common.h: typed, little-endian,
+ * read by any build): the parameters (params.*), the counters (cell.*), every per-grain field
+ * (g.*, wall, touch, id), the pair list with its contact state (pair.*) and the free-flight
+ * scheduler's arrays (ff.*). Field dem_snapshot holds the layout version. Everything else is
+ * derived from the parameters by vb_dem_create or rebuilt at the start of every chunk (the
+ * per-thread lists, busy marks, scratch; the rollback checkpoint is taken at the start of every
+ * vb_dem_step). */
+#define DEM_SNAP_LAYOUT 1
 
-static void snap_longs(vb_bytes *b, const vb_dem *w) {
-    long v[6] = {w->step, w->ncoll, w->nimp_floor, w->nimp_ceil, w->rebuilds, w->rb.last_sort};
-    vb_bytes_put(b, v, sizeof v);
+#define PF(name, c) {#name, c, offsetof(vb_dem_params, name), 1}
+static const vb_snap_field DEM_PARAMS[] = {
+    PF(N, VB_C_LONG),          PF(phi, VB_C_DOUBLE),  PF(h, VB_C_DOUBLE),     PF(A, VB_C_DOUBLE),
+    PF(f, VB_C_DOUBLE),        PF(sigma, VB_C_DOUBLE), PF(m, VB_C_DOUBLE),    PF(E, VB_C_DOUBLE),
+    PF(nu, VB_C_DOUBLE),       PF(e_gg, VB_C_DOUBLE), PF(e_gw, VB_C_DOUBLE),  PF(mu_gg, VB_C_DOUBLE),
+    PF(mu_gw, VB_C_DOUBLE),    PF(g, VB_C_DOUBLE),    PF(dt_per_tc, VB_C_DOUBLE), PF(dt, VB_C_DOUBLE),
+    PF(v_tc, VB_C_DOUBLE),     PF(v0, VB_C_DOUBLE),   PF(skin, VB_C_DOUBLE),  PF(max_overlap, VB_C_DOUBLE),
+    PF(T_absorb, VB_C_DOUBLE), PF(seed, VB_C_LONG),   PF(threads, VB_C_INT),  PF(phase, VB_C_INT),
+    PF(sort, VB_C_INT),        PF(contact, VB_C_INT), PF(skip, VB_C_INT)};
+#undef PF
+static const vb_snap_field DEM_COUNTS[] = {{"step", VB_C_LONG, offsetof(vb_dem, step), 1},
+                                           {"ncoll", VB_C_LONG, offsetof(vb_dem, ncoll), 1},
+                                           {"nimp_floor", VB_C_LONG, offsetof(vb_dem, nimp_floor), 1},
+                                           {"nimp_ceil", VB_C_LONG, offsetof(vb_dem, nimp_ceil), 1},
+                                           {"rebuilds", VB_C_LONG, offsetof(vb_dem, rebuilds), 1},
+                                           {"last_sort", VB_C_LONG, offsetof(vb_dem, rb.last_sort), 1}};
+static const vb_snap_field DEM_FF_COUNTS[] = {{"grain_steps", VB_C_LONG, offsetof(dem_ff, grain_steps), 1},
+                                              {"flights", VB_C_LONG, offsetof(dem_ff, flights), 1}};
+#define NF(t) (sizeof t / sizeof t[0])
+/* the per-grain fields, in enum order (G_*) */
+static const char *const G_NAMES[G_NFIELDS] = {
+    "g.x",   "g.y",   "g.z",   "g.vx",  "g.vy",  "g.vz",  "g.wx", "g.wy", "g.wz",  "g.awx", "g.awy", "g.awz",
+    "g.twx", "g.twy", "g.twz", "g.x0",  "g.y0",  "g.sfx", "g.sfy", "g.scx", "g.scy", "g.pvx", "g.pvy", "g.pvz",
+    "g.pwx", "g.pwy", "g.pwz", "g.xb",  "g.yb",  "g.zb",  "g.vzb", "g.sb"};
+static const char *const PAIR_D[] = {"pair.sx", "pair.sy", "pair.hx", "pair.hy", "pair.hz", "pair.fx",
+                                     "pair.fy", "pair.fz", "pair.tx", "pair.ty", "pair.tz"};
+
+static void pair_arrays(dem_pairs *P, double *d[11]) {
+    double *v[11] = {P->sx, P->sy, P->hx, P->hy, P->hz, P->fx, P->fy, P->fz, P->tx, P->ty, P->tz};
+    memcpy(d, v, sizeof v);
 }
 
 int vb_dem_snapshot(const vb_dem *w, vb_bytes *b, vb_err *err) {
-    char tag[64] = {0};
-    snprintf(tag, sizeof tag, "%s", DEM_SNAP_TAG);
-    uint64_t hdr[3] = {sizeof(vb_dem_params), (uint64_t)w->n, (uint64_t)w->fs};
-    vb_bytes_put(b, tag, sizeof tag);
-    vb_bytes_put(b, hdr, sizeof hdr);
-    vb_bytes_put(b, &w->p, sizeof w->p);
-    snap_longs(b, w);
-    vb_bytes_put(b, w->g_block, (size_t)G_NFIELDS * w->fs * sizeof(double));
-    vb_bytes_put(b, w->wall, w->n);
-    vb_bytes_put(b, w->touch, w->n);
-    vb_bytes_put(b, w->id, w->n * sizeof(int));
-    const dem_pairs *P = &w->pairs;
-    uint64_t np = P->n;
-    vb_bytes_put(b, &np, sizeof np);
-    vb_bytes_put(b, P->i, P->n * sizeof(int));
-    vb_bytes_put(b, P->j, P->n * sizeof(int));
-    const double *d[] = {P->sx, P->sy, P->hx, P->hy, P->hz, P->fx, P->fy, P->fz, P->tx, P->ty, P->tz};
-    for (size_t k = 0; k < sizeof d / sizeof d[0]; k++) vb_bytes_put(b, d[k], P->n * sizeof(double));
-    vb_bytes_put(b, P->c, P->n);
+    uint64_t layout = DEM_SNAP_LAYOUT;
+    vb_snap_put(b, "dem_snapshot", VB_C_U64, &layout, sizeof layout, 1);
+    vb_snap_put_struct(b, "params", DEM_PARAMS, NF(DEM_PARAMS), &w->p);
+    vb_snap_put_struct(b, "cell", DEM_COUNTS, NF(DEM_COUNTS), w);
+    for (int f = 0; f < G_NFIELDS; f++)
+        vb_snap_put(b, G_NAMES[f], VB_C_DOUBLE, w->g_block + (size_t)f * w->fs, sizeof(double), w->n);
+    vb_snap_put(b, "wall", VB_C_U8, w->wall, 1, w->n);
+    vb_snap_put(b, "touch", VB_C_U8, w->touch, 1, w->n);
+    vb_snap_put(b, "id", VB_C_INT, w->id, sizeof(int), w->n);
+    dem_pairs *P = (dem_pairs *)&w->pairs;
+    vb_snap_put(b, "pair.i", VB_C_INT, P->i, sizeof(int), P->n);
+    vb_snap_put(b, "pair.j", VB_C_INT, P->j, sizeof(int), P->n);
+    double *d[11];
+    pair_arrays(P, d);
+    for (int k = 0; k < 11; k++) vb_snap_put(b, PAIR_D[k], VB_C_DOUBLE, d[k], sizeof(double), P->n);
+    vb_snap_put(b, "pair.c", VB_C_U8, P->c, 1, P->n);
     if (w->ff.on) {
         /* the free-flight scheduler's state: which grains fly, from where, until when */
         const dem_ff *F = &w->ff;
-        long cnt[2] = {F->grain_steps, F->flights};
-        vb_bytes_put(b, F->act, w->n);
-        vb_bytes_put(b, F->wake, w->n * sizeof(long));
-        vb_bytes_put(b, F->pwake, w->n * sizeof(long));
-        vb_bytes_put(b, F->mstep, w->n * sizeof(long));
-        vb_bytes_put(b, cnt, sizeof cnt);
+        vb_snap_put(b, "ff.act", VB_C_U8, F->act, 1, w->n);
+        vb_snap_put(b, "ff.wake", VB_C_LONG, F->wake, sizeof(long), w->n);
+        vb_snap_put(b, "ff.pwake", VB_C_LONG, F->pwake, sizeof(long), w->n);
+        vb_snap_put(b, "ff.mstep", VB_C_LONG, F->mstep, sizeof(long), w->n);
+        vb_snap_put_struct(b, "ff", DEM_FF_COUNTS, NF(DEM_FF_COUNTS), F);
     }
     return b->fail ? vb_err_set(err, VB_ERR_RUNTIME, "DEM snapshot: out of memory") : VB_OK;
 }
 
 int vb_dem_snapshot_params(const vb_bytes *b, vb_dem_params *p, vb_err *err) {
-    vb_bytes v = vb_bytes_view(b->p, b->n);
-    char tag[64];
-    uint64_t hdr[3];
-    if (vb_bytes_get(&v, tag, sizeof tag) || memcmp(tag, DEM_SNAP_TAG, sizeof DEM_SNAP_TAG) != 0 ||
-        vb_bytes_get(&v, hdr, sizeof hdr) || hdr[0] != sizeof *p || vb_bytes_get(&v, p, sizeof *p))
-        return vb_err_set(err, VB_ERR_INPUT, "DEM restore: not a DEM snapshot of vibro %s", VB_VERSION_STRING);
+    uint64_t layout = 0;
+    if (vb_snap_get(b, "dem_snapshot", VB_C_U64, &layout, sizeof layout, 1) != 0)
+        return vb_err_set(err, VB_ERR_INPUT, "DEM restore: not a DEM snapshot (no field dem_snapshot of type u64)");
+    if (layout != DEM_SNAP_LAYOUT)
+        return vb_err_set(err, VB_ERR_INPUT, "DEM restore: a DEM snapshot of layout %llu; this vibro %s reads layout %d only",
+                          (unsigned long long)layout, VB_VERSION_STRING, DEM_SNAP_LAYOUT);
+    *p = vb_dem_params_default();
+    const char *miss = NULL;
+    if (vb_snap_get_struct(b, "params", DEM_PARAMS, NF(DEM_PARAMS), p, &miss) != 0)
+        return vb_err_set(err, VB_ERR_INPUT, "DEM restore: field params.%s is missing or of another type or size", miss);
     return VB_OK;
 }
 
 vb_dem *vb_dem_restore(vb_bytes *b, int threads, vb_err *err) {
     vb_err_clear(err);
-    char tag[64];
-    uint64_t hdr[3];
     vb_dem_params p;
-    if (vb_bytes_get(b, tag, sizeof tag) || memcmp(tag, DEM_SNAP_TAG, sizeof DEM_SNAP_TAG) != 0 ||
-        vb_bytes_get(b, hdr, sizeof hdr) || hdr[0] != sizeof p || vb_bytes_get(b, &p, sizeof p)) {
-        vb_err_set(err, VB_ERR_INPUT, "DEM restore: not a DEM snapshot of vibro %s", VB_VERSION_STRING);
-        return NULL;
-    }
+    if (vb_dem_snapshot_params(b, &p, err) != VB_OK) return NULL;
     p.threads = threads;
     vb_dem *w = vb_dem_create(&p, err);
     if (!w) return NULL;
-    long v[6];
+    vb_dem c = {0}; /* the counters, read apart so that a failed read leaves w as created */
     uint64_t np = 0;
-    int bad = hdr[1] != (uint64_t)w->n || hdr[2] != (uint64_t)w->fs || vb_bytes_get(b, v, sizeof v) ||
-              vb_bytes_get(b, w->g_block, (size_t)G_NFIELDS * w->fs * sizeof(double)) ||
-              vb_bytes_get(b, w->wall, w->n) || vb_bytes_get(b, w->touch, w->n) ||
-              vb_bytes_get(b, w->id, w->n * sizeof(int)) || vb_bytes_get(b, &np, sizeof np);
+    int bad = vb_snap_get_struct(b, "cell", DEM_COUNTS, NF(DEM_COUNTS), &c, NULL) != 0 ||
+              vb_snap_count(b, "pair.i", &np) != 0;
+    for (int f = 0; f < G_NFIELDS && !bad; f++)
+        bad = vb_snap_get(b, G_NAMES[f], VB_C_DOUBLE, w->g_block + (size_t)f * w->fs, sizeof(double), w->n) != 0;
+    bad = bad || vb_snap_get(b, "wall", VB_C_U8, w->wall, 1, w->n) || vb_snap_get(b, "touch", VB_C_U8, w->touch, 1, w->n) ||
+          vb_snap_get(b, "id", VB_C_INT, w->id, sizeof(int), w->n);
     dem_pairs *P = &w->pairs;
-    if (!bad && (np > b->n || dem_pairs_reserve(P, (size_t)np) != 0)) {
+    /* the pair count is the length of pair.i: in the snapshot at that length, so bounded by it */
+    if (!bad && dem_pairs_reserve(P, (size_t)np) != 0) {
         vb_dem_destroy(w);
         vb_err_set(err, VB_ERR_RUNTIME, "DEM restore: out of memory for %llu pairs", (unsigned long long)np);
         return NULL;
     }
     if (!bad) {
         P->n = (size_t)np;
-        double *d[] = {P->sx, P->sy, P->hx, P->hy, P->hz, P->fx, P->fy, P->fz, P->tx, P->ty, P->tz};
-        bad = vb_bytes_get(b, P->i, P->n * sizeof(int)) || vb_bytes_get(b, P->j, P->n * sizeof(int));
-        for (size_t k = 0; k < sizeof d / sizeof d[0] && !bad; k++) bad = vb_bytes_get(b, d[k], P->n * sizeof(double));
-        bad = bad || vb_bytes_get(b, P->c, P->n);
+        double *d[11];
+        pair_arrays(P, d);
+        bad = vb_snap_get(b, "pair.i", VB_C_INT, P->i, sizeof(int), P->n) ||
+              vb_snap_get(b, "pair.j", VB_C_INT, P->j, sizeof(int), P->n) || vb_snap_get(b, "pair.c", VB_C_U8, P->c, 1, P->n);
+        for (int k = 0; k < 11 && !bad; k++) bad = vb_snap_get(b, PAIR_D[k], VB_C_DOUBLE, d[k], sizeof(double), P->n) != 0;
     }
     if (!bad && w->ff.on) {
         dem_ff *F = &w->ff;
-        long cnt[2];
-        bad = vb_bytes_get(b, F->act, w->n) ||
-              vb_bytes_get(b, F->wake, w->n * sizeof(long)) || vb_bytes_get(b, F->pwake, w->n * sizeof(long)) ||
-              vb_bytes_get(b, F->mstep, w->n * sizeof(long)) || vb_bytes_get(b, cnt, sizeof cnt);
-        if (!bad) {
-            F->grain_steps = cnt[0];
-            F->flights = cnt[1];
-            F->dirty = 1;
-        }
+        bad = vb_snap_get(b, "ff.act", VB_C_U8, F->act, 1, w->n) ||
+              vb_snap_get(b, "ff.wake", VB_C_LONG, F->wake, sizeof(long), w->n) ||
+              vb_snap_get(b, "ff.pwake", VB_C_LONG, F->pwake, sizeof(long), w->n) ||
+              vb_snap_get(b, "ff.mstep", VB_C_LONG, F->mstep, sizeof(long), w->n) ||
+              vb_snap_get_struct(b, "ff", DEM_FF_COUNTS, NF(DEM_FF_COUNTS), F, NULL);
+        if (!bad) F->dirty = 1;
     }
     if (bad) {
         vb_dem_destroy(w);
         vb_err_set(err, VB_ERR_INPUT, "DEM restore: the snapshot is truncated or does not match its parameters");
         return NULL;
     }
-    w->step = v[0];
-    w->ncoll = v[1];
-    w->nimp_floor = v[2];
-    w->nimp_ceil = v[3];
-    w->rebuilds = v[4];
-    w->rb.last_sort = v[5];
+    w->step = c.step;
+    w->ncoll = c.ncoll;
+    w->nimp_floor = c.nimp_floor;
+    w->nimp_ceil = c.nimp_ceil;
+    w->rebuilds = c.rebuilds;
+    w->rb.last_sort = c.rb.last_sort;
     /* the grain ids must be a permutation of 0..n-1 and the pairs' grains in range: a snapshot
      * that passed its checksum but was made up must not send the engine outside its arrays */
     for (size_t q = 0; q < w->n; q++) w->slot[q] = -1;
@@ -684,7 +710,7 @@ vb_dem *vb_dem_restore(vb_bytes *b, int threads, vb_err *err) {
         bad = P->i[k] < 0 || (size_t)P->i[k] >= w->n || P->j[k] < 0 || (size_t)P->j[k] >= w->n;
     /* a free grain's flight starts at or before the snapshot's step */
     for (size_t q = 0; q < w->n && !bad && w->ff.on; q++)
-        bad = w->ff.act[q] > 1 || (!w->ff.act[q] && (!(w->sb[q] <= (double)v[0]) || w->ff.wake[q] <= v[0]));
+        bad = w->ff.act[q] > 1 || (!w->ff.act[q] && (!(w->sb[q] <= (double)c.step) || w->ff.wake[q] <= c.step));
     if (bad || w->step < 0) {
         vb_dem_destroy(w);
         vb_err_set(err, VB_ERR_INPUT, "DEM restore: the snapshot's grain indices are out of range or repeated");

@@ -49,19 +49,24 @@ vb_dem_obs *vb_dem_obs_create(const vb_dem *w, const vb_dem_obs_params *p, vb_er
     return obs_new(w, p, 1, err);
 }
 
-static vb_series *obs_series(vb_dem_obs *o, int k) {
+static vb_series *obs_series(vb_dem_obs *o, int k, const char **name) {
     vb_series *ss[] = {&o->T, &o->floor_frac, &o->ceil_frac, &o->coll_rate, &o->s, &o->c, &o->s_shuf, &o->s_floor};
-    return k < (int)(sizeof ss / sizeof ss[0]) ? ss[k] : NULL;
+    static const char *const names[] = {"T", "floor_frac", "ceil_frac", "coll_rate", "s", "c", "s_shuf", "s_floor"};
+    if (k >= (int)(sizeof ss / sizeof ss[0])) return NULL;
+    *name = names[k];
+    return ss[k];
 }
 
+/* The record as snapshot fields: the sample counters (obs.*), every series (NAME.t, NAME.y), the
+ * synchronization window (sync.*, when measured) and the last phases (phases, when taken). */
 int vb_dem_obs_save(const vb_dem_obs *o, vb_bytes *b) {
     long v[5] = {o->kT, o->kP, o->kS, o->coll_mark, o->c_period};
-    vb_bytes_put(b, v, sizeof v);
-    for (int k = 0; obs_series((vb_dem_obs *)o, k); k++) vb_series_save(obs_series((vb_dem_obs *)o, k), b);
-    unsigned char has[2] = {o->sync != NULL, o->phases != NULL};
-    vb_bytes_put(b, has, sizeof has);
-    if (o->sync) vb_sync_save(o->sync, b);
-    if (o->phases) vb_bytes_put(b, o->phases, o->n * sizeof(double));
+    vb_snap_put(b, "obs.counters", VB_C_LONG, v, sizeof(long), 5);
+    const char *name;
+    vb_series *s;
+    for (int k = 0; (s = obs_series((vb_dem_obs *)o, k, &name)); k++) vb_series_save(s, b, name);
+    if (o->sync) vb_sync_save(o->sync, b, "sync");
+    if (o->phases) vb_snap_put(b, "phases", VB_C_DOUBLE, o->phases, sizeof(double), o->n);
     return b->fail ? -1 : 0;
 }
 
@@ -69,14 +74,17 @@ vb_dem_obs *vb_dem_obs_restore(vb_dem *w, const vb_dem_obs_params *p, vb_bytes *
     vb_dem_obs *o = obs_new(w, p, 0, err);
     if (!o) return NULL;
     long v[5];
-    unsigned char has[2];
-    int bad = vb_bytes_get(b, v, sizeof v);
-    for (int k = 0; !bad && obs_series(o, k); k++) bad = vb_series_load(obs_series(o, k), b) != 0;
-    bad = bad || vb_bytes_get(b, has, sizeof has) || has[0] != (o->sync != NULL);
-    if (!bad && o->sync) bad = vb_sync_load(o->sync, b) != 0;
-    if (!bad && has[1]) {
+    uint64_t np = 0;
+    int bad = vb_snap_get(b, "obs.counters", VB_C_LONG, v, sizeof(long), 5);
+    const char *name;
+    vb_series *s;
+    for (int k = 0; !bad && (s = obs_series(o, k, &name)); k++) bad = vb_series_load(s, b, name) != 0;
+    /* a window is saved exactly when the recorder measures synchronization */
+    bad = bad || (vb_snap_count(b, "sync.n", &np) == 0) != (o->sync != NULL);
+    if (!bad && o->sync) bad = vb_sync_load(o->sync, b, "sync") != 0;
+    if (!bad && vb_snap_count(b, "phases", &np) == 0) {
         o->phases = malloc(o->n * sizeof *o->phases);
-        bad = !o->phases || vb_bytes_get(b, o->phases, o->n * sizeof(double));
+        bad = !o->phases || vb_snap_get(b, "phases", VB_C_DOUBLE, o->phases, sizeof(double), o->n);
     }
     if (bad) {
         vb_dem_obs_destroy(o);

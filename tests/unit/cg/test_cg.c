@@ -787,7 +787,6 @@ static void test_snapshot_resume(void) {
             vb_bytes_free(&snap);
             return;
         }
-        CHECK(view.pos == snap.n);
         CHECK(vb_cg_state_hash(b) == h_mid);
         CHECK(vb_cg_neighbour_used(b) == vb_cg_neighbour_used(a));
         for (double t = 45; t <= 120; t += 5) {

@@ -485,7 +485,6 @@ static void test_snapshot_resume(void) {
         vb_dem *b = vb_dem_restore(&view, threads, &err);
         CHECK(b != NULL);
         if (!b) continue;
-        CHECK(view.pos == snap.n);
         CHECK(vb_dem_steps(b) == 1300);
         CHECK(vb_dem_hash(b) == h_mid);
         CHECK(vb_dem_step(b, 1700, &err) == VB_OK);

@@ -138,17 +138,17 @@ size_t vb_cg_memory_bytes(const vb_cg *w);
 
 /// Snapshot (a checkpoint to resume from): the parameters and the engine's whole state (disks,
 /// scheduled events and the calendar, cells and neighbour lists, clocks, counters and averaging
-/// window, the random generator) appended to b. A cell made from it by vb_cg_restore continues
-/// event for event as this one would: the same state hash at every later time. Snapshots are
-/// read by the same version and build of vibro only. VB_OK, or VB_ERR_RUNTIME (out of memory).
+/// window) appended to b as named snapshot fields (vb_snap_put: typed, little-endian, independent
+/// of the build). A cell made from it by vb_cg_restore, by this or any other build of vibro
+/// that reads the layout, continues event for event as this one would: the same state hash at
+/// every later time. VB_OK, or VB_ERR_RUNTIME (out of memory).
 int vb_cg_snapshot(const vb_cg *w, vb_bytes *b, vb_err *err);
-/// The cell of the snapshot read from b at b->pos (b->pos moves past it). NULL with
-/// VB_ERR_INPUT when b holds no cg snapshot of this version and build, VB_ERR_RUNTIME when out
-/// of memory.
+/// The cell of the snapshot b (its fields, in any order). NULL with VB_ERR_INPUT when b holds no
+/// cg snapshot of a layout this vibro reads, or one that is incomplete or inconsistent;
+/// VB_ERR_RUNTIME when out of memory.
 vb_cg *vb_cg_restore(vb_bytes *b, vb_err *err);
-/// The parameters a snapshot (from vb_cg_snapshot, read from its start) was made with, without
-/// restoring it: to check them against a scene first. VB_OK, or VB_ERR_INPUT when b is not a cg
-/// snapshot of this build.
+/// The parameters a snapshot (from vb_cg_snapshot) was made with, without restoring it: to
+/// check them against a scene first. VB_OK, or VB_ERR_INPUT when b is not a cg snapshot.
 int vb_cg_snapshot_params(const vb_bytes *b, vb_cg_params *p, vb_err *err);
 
 /* ---- The model's closed-form pieces (pure functions, also used by the engine's tests). ---- */

@@ -83,6 +83,75 @@ int vb_bytes_get(vb_bytes *b, void *data, size_t n);
 vb_bytes vb_bytes_view(const void *data, size_t n);
 void vb_bytes_free(vb_bytes *b);
 
+/// Snapshot fields (snap.c): an engine's saved state as named, typed arrays that do not depend
+/// on the build that wrote them (struct layout, sizeof(long), byte order). A snapshot is a
+/// vb_bytes stream of fields, each: u8 name length (1 to VB_SNAP_NAME_MAX), the name (no NUL),
+/// u8 type (vb_snap_type), u64 element count, then the elements; every number little-endian,
+/// doubles IEEE-754 binary64. Fields are looked up by name (their order is free); a file holds
+/// each as a 1D dataset of that type (/checkpoint/engine/NAME).
+#define VB_SNAP_NAME_MAX 63
+typedef enum vb_snap_type {
+    VB_SNAP_F64 = 0, ///< binary64
+    VB_SNAP_I64 = 1,
+    VB_SNAP_U64 = 2,
+    VB_SNAP_I32 = 3,
+    VB_SNAP_U16 = 4,
+    VB_SNAP_U8 = 5,
+    VB_SNAP_NTYPES
+} vb_snap_type;
+/// Bytes per element of a field type (0 for an unknown type).
+size_t vb_snap_type_size(int type);
+/// Type name as in the file's schema: "f64", "i64", "u64", "i32", "u16", "u8".
+const char *vb_snap_type_name(int type);
+/// The C types engines keep their state in. A field's type follows from it: double -> f64;
+/// long, int64_t -> i64; unsigned long, uint32_t, uint64_t, size_t -> u64; int, int16_t,
+/// int32_t -> i32; uint16_t -> u16; unsigned char, uint8_t -> u8.
+typedef enum vb_ctype {
+    VB_C_DOUBLE, VB_C_LONG, VB_C_ULONG, VB_C_INT, VB_C_I16, VB_C_U16, VB_C_I32, VB_C_U32, VB_C_I64, VB_C_U64,
+    VB_C_SIZE, VB_C_U8
+} vb_ctype;
+/// Append field name with n values of C type c, the k-th at base + k stride (a column of an
+/// array of structs, or stride = the element size for a plain array).
+void vb_snap_put(vb_bytes *b, const char *name, vb_ctype c, const void *base, size_t stride, size_t n);
+/// Read field name into n values of C type c at base + k stride. 0, or -1: the field is missing,
+/// of another type or count, or a value does not fit the C type.
+int vb_snap_get(const vb_bytes *b, const char *name, vb_ctype c, void *base, size_t stride, size_t n);
+/// Element count of field name: 0, or -1 when it is missing.
+int vb_snap_count(const vb_bytes *b, const char *name, uint64_t *n);
+/// One field of a stream, as vb_snap_next finds it (data: the little-endian elements).
+typedef struct vb_snap_item {
+    char name[VB_SNAP_NAME_MAX + 1];
+    int type;
+    uint64_t n;
+    const unsigned char *data;
+} vb_snap_item;
+/// The field at *pos of b: 1 (and *pos moves past it), 0 at the end, -1 malformed there.
+int vb_snap_next(const vb_bytes *b, size_t *pos, vb_snap_item *it);
+/// Append a field from its little-endian elements (file readers). 0 or -1 (bad name or type, out of memory).
+int vb_snap_put_raw(vb_bytes *b, const char *name, int type, const void *le, uint64_t n);
+/// The same fields in name order (strcmp), into out: the stream's canonical form, the same
+/// whatever order a writer or a file gave. 0, or -1 (malformed, a name twice, out of memory).
+int vb_snap_canonical(const vb_bytes *in, vb_bytes *out);
+/// A scalar or fixed-length member of a struct: field PREFIX.name, n elements of C type c at
+/// offset off.
+typedef struct vb_snap_field {
+    const char *name;
+    vb_ctype c;
+    size_t off;
+    size_t n;
+} vb_snap_field;
+/// Every member of table f (nf entries) of the struct at s, as fields prefix.NAME.
+void vb_snap_put_struct(vb_bytes *b, const char *prefix, const vb_snap_field *f, size_t nf, const void *s);
+/// Read them back into the struct at s; 0, or -1 with *missing the first field that failed.
+int vb_snap_get_struct(const vb_bytes *b, const char *prefix, const vb_snap_field *f, size_t nf, void *s,
+                       const char **missing);
+/// The columns of an array of n structs of size stride at base: field prefix.NAME holds member
+/// NAME of every element (table entries with n = 1).
+void vb_snap_put_columns(vb_bytes *b, const char *prefix, const vb_snap_field *f, size_t nf, const void *base,
+                         size_t stride, size_t n);
+int vb_snap_get_columns(const vb_bytes *b, const char *prefix, const vb_snap_field *f, size_t nf, void *base,
+                        size_t stride, size_t n, const char **missing);
+
 #ifdef __cplusplus
 }
 #endif

@@ -200,17 +200,19 @@ uint64_t vb_dem_hash(const vb_dem *w);
 
 /// Snapshot (a checkpoint to resume from): the parameters and the whole dynamical state of the
 /// cell (every grain field, the neighbour list with its contact histories and forces, the step
-/// and the counters) appended to b. A cell made from it by vb_dem_restore continues step for
-/// step as this one would: the same hash at every later step, for any thread count. Snapshots
-/// are read by the same version of vibro only. VB_OK, or VB_ERR_RUNTIME (out of memory).
+/// and the counters, the free-flight scheduler) appended to b as named snapshot fields
+/// (vb_snap_put: typed, little-endian, independent of the build). A cell made from it by
+/// vb_dem_restore, by this or any other build of vibro that reads the layout, continues step
+/// for step as this one would: the same hash at every later step, for any thread count.
+/// VB_OK, or VB_ERR_RUNTIME (out of memory).
 int vb_dem_snapshot(const vb_dem *w, vb_bytes *b, vb_err *err);
-/// The cell of the snapshot read from b at b->pos (b->pos moves past it), with `threads` threads
-/// (as vb_dem_params.threads: 0 = automatic). NULL with VB_ERR_INPUT when b holds no DEM
-/// snapshot of this version, VB_ERR_RUNTIME when out of memory.
+/// The cell of the snapshot b (its fields, in any order), with `threads` threads (as
+/// vb_dem_params.threads: 0 = automatic). NULL with VB_ERR_INPUT when b holds no DEM snapshot
+/// of a layout this vibro reads, or an incomplete or inconsistent one; VB_ERR_RUNTIME when out
+/// of memory.
 vb_dem *vb_dem_restore(vb_bytes *b, int threads, vb_err *err);
-/// The parameters a snapshot (from vb_dem_snapshot, read from its start) was made with, without
-/// restoring it: to check them against a scene first. VB_OK, or VB_ERR_INPUT when b is not a
-/// DEM snapshot of this version.
+/// The parameters a snapshot (from vb_dem_snapshot) was made with, without restoring it: to
+/// check them against a scene first. VB_OK, or VB_ERR_INPUT when b is not a DEM snapshot.
 int vb_dem_snapshot_params(const vb_bytes *b, vb_dem_params *p, vb_err *err);
 
 /// Hertz contact time of two bodies (no damping) at impact speed v: 2.943 (5 m* v^2/(4 K))^(2/5) / v

@@ -19,11 +19,11 @@ typedef struct vb_series {
 /// Append a sample; returns 0, or -1 on allocation failure.
 int vb_series_push(vb_series *s, double t, double y);
 void vb_series_free(vb_series *s);
-/// Append s to b (checkpoints); 0 or -1 (out of memory).
-int vb_series_save(const vb_series *s, vb_bytes *b);
-/// Read a series saved by vb_series_save from b into s (replacing its samples); 0 or -1
-/// (truncated buffer, out of memory).
-int vb_series_load(vb_series *s, vb_bytes *b);
+/// Append s to b as snapshot fields NAME.t and NAME.y (checkpoints); 0 or -1 (out of memory).
+int vb_series_save(const vb_series *s, vb_bytes *b, const char *name);
+/// Read the series saved by vb_series_save under name from b into s (replacing its samples);
+/// 0 or -1 (missing, malformed, out of memory).
+int vb_series_load(vb_series *s, const vb_bytes *b, const char *name);
 
 /// Result of a steady-state analysis.
 typedef struct vb_steady {

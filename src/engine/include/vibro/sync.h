@@ -73,11 +73,11 @@ typedef struct vb_sync vb_sync;
 vb_sync *vb_sync_create(size_t n, const vb_sync_params *p, vb_err *err);
 void vb_sync_destroy(vb_sync *s);
 /// Append the measurement state (the window of samples, the last measurement, the generator)
-/// to b (checkpoints); 0 or -1 (out of memory).
-int vb_sync_save(const vb_sync *s, vb_bytes *b);
-/// Read a state saved by vb_sync_save from a measurement of the same n and parameters into s;
-/// 0 or -1 (truncated buffer or another size).
-int vb_sync_load(vb_sync *s, vb_bytes *b);
+/// to b as snapshot fields PREFIX.* (checkpoints); 0 or -1 (out of memory).
+int vb_sync_save(const vb_sync *s, vb_bytes *b, const char *prefix);
+/// Read a state saved by vb_sync_save under prefix from a measurement of the same n and
+/// parameters into s; 0 or -1 (missing, malformed or another size).
+int vb_sync_load(vb_sync *s, const vb_bytes *b, const char *prefix);
 /// Record one sample of all grains (z[i], vz[i]; vz is kept for callers and checkpoints, the
 /// measures use z); samples must be taken every
 /// 1/samples_per_period drive periods, the first at a whole period.

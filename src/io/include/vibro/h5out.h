@@ -40,8 +40,10 @@ int vb_h5_write_1d(vb_h5 *h, const char *path, const double *data, size_t n, con
 int vb_h5_write_1d_long(vb_h5 *h, const char *path, const long *data, size_t n, const char *unit);
 /// Write a 2D double dataset (rows x cols, row major).
 int vb_h5_write_2d(vb_h5 *h, const char *path, const double *data, size_t rows, size_t cols, const char *unit);
-/// Write a 1D uint8 dataset (checkpoint snapshots).
-int vb_h5_write_bytes(vb_h5 *h, const char *path, const void *data, size_t n);
+/// Write the snapshot fields of snap (vb_snap_put) as the group path: one 1D dataset per field,
+/// named as the field, of its little-endian type (f64: IEEE 64-bit float, i64 / u64 / i32 / u16 /
+/// u8: integers of that sign and width). A group already there is replaced. 0 or -1.
+int vb_h5_write_snap(vb_h5 *h, const char *path, const vb_bytes *snap);
 /// Attributes on an object (group created if missing).
 int vb_h5_attr_double(vb_h5 *h, const char *obj, const char *name, double v, const char *unit);
 int vb_h5_attr_long(vb_h5 *h, const char *obj, const char *name, long v);

@@ -32,8 +32,13 @@ int vb_h5r_exists(hid_t file, const char *path);
 /// A scalar string dataset (variable or fixed length, at most vb_h5r_limit() bytes, no NUL
 /// inside); *out is malloc'ed, NUL-terminated.
 int vb_h5r_string(hid_t file, const char *path, char **out, vb_err *err);
-/// A 1D dataset of 1-byte integers (checkpoint snapshots), appended to b.
-int vb_h5r_bytes(hid_t file, const char *path, vb_bytes *b, vb_err *err);
+/// A group of snapshot fields (as vb_h5_write_snap writes it) appended to b as a stream of
+/// snapshot fields in name order: every member a hard link to a 1D dataset whose name is a
+/// field name (letters, digits, '_', '.'; at most VB_SNAP_NAME_MAX) and whose type is a 64-bit
+/// float or an integer of the widths and signs of the field types (f64, i64, u64, i32, u16, u8;
+/// any byte order: converted to little-endian), all of them together at most vb_h5r_limit()
+/// bytes.
+int vb_h5r_snap(hid_t file, const char *path, vb_bytes *b, vb_err *err);
 /// A scalar (or one-element) floating-point attribute name of object obj.
 int vb_h5r_attr_double(hid_t file, const char *obj, const char *name, double *v, vb_err *err);
 /// A scalar (or one-element) unsigned integer attribute of at most 64 bits.
@@ -69,9 +74,10 @@ void vb_traj_close(vb_traj *t);
 /* ---- checkpoints (vibro run --resume) ---------------------------------------------------- */
 
 /// What --resume trusts in a file: /scene/text, /checkpoint/engine (the engine's snapshot),
-/// /checkpoint/record (the runner's samples), and the attributes t (engine time) and at (why it
-/// was written). A CRC-32 (zlib) over all of them is stored in the attribute /checkpoint/crc32
-/// and checked by vb_ck_read before anything is used.
+/// /checkpoint/record (the runner's samples), both groups of snapshot fields (vb_h5r_snap), and
+/// the attributes t (engine time) and at (why it was written). A CRC-32 (zlib) over all of them
+/// is stored in the attribute /checkpoint/crc32 and checked by vb_ck_read before anything is
+/// used.
 typedef struct vb_checkpoint {
     char *text;       ///< the scene, libconfig syntax
     vb_bytes eng, rec;
@@ -80,11 +86,15 @@ typedef struct vb_checkpoint {
 } vb_checkpoint;
 
 /// Version of the /checkpoint layout (attribute /checkpoint/format_version; absent = 1, the
-/// layout before the attribute existed). vb_ck_read refuses any other version with a message.
-#define VB_CK_FORMAT_VERSION 1
+/// layout before the attribute existed). 1: engine and record were byte datasets holding the
+/// memory of the build that wrote them; 2: they are groups of named, typed, little-endian
+/// datasets that any build reads. vb_ck_read refuses any other version with a message.
+#define VB_CK_FORMAT_VERSION 2
 
 /// The CRC-32 of a checkpoint's parts, in a fixed order with their lengths (so that bytes cannot
-/// move from one part to the next unnoticed); the value /checkpoint/crc32 holds.
+/// move from one part to the next unnoticed); the value /checkpoint/crc32 holds. The snapshot
+/// parts enter in their canonical form (vb_snap_canonical: fields in name order), so the value
+/// depends on the fields only, not on the order a file lists them in or its byte order.
 uint32_t vb_ck_crc32(const vb_bytes *eng, const vb_bytes *rec, const char *text, double t, const char *at);
 /// Read and verify the checkpoint of file. Returns VB_OK, or VB_ERR_INPUT with err saying what
 /// is wrong: no /scene/text or no /checkpoint, a part missing or malformed, unreadable (a chunk

@@ -95,9 +95,9 @@ static double time_vibro(long N, int threads, double E, int contact, long warm, 
  * periods timed (wall time returned, CPU time into *cpu); *steps_pg: grain-steps actually taken
  * per grain per period in the timed window, *flights_pg: free flights begun per grain per
  * period, *T: T at the end. */
-static double time_skip(long N, double phi, double warm, double periods, double *steps_pg, double *flights_pg,
-                        double *T, double *cpu) {
-    vb_dem_params p = bench_params(N, 1);
+static double time_skip(long N, int threads, double phi, double warm, double periods, double *steps_pg,
+                        double *flights_pg, double *T, double *cpu) {
+    vb_dem_params p = bench_params(N, threads);
     p.phi = phi;
     p.skip = 1;
     vb_err err;
@@ -306,7 +306,10 @@ int main(int argc, char **argv) {
      * (one thread). Extra row "skip-cost": steps = grain-steps taken per grain per period (of
      * 45 008), wall_s = flights begun per grain per period, grain_steps_per_s = the scheduler's
      * CPU time per flight, s (the skipping run's CPU time less its grain-steps at the stepped
-     * engine's CPU cost per grain-step, over its flights), cpu_s = T at the end. */
+     * engine's CPU cost per grain-step, over its flights), cpu_s = T at the end. At N = 20000 a
+     * 2-thread skipping run joins the interleaved runs (the calling thread steps, the team shares
+     * the neighbour-list builds): row "vibro-skip-phi0.3" with threads = 2, ratio_vs_1thread =
+     * its speed over the 1-thread skipping run's (both medians of the same repetitions). */
     {
         const double phis[4] = {0.1, 0.3, 0.5, 0.3};
         const long Ns[4] = {1000, 1000, 1000, 20000};
@@ -319,10 +322,12 @@ int main(int argc, char **argv) {
             const double per = quick ? 1.0 : (big ? 1.0 : 4.0);
             const long steps_v1 = quick || big ? 10000 : 40000, steps_l1 = quick ? 5000 / (big ? 5 : 1) : (big ? 2000 : 20000);
             double ts[20], tv[20], tl[20], cs[20], cv[20], cl[20], spg[20], fpg[20], Tend[20];
+            double t2[20], c2[20], d0, d1, d2;
             bench_phi = phis[f];
             long spp = 0;
             for (int r = 0; r < reps; r++) {
-                ts[r] = time_skip(N, phis[f], warm, per, &spg[r], &fpg[r], &Tend[r], &cs[r]);
+                ts[r] = time_skip(N, 1, phis[f], warm, per, &spg[r], &fpg[r], &Tend[r], &cs[r]);
+                if (big) t2[r] = time_skip(N, 2, phis[f], warm, per, &d0, &d1, &d2, &c2[r]);
                 vb_dem_info info;
                 tv[r] = time_vibro(N, 1, 0, VB_DEM_CONTACT_VIBRO, 2000, steps_v1, &info, &cv[r]);
                 spp = info.steps_per_period;
@@ -349,6 +354,16 @@ int main(int argc, char **argv) {
                                     (long)(spp * per), msk, rs, rs / rl, rs / rv, qs, ge / qs, (ge / qs) / (gl / ql), load);
             len += (size_t)snprintf(out + len, sizeof out - len, "skip-cost-phi%.1f,%ld,1,%.1f,%.4g,%.4g,,,%.4g,,,%.2f\n",
                                     phis[f], N, ms, mf, sched, mT, load);
+            if (big) {
+                double m2 = median(t2, reps), q2 = median(c2, reps), r2 = ge / m2;
+                len += (size_t)snprintf(out + len, sizeof out - len,
+                                        "vibro-skip-phi%.1f,%ld,2,%ld,%.4g,%.4g,%.3f,%.3f,%.4g,%.4g,%.3f,%.2f\n", phis[f],
+                                        N, (long)(spp * per), m2, r2, r2 / rl, msk / m2, q2, ge / q2, (ge / q2) / (gl / ql),
+                                        load);
+                fprintf(stderr, "bench_dem: phi = %.1f, N = %ld: skipping on 2 threads %.3g effective grain-steps/s = %.2fx "
+                                "1 thread (CPU %.3g s against %.3g s)\n",
+                        phis[f], N, r2, msk / m2, q2, qs);
+            }
             fprintf(stderr,
                     "bench_dem: phi = %.1f, N = %ld: skipping %.3g effective grain-steps/s = %.1fx LAMMPS (%.3g), %.1fx the "
                     "stepped engine (%.3g); %.1f steps and %.2f flights per grain per period, %.2g s per flight; T = %.3g\n",

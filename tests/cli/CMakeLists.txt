@@ -8,6 +8,11 @@ endforeach()
 add_test(NAME cli.demo_sync COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE:vibro> demo_sync)
 set_tests_properties(cli.demo_sync PROPERTIES LABELS "cli" TIMEOUT 600)
 
+# dem.skip against the stepped engine through the observables at three state points, 3 seeds
+# (about 10 CPU-seconds: not in the fast unit label)
+add_test(NAME cli.dem_skip_observables COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE:vibro> dem_skip_observables)
+set_tests_properties(cli.dem_skip_observables PROPERTIES LABELS "cli" TIMEOUT 600)
+
 # vibro transition: bad input, the protocol on small cg cases, continuing an interrupted scan
 foreach(c transition_bad transition_continuous transition_discontinuous transition_resume)
   add_test(NAME cli.${c} COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/transition_test.sh $<TARGET_FILE:vibro> ${c})

@@ -613,6 +613,42 @@ assert sync["s"] > 0.99 and sync["c"] > 0.99 and sync["c_period"] == 1, dict(syn
 assert asyn["c"] < 0.05 and asyn["s"] < 4 * asyn["s_floor"], dict(asyn)
 PY
     ;;
+  dem_skip_observables)
+    # Free-flight skipping (dem.skip) against the stepped engine through a run's observables, at
+    # the issue's three state points (h = 1.88, A = 0.105, phi = 0.1 / 0.3 / 0.5, 3 seeds each,
+    # N = 200, the default steel): T_ss and its error, T at the end, the absorbing verdict and
+    # time (phi = 0.1 from v0 = 0.5 reaches the absorbing state at 35-49 periods), the
+    # synchronization s and c (dem.phase, 16-period tracker), collision rate and plate fractions
+    # are the same, to the last digit: skipping gives the stepped engine's trajectory bit for
+    # bit, and its observables read the free grains on their flights without stepping them.
+    printf 'engine = "dem";\nrun = { label = "sk"; duration = 20.0; sample_dt = 0.25; transient = -1.0; seed = 7; };\ndem = { N = 200; phi = 0.3; h = 1.88; A = 0.105; v0 = 1.0; phase = true; };\noutput = { hdf5 = "none"; };\n' > sk.cfg
+    for sk in true false; do
+      expect_status 0 "$vibro" sweep sk.cfg --vary dem.phi=0.3,0.5 --seeds 3 --set dem.skip=$sk -j 1 --quiet --json -o act_$sk.h5
+      cp out.txt act_$sk.json
+      expect_status 0 "$vibro" sweep sk.cfg --vary dem.phi=0.1 --seeds 3 --set dem.skip=$sk --set run.duration=60 --set dem.v0=0.5 -j 1 --quiet --json -o abs_$sk.h5
+      cp out.txt abs_$sk.json
+    done
+    /usr/bin/python3 - <<'PY' || fail=1
+import json
+keys = ("T_ss", "T_ss_err", "T_final", "absorbing", "t_absorbing", "s", "c", "coll_rate", "floor_frac", "ceil_frac", "steps")
+n_abs = 0
+for part in ("act", "abs"):
+    on, off = (json.load(open("%s_%s.json" % (part, sk))) for sk in ("true", "false"))
+    assert on["n_failed"] == 0 and off["n_failed"] == 0 and on["n_points"] == off["n_points"] == (6 if part == "act" else 3)
+    for a, b in zip(on["points"], off["points"]):
+        sa, sb = a["summary"], b["summary"]
+        assert a["dem.phi"] == b["dem.phi"] and a["seed"] == b["seed"]
+        for k in keys:
+            assert sa[k] == sb[k], (part, a["dem.phi"], a["seed"], k, sa[k], sb[k])
+        assert sa["s"] is not None and sa["c"] is not None, sa
+        n_abs += bool(sa["absorbing"])
+        if part == "abs":
+            assert sa["absorbing"] and 20 < sa["t_absorbing"] < 60, sa
+        else:
+            assert not sa["absorbing"] and sa["T_ss"] > 0.01, sa
+assert n_abs == 3, n_abs
+PY
+    ;;
   *) echo "unknown case $case_name"; exit 2 ;;
 esac
 exit $fail

@@ -4,6 +4,11 @@ study directory: CSV tables under tests/bench/results/accuracy_*.csv, PNG figure
 media/accuracy_*.png, and the markdown tables (printed, and written to STUDY/tables.md).
 
   /usr/bin/python3 tools/accuracy/analyze.py STUDY [--results DIR] [--media DIR]
+  /usr/bin/python3 tools/accuracy/analyze.py --pareto-only [--results DIR] [--media DIR]
+
+--pareto-only redraws media/accuracy_dem_pareto.png from the committed tables alone
+(accuracy_dem.csv and accuracy_dem_skip.csv under --results): the errors do not change with
+free-flight skipping (bit for bit), only the run times.
 
 Needs Debian's python3-numpy and python3-matplotlib (/usr/bin/python3)."""
 import argparse
@@ -319,10 +324,17 @@ def dem(study, res, media, md):
             "c_async_err", "phic_absorbing_frac", "phic_seeds", "phic_outcome_diff"]
     cost_model(rows)
     keys.insert(4, "s_per_period_model")
+    skip_p = os.path.join(study, "dem_skip.csv")
+    if os.path.exists(skip_p):
+        sk = read_csv(skip_p)
+        write_csv(os.path.join(res, "accuracy_dem_skip.csv"), sk, list(sk[0].keys()))
+        skip_times(rows, sk)
+        keys.insert(5, "s_per_period_skip")
     write_csv(os.path.join(res, "accuracy_dem.csv"), rows, keys)
     t = []
     for r in rows:
         t.append([e_label(r["E_Pa"]), "%g" % r["n"], r.get("steps_per_period", "-"), fmt(r.get("s_per_period_model"), ".2f"),
+                  fmt(r.get("s_per_period_skip"), ".3f"),
                   fmt(r.get("impact_e_err"), ".1e"), fmt(r.get("impact_tc_err"), ".1e"),
                   fmt(r.get("traj_async_dz_dt"), ".1e"), fmt(r.get("traj_async_dz_E"), ".1e"),
                   fmt(r.get("traj_sync_dz_E"), ".1e"),
@@ -332,6 +344,7 @@ def dem(study, res, media, md):
                   fmt(r.get("phic_absorbing_frac"), ".2f")])
     md.append("### DEM: run time against error (reference: %s, dt = t_c/%g)\n" % (e_label(REF_E), n_ref))
     md.append(md_table(["E", "n (dt = t_c/n)", "steps/period", "s/period (1000 grains, 1 thread, cost model)",
+                        "s/period with skipping (dem.skip)",
                         "impact e err (max)", "impact t_c err (max)", "traj dz, same E (sigma)",
                         "traj dz vs 200 GPa (sigma)", "sync attractor dz vs 200 GPa",
                         "T_ss diff % +- 1 sigma", "s / c sync point", "s / c async point",
@@ -357,6 +370,37 @@ def cost_model(rows):
             r["s_per_period_model"] = 1000.0 * r["steps_per_period"] / rate[r["E_Pa"]]
 
 
+def skip_times(rows, sk):
+    """Run time with free-flight skipping (dem.skip, the scenes' default): the cost model's time
+    times the skipping / stepped CPU-time ratio measured interleaved on the T_ss point
+    (bench_accuracy_dem skip); the errors are the stepped engine's (bit for bit)."""
+    ratio = {(float(x["E"]), float(x["n"])): float(x["skip_over_stepped"]) for x in sk}
+    for r in rows:
+        q = ratio.get((r["E_Pa"], r["n"]))
+        if q is not None and "s_per_period_model" in r:
+            r["s_per_period_skip"] = r["s_per_period_model"] * q
+
+
+def pareto_only(res, media):
+    """The figure from the committed tables (tests/bench/results/accuracy_dem.csv and
+    accuracy_dem_skip.csv)."""
+    rows = []
+    for x in read_csv(os.path.join(res, "accuracy_dem.csv")):
+        r = {}
+        for k, v in x.items():
+            if v not in ("", None):
+                try:
+                    r[k] = float(v)
+                except ValueError:
+                    r[k] = v
+        rows.append(r)
+    skip_p = os.path.join(res, "accuracy_dem_skip.csv")
+    if os.path.exists(skip_p):
+        skip_times(rows, read_csv(skip_p))
+    n_ref = max(r["n"] for r in rows if r["E_Pa"] == REF_E)
+    pareto_plot(rows, media, n_ref)
+
+
 def pareto_plot(rows, media, n_ref):
     """Six panels of error against run time; run time = steps per period x 1000 grains / the
     median grain-step rate of the runs at that E (one thread), which removes the load noise of
@@ -373,6 +417,8 @@ def pareto_plot(rows, media, n_ref):
             r["T_signed"] = r["T_ss"] / ref[0]["T_ss"] - 1
         if "c_sync" in r and ref and "c_sync" in ref[0]:
             r["c_sync_signed"] = r["c_sync"] - ref[0]["c_sync"]
+    skip = any("s_per_period_skip" in r for r in rows)
+    tkey = "s_per_period_skip" if skip else "s_per_period_model"
     fig, axs = plt.subplots(2, 3, figsize=(18, 9.5))
     Es = sorted({r["E_Pa"] for r in rows}, reverse=True)
     cmap = plt.get_cmap("viridis")
@@ -381,9 +427,12 @@ def pareto_plot(rows, media, n_ref):
             rr = [r for r in rows if r["E_Pa"] == E and key in r and "s_per_period_model" in r]
             if not rr:
                 continue
-            x = [r["s_per_period_model"] for r in rr]
             y = [r[key] if yscale == "linear" else max(r[key], 1e-12) for r in rr]
             col = cmap(k / max(1, len(Es) - 1))
+            if skip:
+                # the stepped engine's times, faint: the same errors, bit for bit
+                ax.plot([r["s_per_period_model"] for r in rr], y, "o--", color=col, alpha=0.25, ms=3, lw=0.8)
+            x = [r[tkey] if tkey in r else r["s_per_period_model"] for r in rr]
             ax.plot(x, y, "o-", color=col, label=e_label(E))
             if key == "T_signed":
                 ax.errorbar(x, y, yerr=[r["T_ss_err"] / ref[0]["T_ss"] for r in rr], fmt="none", ecolor=col, alpha=0.6)
@@ -401,12 +450,15 @@ def pareto_plot(rows, media, n_ref):
             ax.axhline(0, color="k", lw=0.6)
         if key == "c_sync_signed":
             ax.axhline(0, color="k", lw=0.6)
-        ax.set_xlabel("run time: s per drive period for 1000 grains, 1 thread")
+        ax.set_xlabel("run time: s per drive period for 1000 grains, 1 thread" + (" (skipping)" if skip else ""))
         ax.set_title(title, fontsize=9)
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=7, title="E (labels: n of dt = t_c/n)", title_fontsize=7)
     fig.suptitle("DEM run time against error. Red square: the current default (200 GPa, t_c/30); magenta "
-                 "diamond: the knee (200 GPa, t_c/20); observables against 200 GPa, t_c/%g" % n_ref, fontsize=10)
+                 "diamond: the knee (200 GPa, t_c/20); observables against 200 GPa, t_c/%g" % n_ref +
+                 ("\nsolid: run times with free-flight skipping (dem.skip, the scenes' default; settings under 5000 "
+                  "steps per period are stepped); faint dashed: the same settings stepped (the same errors, bit for bit)"
+                  if skip else ""), fontsize=10)
     fig.tight_layout()
     fig.savefig(os.path.join(media, "accuracy_dem_pareto.png"), dpi=110)
     plt.close(fig)
@@ -414,12 +466,18 @@ def pareto_plot(rows, media, n_ref):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("study")
+    ap.add_argument("study", nargs="?")
+    ap.add_argument("--pareto-only", action="store_true")
     ap.add_argument("--results", default="tests/bench/results")
     ap.add_argument("--media", default="media")
     a = ap.parse_args()
-    os.makedirs(a.results, exist_ok=True)
     os.makedirs(a.media, exist_ok=True)
+    if a.pareto_only:
+        pareto_only(a.results, a.media)
+        return
+    if not a.study:
+        ap.error("STUDY is required (or --pareto-only)")
+    os.makedirs(a.results, exist_ok=True)
     md = []
     theory(a.study, a.results, md)
     cg(a.study, a.results, a.media, md)

@@ -42,7 +42,9 @@ else
   "$B" traj 0.025 1.2 30 28 > "$WORK/dem_traj_sync.csv"
 fi
 "$B" traj 0.105 1.88 3 0 > "$WORK/dem_traj_async.csv"
-stamp "DEM single impact and single-grain trajectory"
+# free-flight skipping against stepping, CPU time per (E, n) on the T_ss point (the run-time axis)
+if [ "$SIZE" = full ]; then "$B" skip 5 > "$WORK/dem_skip.csv"; else "$B" skip 1 > "$WORK/dem_skip.csv"; fi
+stamp "DEM single impact, single-grain trajectory, skipping cost"
 
 BENCH="$BUILD/tests/bench/bench_accuracy_cg" tools/accuracy/cg_study.sh "$SIZE" "$WORK"
 stamp "cg drift, T_ss error, theory table, phi_c"

@@ -245,9 +245,10 @@ int vb_run_scene(const vb_scene *sc, const vb_run_opts *o, cJSON **summary) {
     } else if (rc == VB_ERR_CANCEL && !(ctx.no_state && o->resume_from)) {
         fprintf(stderr, "vibro: interrupted; saving what was produced\n");
     }
-    if (ctx.h5 && rc == VB_ERR_CANCEL && ctx.no_state && o->resume_from) {
-        /* interrupted while the engine was restored: a continuation without a state would
-         * replace the checkpoint it was resumed from; nothing is written (the driver said so) */
+    if (ctx.h5 && rc != VB_OK && ctx.no_state && o->resume_from) {
+        /* interrupted while the engine was restored, or the restore refused the snapshot: a
+         * continuation without a state would replace the checkpoint it was resumed from;
+         * nothing is written (the driver said so) */
         vb_h5_abort(ctx.h5);
         ctx.h5 = NULL;
     }
@@ -421,21 +422,9 @@ static int run_resume(const char *path, const char **sets, int nsets, vb_run_opt
             fprintf(stderr, "vibro run: --resume %s: engine \"%s\" (in /scene/text) has no checkpoints in this build\n", path,
                     vb_engine_name(sc.engine));
             rc = VB_ERR_INPUT;
-        } else if (ops->check(&sc, &ck.eng, &rerr) != VB_OK) {
+        } else if (ops->check(&sc, &ck.eng, &ck.rec, &rerr) != VB_OK) {
             fprintf(stderr, "vibro run: --resume %s: %s\n", path, rerr.msg);
-            rc = VB_ERR_INPUT;
-        } else {
-            /* a trial restore of engine and record: a snapshot that passed its checksum but is
-             * incomplete or inconsistent is refused here too, before any output exists */
-            void *st = NULL;
-            double t0 = 0;
-            vb_err_clear(&rerr);
-            int r2 = ops->resume(&sc, &ck.eng, &ck.rec, &st, &t0, &rerr);
-            if (st) ops->close(st);
-            if (r2 != VB_OK) {
-                fprintf(stderr, "vibro run: --resume %s: %s\n", path, rerr.msg);
-                rc = r2 == VB_ERR_RUNTIME ? VB_ERR_RUNTIME : VB_ERR_INPUT;
-            }
+            rc = rerr.code == VB_ERR_RUNTIME ? VB_ERR_RUNTIME : VB_ERR_INPUT;
         }
     }
     if (rc == VB_OK && print_scene) vb_scene_write(&sc, stdout);

@@ -341,7 +341,7 @@ static int cg_resume(const vb_scene *sc, vb_bytes *eng, vb_bytes *rec, void **st
 
 /* The snapshot's own parameters against the scene's: a scene edited after the checkpoint (or a
  * snapshot from another run) would resume physics that /scene no longer describes. */
-static int cg_check(const vb_scene *sc, const vb_bytes *eng, vb_err *err) {
+static int cg_check(const vb_scene *sc, const vb_bytes *eng, const vb_bytes *rec, vb_err *err) {
     vb_cg_params s, want = vb_scene_cg_params(sc);
     if (vb_cg_snapshot_params(eng, &s, err) != VB_OK) {
         char why[sizeof err->msg];
@@ -374,6 +374,19 @@ static int cg_check(const vb_scene *sc, const vb_bytes *eng, vb_err *err) {
     if (s.neighbour != want.neighbour || s.fast_forward != want.fast_forward)
         return vb_err_set(err, VB_ERR_INPUT, "/checkpoint/engine was made with another %s: %s",
                           s.neighbour != want.neighbour ? "cg.neighbour" : "fast-forward setting", tail);
+    /* every field the restore reads, of its type and size */
+    if (vb_cg_snapshot_check(eng, err) != VB_OK) {
+        char why[sizeof err->msg];
+        snprintf(why, sizeof why, "%s", err->msg);
+        return vb_err_set(err, err->code, "/checkpoint/engine: %s", why);
+    }
+    uint64_t n = 0;
+    int ok = vb_snap_has(rec, "ks", VB_C_LONG, 1) && vb_series_has(rec, "T", &n);
+    for (int k = 0; k < 4 && ok; k++) ok = vb_snap_has(rec, CG_REC_COLS[k], VB_C_DOUBLE, n);
+    if (!ok)
+        return vb_err_set(err, VB_ERR_INPUT,
+                          "/checkpoint/record: the fields ks, T.t, T.y, sync, coll, cum_t, cum_vir (one value per sample) "
+                          "are not all there, of their types and sizes");
     return VB_OK;
 }
 

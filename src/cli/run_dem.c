@@ -63,6 +63,14 @@ typedef struct dem_run {
     long steps0;
 } dem_run;
 
+/* The recorder's parameters of a scene (open, resume and the check of a checkpoint's record). */
+static vb_dem_obs_params dem_obs_params(const vb_scene *sc) {
+    vb_dem_obs_params op = vb_dem_obs_params_default();
+    op.sample_dt = sc->run.sample_dt;
+    op.sync = sc->dem.phase;
+    return op;
+}
+
 static int dem_open(const vb_scene *sc, void **state, vb_err *err) {
     dem_run *r = calloc(1, sizeof *r);
     if (!r) return vb_err_set(err, VB_ERR_RUNTIME, "dem: out of memory");
@@ -88,9 +96,7 @@ static int dem_open(const vb_scene *sc, void **state, vb_err *err) {
         vb_init_free(&in);
         if (rc != VB_OK) return rc;
     }
-    vb_dem_obs_params op = vb_dem_obs_params_default();
-    op.sample_dt = sc->run.sample_dt;
-    op.sync = sc->dem.phase;
+    vb_dem_obs_params op = dem_obs_params(sc);
     r->obs = vb_dem_obs_create(r->w, &op, err);
     if (!r->obs) return err->code ? err->code : VB_ERR_RUNTIME;
     r->steps0 = vb_dem_steps(r->w);
@@ -280,9 +286,7 @@ static int dem_resume(const vb_scene *sc, vb_bytes *eng, vb_bytes *rec, void **s
     r->wall0 = vb_wall_time();
     r->w = vb_dem_restore(eng, r->p.threads, err);
     if (!r->w) return err->code ? err->code : VB_ERR_RUNTIME;
-    vb_dem_obs_params op = vb_dem_obs_params_default();
-    op.sample_dt = sc->run.sample_dt;
-    op.sync = sc->dem.phase;
+    vb_dem_obs_params op = dem_obs_params(sc);
     r->obs = vb_dem_obs_restore(r->w, &op, rec, err);
     if (!r->obs) return err->code ? err->code : VB_ERR_RUNTIME;
     r->steps0 = vb_dem_steps(r->w);
@@ -299,7 +303,7 @@ static void dem_close(void *state) {
 
 /* The snapshot's own parameters against the scene's (all but the thread count, which a resumed
  * run may change): see cg_check. */
-static int dem_check(const vb_scene *sc, const vb_bytes *eng, vb_err *err) {
+static int dem_check(const vb_scene *sc, const vb_bytes *eng, const vb_bytes *rec, vb_err *err) {
     vb_dem_params s, want = vb_scene_dem_params(sc);
     if (vb_dem_snapshot_params(eng, &s, err) != VB_OK) {
         char why[sizeof err->msg];
@@ -354,6 +358,17 @@ static int dem_check(const vb_scene *sc, const vb_bytes *eng, vb_err *err) {
     if (s.skip != want.skip)
         return vb_err_set(err, VB_ERR_INPUT, "/checkpoint/engine was made with dem.skip = %d, /scene/text has %d: %s",
                           s.skip, want.skip, tail);
+    /* every field the restore reads, of its type and size */
+    int rc = vb_dem_snapshot_check(eng, err);
+    if (rc == VB_OK) {
+        vb_dem_obs_params op = dem_obs_params(sc);
+        rc = vb_dem_obs_check(rec, (size_t)s.N, &op, err);
+    }
+    if (rc != VB_OK) {
+        char why[sizeof err->msg];
+        snprintf(why, sizeof why, "%s", err->msg);
+        return vb_err_set(err, rc, "/checkpoint/%s: %s", strncmp(why, "DEM obs", 7) ? "engine" : "record", why);
+    }
     return VB_OK;
 }
 

@@ -32,8 +32,9 @@ typedef struct vb_runner_ops {
      * *t gets the time the run continues from. */
     int (*resume)(const vb_scene *sc, vb_bytes *eng, vb_bytes *rec, void **state, double *t, vb_err *err);
     /* Before anything is created for a resume: does the snapshot eng belong to the scene sc (its
-     * engine, N, box and every parameter that shapes the dynamics)? VB_OK or VB_ERR_INPUT. */
-    int (*check)(const vb_scene *sc, const vb_bytes *eng, vb_err *err);
+     * engine, N, box and every parameter that shapes the dynamics), and do eng and rec hold every
+     * field resume reads, of its type and size? VB_OK or VB_ERR_INPUT. */
+    int (*check)(const vb_scene *sc, const vb_bytes *eng, const vb_bytes *rec, vb_err *err);
     /* Is the run absorbing now, so that run.stop_absorbed may end it? NULL: the engine needs no
      * early stop (cg jumps an absorbed layer to the end exactly). */
     int (*absorbed)(void *state);

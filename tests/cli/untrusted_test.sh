@@ -173,13 +173,22 @@ EOF
     expect_refused "/checkpoint/engine: cg restore: not a cg snapshot (no field cg_snapshot of type u64), but the scene in /scene/text has engine = \"cg\"" "$vibro" run --resume e.h5 --set run.duration=31
     # a field missing, or of another width, with the checksum made to match
     edit c.h5 f1.h5 "del f['/checkpoint/engine/event.qnode']; f['/checkpoint'].attrs['crc32'] = crc(f)"
-    expect_refused "cg restore: the snapshot is truncated" "$vibro" run --resume f1.h5 --set run.duration=31
+    expect_refused "/checkpoint/engine: cg restore: field event.qnode is missing or of another type or size" "$vibro" run --resume f1.h5 --set run.duration=31
     edit c.h5 f2.h5 "rewrite('/checkpoint/engine/cell.t_now', np.array([1.0], dtype=np.float32))"
     expect_refused "/checkpoint/engine/cell.t_now: holds floating-point data of 4 bytes, expected f64" "$vibro" run --resume f2.h5 --set run.duration=31
     edit c.h5 f3.h5 "del f['/checkpoint/engine/params.tau_s']; f['/checkpoint'].attrs['crc32'] = crc(f)"
     expect_refused "/checkpoint/engine: cg restore: field params.tau_s is missing" "$vibro" run --resume f3.h5 --set run.duration=31
+    # indices repeated (every disk id 0), checksum made to match: found by the restore
+    # itself, after the output directory exists; the continuation is not written
+    edit c.h5 f5.h5 "d = f['/checkpoint/engine/disk.id']; d[...] = 0; f['/checkpoint'].attrs['crc32'] = crc(f)"
+    rm -rf out5
+    "$vibro" run --resume f5.h5 --set run.duration=31 -o out5 > out.txt 2> err.txt
+    got=$?
+    [ $got -eq 2 ] || { echo "FAIL: resume of f5.h5 exited $got, expected 2"; cat err.txt; fail=1; }
+    grep -qF "indices out of range or repeated" err.txt || { echo "FAIL: f5.h5: stderr lacks the reason"; cat err.txt; fail=1; }
+    [ -z "$(ls -A out5 2> /dev/null)" ] || { echo "FAIL: f5.h5 wrote outputs: $(ls -A out5)"; fail=1; }
     edit d.h5 f4.h5 "del f['/checkpoint/record/sync.z']; f['/checkpoint'].attrs['crc32'] = crc(f)"
-    expect_refused "DEM observables: the checkpoint is truncated" "$vibro" run --resume f4.h5 --set run.duration=2
+    expect_refused "/checkpoint/record: DEM observables: field sync.* of the checkpoint's record is missing" "$vibro" run --resume f4.h5 --set run.duration=2
     # a compressed chunk that does not decode (before: reported as "no /checkpoint in it")
     cp d.h5 z.h5
     $py - z.h5 <<'EOF' || { echo "FAIL: chunk edit"; fail=1; }

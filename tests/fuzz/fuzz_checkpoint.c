@@ -77,7 +77,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
     long n = sc.engine == VB_ENGINE_CG ? sc.cg.N : sc.dem.N;
     vb_err_clear(&err);
     if (ops && n <= MAX_GRAINS && sc.run.threads <= 2) {
-        if (ops->check(&sc, &ck.eng, &err) == VB_OK) {
+        if (ops->check(&sc, &ck.eng, &ck.rec, &err) == VB_OK) {
             void *st = NULL;
             double t = -1;
             vb_err_clear(&err);

@@ -672,6 +672,16 @@ static int cg_indices_ok(const vb_cg *w) {
     }
     for (long k = 0; k < w->n_aset; k++)
         if (w->aset[k] < 0 || w->aset[k] >= n) return 0;
+    /* the disks' external indices are a permutation of 0..n-1 (frames and /state list by them) */
+    unsigned char *seen = calloc((size_t)n, 1);
+    if (!seen) return 0;
+    int perm = 1;
+    for (int32_t i = 0; i < n && perm; i++) {
+        perm = !seen[w->d[i].id];
+        seen[w->d[i].id] = 1;
+    }
+    free(seen);
+    if (!perm) return 0;
     if (w->mode == VB_CG_NEIGHBOUR_NLIST)
         for (int32_t i = 0; i < n; i++)
             if (w->nl_n[i] < 0 || w->nl_n[i] > w->nl_cap) return 0;
@@ -692,16 +702,50 @@ int vb_cg_snapshot_params(const vb_bytes *b, vb_cg_params *p, vb_err *err) {
     return VB_OK;
 }
 
-/* The snapshot's field name holds exactly n elements. */
-static int has_count(const vb_bytes *b, const char *name, uint64_t n) {
-    uint64_t got;
-    return vb_snap_count(b, name, &got) == 0 && got == n;
+/* Every field of a snapshot of parameters p is there, of its type and of the size its scalars
+ * (read into *s, whose pointers stay NULL) give it, the capacities in range: VB_OK or
+ * VB_ERR_INPUT naming the first that is not. */
+static int cg_snapshot_shape(const vb_bytes *b, const vb_cg_params *p, vb_cg *s, vb_err *err) {
+    memset(s, 0, sizeof *s);
+    const char *miss = NULL;
+    if (vb_snap_get_struct(b, "cell", CG_CELL, NF(CG_CELL), s, &miss) != 0)
+        return vb_err_set(err, VB_ERR_INPUT, "cg restore: field cell.%s is missing or of another type or size", miss);
+    const uint64_t n = (uint64_t)p->N;
+    if (s->n != p->N || s->nc < 1 || s->nc > CELL_NC_MAX || s->ccap < 4 || s->ccap > (int32_t)(n + 4) || s->q_cap < 1 ||
+        s->n_aset < 0 || s->n_aset > s->n ||
+        (s->mode == VB_CG_NEIGHBOUR_NLIST && (s->nl_cap < 1 || (uint64_t)s->nl_cap > n + 2)))
+        return vb_err_set(err, VB_ERR_INPUT,
+                          "cg restore: the snapshot's sizes are out of range (cell.n = %ld for params.N = %ld, nc = %d, "
+                          "ccap = %d, q_cap = %d, n_aset = %ld, nslot = %u, nl_cap = %d)",
+                          s->n, p->N, s->nc, (int)s->ccap, (int)s->q_cap, s->n_aset, (unsigned)s->nslot, s->nl_cap);
+    const char *pre = "disk";
+    int ok = vb_snap_has_columns(b, "disk", CG_DISK, NF(CG_DISK), n, &miss);
+    if (ok) ok = vb_snap_has_columns(b, pre = "event", CG_EVENT, NF(CG_EVENT), n, &miss);
+    if (ok) ok = vb_snap_has_columns(b, pre = "qnode", CG_QNODE, NF(CG_QNODE), (uint64_t)s->q_cap, &miss);
+    if (!ok) return vb_err_set(err, VB_ERR_INPUT, "cg restore: field %s.%s is missing or of another type or size", pre, miss);
+    cg_array a[12];
+    int na = cg_arrays(s, a);
+    for (int k = 0; k < na; k++)
+        if (!vb_snap_has(b, a[k].name, a[k].c, a[k].n))
+            return vb_err_set(err, VB_ERR_INPUT, "cg restore: field %s is missing or of another type or size (%zu elements)",
+                              a[k].name, a[k].n);
+    return VB_OK;
+}
+
+int vb_cg_snapshot_check(const vb_bytes *b, vb_err *err) {
+    vb_cg_params p;
+    if (vb_cg_snapshot_params(b, &p, err) != VB_OK) return err->code;
+    vb_cg *s = malloc(sizeof *s);
+    if (!s) return vb_err_set(err, VB_ERR_RUNTIME, "cg restore: out of memory");
+    int rc = cg_snapshot_shape(b, &p, s, err);
+    free(s);
+    return rc;
 }
 
 vb_cg *vb_cg_restore(vb_bytes *b, vb_err *err) {
     vb_err_clear(err);
     vb_cg_params p;
-    if (vb_cg_snapshot_params(b, &p, err) != VB_OK) return NULL;
+    if (vb_cg_snapshot_check(b, err) != VB_OK || vb_cg_snapshot_params(b, &p, err) != VB_OK) return NULL;
     /* a cell of the same parameters owns arrays of the initial sizes; the saved scalars replace
      * its fields (the pointers are not among them), and the arrays that grew during the run
      * (cell, node pool and list capacities) are reallocated to the saved size */
@@ -717,18 +761,9 @@ vb_cg *vb_cg_restore(vb_bytes *b, vb_err *err) {
         vb_err_set(err, VB_ERR_INPUT, "cg restore: field cell.%s is missing or of another type or size", miss);
         return NULL;
     }
+    /* the capacities come from the snapshot, checked with every array's size against the
+     * fields (vb_cg_snapshot_check): a damaged one cannot ask for more memory than it holds */
     bad = saved.n != w->n || saved.nc != w->nc || saved.nslot != w->nslot || saved.mode != w->mode;
-    /* the capacities come from the snapshot: in range, and the arrays they size must be in it
-     * at that size (a damaged one could otherwise ask for any amount of memory) */
-    if (!bad) {
-        const size_t n = (size_t)w->n, ncell = (size_t)w->nc * (size_t)w->nc;
-        bad = saved.ccap < 4 || saved.ccap > (int32_t)(n + 4) || saved.q_cap < 1 || saved.n_aset < 0 ||
-              saved.n_aset > w->n ||
-              (saved.mode == VB_CG_NEIGHBOUR_NLIST && (saved.nl_cap < 1 || (size_t)saved.nl_cap > n + 2));
-        bad = bad || !has_count(b, "cells.disks", (uint64_t)ncell * (uint64_t)saved.ccap) ||
-              !has_count(b, "qnode.t", (uint64_t)saved.q_cap) ||
-              (saved.mode == VB_CG_NEIGHBOUR_NLIST && !has_count(b, "nl.list", (uint64_t)n * (uint64_t)saved.nl_cap));
-    }
     if (!bad) {
         vb_cg keep = *w;
         *w = saved;
@@ -774,7 +809,7 @@ vb_cg *vb_cg_restore(vb_bytes *b, vb_err *err) {
     if (bad) {
         vb_cg_destroy(w);
         vb_err_set(err, VB_ERR_INPUT, "cg restore: the snapshot is truncated, does not match its parameters or holds "
-                                      "indices out of range");
+                                      "indices out of range or repeated");
         return NULL;
     }
     return w;

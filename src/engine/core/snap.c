@@ -176,6 +176,11 @@ int vb_snap_count(const vb_bytes *b, const char *name, uint64_t *n) {
     return 0;
 }
 
+int vb_snap_has(const vb_bytes *b, const char *name, vb_ctype c, uint64_t n) {
+    vb_snap_item it;
+    return find(b, name, &it) && it.type == file_type(c) && it.n == n;
+}
+
 int vb_snap_get(const vb_bytes *b, const char *name, vb_ctype c, void *base, size_t stride, size_t n) {
     vb_snap_item it;
     int type = file_type(c);
@@ -339,4 +344,15 @@ int vb_snap_get_columns(const vb_bytes *b, const char *prefix, const vb_snap_fie
             return -1;
         }
     return 0;
+}
+
+int vb_snap_has_columns(const vb_bytes *b, const char *prefix, const vb_snap_field *f, size_t nf, uint64_t n,
+                        const char **missing) {
+    char nm[2 * VB_SNAP_NAME_MAX];
+    for (size_t k = 0; k < nf; k++)
+        if (!vb_snap_has(b, full_name(nm, sizeof nm, prefix, f[k].name), f[k].c, n)) {
+            if (missing) *missing = f[k].name;
+            return 0;
+        }
+    return 1;
 }

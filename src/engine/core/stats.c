@@ -51,6 +51,13 @@ int vb_series_save(const vb_series *s, vb_bytes *b, const char *name) {
     return b->fail ? -1 : 0;
 }
 
+int vb_series_has(const vb_bytes *b, const char *name, uint64_t *n) {
+    char nt[2 * VB_SNAP_NAME_MAX], ny[2 * VB_SNAP_NAME_MAX];
+    snprintf(nt, sizeof nt, "%s.t", name);
+    snprintf(ny, sizeof ny, "%s.y", name);
+    return vb_snap_count(b, nt, n) == 0 && vb_snap_has(b, nt, VB_C_DOUBLE, *n) && vb_snap_has(b, ny, VB_C_DOUBLE, *n);
+}
+
 int vb_series_load(vb_series *s, const vb_bytes *b, const char *name) {
     char nt[2 * VB_SNAP_NAME_MAX], ny[2 * VB_SNAP_NAME_MAX];
     snprintf(nt, sizeof nt, "%s.t", name);

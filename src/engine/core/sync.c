@@ -131,6 +131,18 @@ int vb_sync_save(const vb_sync *s, vb_bytes *b, const char *prefix) {
     return b->fail ? -1 : 0;
 }
 
+int vb_sync_has(const vb_bytes *b, const char *prefix, size_t n) {
+    char nm[2 * VB_SNAP_NAME_MAX];
+    uint64_t ring = 0;
+#define HAS(name, c, k) (snprintf(nm, sizeof nm, "%s." name, prefix), vb_snap_has(b, nm, c, k))
+    int ok = HAS("n", VB_C_SIZE, 1) && HAS("m", VB_C_LONG, 1) && HAS("count", VB_C_LONG, 1) && HAS("rng", VB_C_U64, 1) &&
+             HAS("period", VB_C_INT, n) && HAS("phase", VB_C_DOUBLE, n);
+    snprintf(nm, sizeof nm, "%s.z", prefix);
+    ok = ok && vb_snap_count(b, nm, &ring) == 0 && HAS("z", VB_C_DOUBLE, ring) && HAS("vz", VB_C_DOUBLE, ring);
+#undef HAS
+    return ok;
+}
+
 int vb_sync_load(vb_sync *s, const vb_bytes *b, const char *prefix) {
     char nm[2 * VB_SNAP_NAME_MAX];
     const size_t ring = (size_t)s->m * s->n;

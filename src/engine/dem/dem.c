@@ -648,10 +648,45 @@ int vb_dem_snapshot_params(const vb_bytes *b, vb_dem_params *p, vb_err *err) {
     return VB_OK;
 }
 
+/* Field name is there with C type c and n elements; else *miss = name. */
+static int need(const vb_bytes *b, const char *name, vb_ctype c, uint64_t n, const char **miss) {
+    if (vb_snap_has(b, name, c, n)) return 1;
+    *miss = name;
+    return 0;
+}
+
+int vb_dem_snapshot_check(const vb_bytes *b, vb_err *err) {
+    vb_dem_params p;
+    if (vb_dem_snapshot_params(b, &p, err) != VB_OK) return err->code;
+    const uint64_t n = p.N > 0 ? (uint64_t)p.N : 0;
+    static const char *const counts[] = {"cell.step",     "cell.ncoll",    "cell.nimp_floor",
+                                         "cell.nimp_ceil", "cell.rebuilds", "cell.last_sort"};
+    static const char *const ffl[] = {"ff.wake", "ff.pwake", "ff.mstep"};
+    const char *miss = "pair.i";
+    uint64_t np = 0, na = 0;
+    int ok = vb_snap_count(b, "pair.i", &np) == 0;
+    for (int k = 0; k < 6 && ok; k++) ok = need(b, counts[k], VB_C_LONG, 1, &miss);
+    for (int f = 0; f < G_NFIELDS && ok; f++) ok = need(b, G_NAMES[f], VB_C_DOUBLE, n, &miss);
+    ok = ok && need(b, "wall", VB_C_U8, n, &miss) && need(b, "touch", VB_C_U8, n, &miss) &&
+         need(b, "id", VB_C_INT, n, &miss) && need(b, "pair.i", VB_C_INT, np, &miss) &&
+         need(b, "pair.j", VB_C_INT, np, &miss) && need(b, "pair.c", VB_C_U8, np, &miss);
+    for (int k = 0; k < 11 && ok; k++) ok = need(b, PAIR_D[k], VB_C_DOUBLE, np, &miss);
+    /* the scheduler's fields, when the snapshot has them (a cell that skips needs them: its
+     * restore says so) */
+    if (ok && vb_snap_count(b, "ff.act", &na) == 0) {
+        ok = need(b, "ff.act", VB_C_U8, n, &miss) && need(b, "ff.grain_steps", VB_C_LONG, 1, &miss) &&
+             need(b, "ff.flights", VB_C_LONG, 1, &miss);
+        for (int k = 0; k < 3 && ok; k++) ok = need(b, ffl[k], VB_C_LONG, n, &miss);
+    }
+    if (!ok)
+        return vb_err_set(err, VB_ERR_INPUT, "DEM restore: field %s is missing or of another type or size", miss);
+    return VB_OK;
+}
+
 vb_dem *vb_dem_restore(vb_bytes *b, int threads, vb_err *err) {
     vb_err_clear(err);
     vb_dem_params p;
-    if (vb_dem_snapshot_params(b, &p, err) != VB_OK) return NULL;
+    if (vb_dem_snapshot_check(b, err) != VB_OK || vb_dem_snapshot_params(b, &p, err) != VB_OK) return NULL;
     p.threads = threads;
     vb_dem *w = vb_dem_create(&p, err);
     if (!w) return NULL;

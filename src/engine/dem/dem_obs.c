@@ -70,6 +70,24 @@ int vb_dem_obs_save(const vb_dem_obs *o, vb_bytes *b) {
     return b->fail ? -1 : 0;
 }
 
+int vb_dem_obs_check(const vb_bytes *b, size_t n, const vb_dem_obs_params *p, vb_err *err) {
+    static const char *const names[] = {"T", "floor_frac", "ceil_frac", "coll_rate", "s", "c", "s_shuf", "s_floor"};
+    const char *bad = NULL;
+    uint64_t k;
+    if (!vb_snap_has(b, "obs.counters", VB_C_LONG, 5)) bad = "obs.counters";
+    for (int i = 0; i < 8 && !bad; i++)
+        if (!vb_series_has(b, names[i], &k)) bad = names[i];
+    if (!bad && (vb_snap_count(b, "sync.n", &k) == 0) != (p->sync != 0)) bad = p->sync ? "sync.n" : "sync.* (not measured)";
+    if (!bad && p->sync && !vb_sync_has(b, "sync", n)) bad = "sync.*";
+    if (!bad && vb_snap_count(b, "phases", &k) == 0 && !vb_snap_has(b, "phases", VB_C_DOUBLE, n)) bad = "phases";
+    if (bad)
+        return vb_err_set(err, VB_ERR_INPUT,
+                          "DEM observables: field %s of the checkpoint's record is missing, of another type or size, or "
+                          "was recorded with other settings",
+                          bad);
+    return VB_OK;
+}
+
 vb_dem_obs *vb_dem_obs_restore(vb_dem *w, const vb_dem_obs_params *p, vb_bytes *b, vb_err *err) {
     vb_dem_obs *o = obs_new(w, p, 0, err);
     if (!o) return NULL;

@@ -150,6 +150,9 @@ vb_cg *vb_cg_restore(vb_bytes *b, vb_err *err);
 /// The parameters a snapshot (from vb_cg_snapshot) was made with, without restoring it: to
 /// check them against a scene first. VB_OK, or VB_ERR_INPUT when b is not a cg snapshot.
 int vb_cg_snapshot_params(const vb_bytes *b, vb_cg_params *p, vb_err *err);
+/// Every field of the snapshot b is there with its type and size (what vb_cg_restore reads,
+/// without building the cell: cheap). VB_OK, or VB_ERR_INPUT naming the first that is not.
+int vb_cg_snapshot_check(const vb_bytes *b, vb_err *err);
 
 /* ---- The model's closed-form pieces (pure functions, also used by the engine's tests). ---- */
 

@@ -116,6 +116,8 @@ void vb_snap_put(vb_bytes *b, const char *name, vb_ctype c, const void *base, si
 /// Read field name into n values of C type c at base + k stride. 0, or -1: the field is missing,
 /// of another type or count, or a value does not fit the C type.
 int vb_snap_get(const vb_bytes *b, const char *name, vb_ctype c, void *base, size_t stride, size_t n);
+/// 1 when field name is there with the type of C type c and n elements, else 0.
+int vb_snap_has(const vb_bytes *b, const char *name, vb_ctype c, uint64_t n);
 /// Element count of field name: 0, or -1 when it is missing.
 int vb_snap_count(const vb_bytes *b, const char *name, uint64_t *n);
 /// One field of a stream, as vb_snap_next finds it (data: the little-endian elements).
@@ -151,6 +153,10 @@ void vb_snap_put_columns(vb_bytes *b, const char *prefix, const vb_snap_field *f
                          size_t stride, size_t n);
 int vb_snap_get_columns(const vb_bytes *b, const char *prefix, const vb_snap_field *f, size_t nf, void *base,
                         size_t stride, size_t n, const char **missing);
+/// 1 when every column prefix.NAME of table f is there with its type and n elements, else 0
+/// (*missing: the first that is not).
+int vb_snap_has_columns(const vb_bytes *b, const char *prefix, const vb_snap_field *f, size_t nf, uint64_t n,
+                        const char **missing);
 
 #ifdef __cplusplus
 }

@@ -214,6 +214,9 @@ vb_dem *vb_dem_restore(vb_bytes *b, int threads, vb_err *err);
 /// The parameters a snapshot (from vb_dem_snapshot) was made with, without restoring it: to
 /// check them against a scene first. VB_OK, or VB_ERR_INPUT when b is not a DEM snapshot.
 int vb_dem_snapshot_params(const vb_bytes *b, vb_dem_params *p, vb_err *err);
+/// Every field of the snapshot b is there with its type and size (what vb_dem_restore reads,
+/// without building the cell: cheap). VB_OK, or VB_ERR_INPUT naming the first that is not.
+int vb_dem_snapshot_check(const vb_bytes *b, vb_err *err);
 
 /// Hertz contact time of two bodies (no damping) at impact speed v: 2.943 (5 m* v^2/(4 K))^(2/5) / v
 /// with K = (4/3) E* sqrt(R*). SI in, s out.
@@ -272,6 +275,9 @@ int vb_dem_obs_save(const vb_dem_obs *o, vb_bytes *b);
 /// saved by vb_dem_obs_save read from b; p must be the saved recorder's. NULL with err on a
 /// mismatch (VB_ERR_INPUT) or out of memory.
 vb_dem_obs *vb_dem_obs_restore(vb_dem *w, const vb_dem_obs_params *p, vb_bytes *b, vb_err *err);
+/// Every field vb_dem_obs_restore reads for n grains and parameters p is in b, of its type and
+/// size (cheap: nothing is built). VB_OK, or VB_ERR_INPUT naming the first that is not.
+int vb_dem_obs_check(const vb_bytes *b, size_t n, const vb_dem_obs_params *p, vb_err *err);
 /// Run w to time t (drive periods), stopping at every sample time on the way: T every
 /// sample_dt; at every whole period the floor / ceiling contact fractions and the grain-grain
 /// collision rate of that period (and a synchronization measurement when asked); z, vz every

@@ -24,6 +24,9 @@ int vb_series_save(const vb_series *s, vb_bytes *b, const char *name);
 /// Read the series saved by vb_series_save under name from b into s (replacing its samples);
 /// 0 or -1 (missing, malformed, out of memory).
 int vb_series_load(vb_series *s, const vb_bytes *b, const char *name);
+/// 1 when b holds a series saved under name (NAME.t and NAME.y, f64, of one length): *n gets
+/// the length. Else 0.
+int vb_series_has(const vb_bytes *b, const char *name, uint64_t *n);
 
 /// Result of a steady-state analysis.
 typedef struct vb_steady {

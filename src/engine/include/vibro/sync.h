@@ -78,6 +78,9 @@ int vb_sync_save(const vb_sync *s, vb_bytes *b, const char *prefix);
 /// Read a state saved by vb_sync_save under prefix from a measurement of the same n and
 /// parameters into s; 0 or -1 (missing, malformed or another size).
 int vb_sync_load(vb_sync *s, const vb_bytes *b, const char *prefix);
+/// 1 when b holds the fields of a measurement of n grains saved under prefix, each of its type
+/// and size (without a measurement to load them into), else 0.
+int vb_sync_has(const vb_bytes *b, const char *prefix, size_t n);
 /// Record one sample of all grains (z[i], vz[i]; vz is kept for callers and checkpoints, the
 /// measures use z); samples must be taken every
 /// 1/samples_per_period drive periods, the first at a whole period.

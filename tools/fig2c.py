@@ -53,9 +53,13 @@ def edges(v):
 
 
 def mark_paths(ax, A_paths, grid):
+    """A_paths: the amplitudes marked, one list for both paths or a dict {h: list}."""
     Amin, Amax = grid["A"][0, 0], grid["A"][-1, 0]
     for h, mk, name in zip(PATH_H, ("o", "s"), ("Fig. 2a", "Fig. 2b")):
-        As = [a for a in A_paths if Amin - 1e-9 <= a <= Amax + 1e-9]
+        As = A_paths.get(h, []) if isinstance(A_paths, dict) else A_paths
+        As = [a for a in As if Amin - 1e-9 <= a <= Amax + 1e-9]
+        if not As:
+            continue
         ax.plot([min(As), max(As)], [h, h], "-", color="white", lw=2.6, zorder=3)
         ax.plot([min(As), max(As)], [h, h], "-", color="black", lw=1.0, zorder=4)
         ax.plot(As, [h] * len(As), mk, ms=6, mfc="white", mec="black", mew=1.2, zorder=5,
@@ -121,12 +125,19 @@ def main():
     ap.add_argument("map", nargs="+", help="HDF5 files of vibro syncmap (one row each)")
     ap.add_argument("-o", "--out", default="media/fig2c.png", help="PNG to write (default media/fig2c.png)")
     ap.add_argument("--paths-A", default=",".join("%g" % a for a in PATH_A),
-                    help="amplitudes marked on the h = 1.88 and 1.63 paths (default %(default)s)")
+                    help="amplitudes marked on the h = 1.88 and 1.63 paths, A,A,... for both or "
+                         "1.88=A,A,...;1.63=A,A,... per path (default %(default)s)")
     ap.add_argument("--dpi", type=int, default=150)
     ap.add_argument("--extra", default="", help="extra points A,h;A,h;... drawn as stars")
     ap.add_argument("--title", default="", help="text appended to the figure title")
     args = ap.parse_args()
-    A_paths = [float(x) for x in args.paths_A.split(",") if x]
+    if "=" in args.paths_A:  # per path: H=A,A,...;H=A,...
+        A_paths = {}
+        for part in args.paths_A.split(";"):
+            h, As = part.split("=")
+            A_paths[float(h)] = [float(x) for x in As.split(",") if x]
+    else:
+        A_paths = [float(x) for x in args.paths_A.split(",") if x]
     extra = [tuple(float(v) for v in p.split(",")) for p in args.extra.split(";") if p]
 
     n = len(args.map)
@@ -135,8 +146,8 @@ def main():
     for k, path in enumerate(args.map):
         at = draw_row(fig, axs[k], path, A_paths, extra, k == 0)
     fig.suptitle("Isolated grains between the vibrating plates (vibro syncmap): %d grains per point, %d transient "
-                 "periods, coincidence within %g sigma in z (red markers: A = 0.105, 0.121)%s"
-                 % (int(at["grains"]), int(at["periods"]), float(at["tol_z"]), args.title),
+                 "periods, step t_c/%g, coincidence within %g sigma in z (red markers: A = 0.105, 0.121)%s"
+                 % (int(at["grains"]), int(at["periods"]), float(at.get("dem.dt_per_tc", 30)), float(at["tol_z"]), args.title),
                  fontsize=10)
     fig.savefig(args.out, dpi=args.dpi)
     print("fig2c.py: wrote %s" % args.out)

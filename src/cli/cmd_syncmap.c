@@ -39,7 +39,8 @@ static const char *syncmap_usage =
     "  --seed S          seed of the initial states, >= 0 (default 1)\n"
     "  --set dem.KEY=V   material of the DEM engine: dem.E (Pa), dem.nu, dem.e_gw, dem.f (Hz),\n"
     "                    dem.sigma (m), dem.m (kg), dem.g (m/s^2), dem.dt_per_tc, dem.v_tc (sigma f;\n"
-    "                    0 = 2 pi A), dem.v0 (std of the initial vz, sigma f), dem.max_overlap (sigma)\n"
+    "                    0 = 2 pi A), dem.v0 (std of the initial vz, sigma f), dem.max_overlap (sigma);\n"
+    "                    dem.contact = vibro (default) or lammps (the DEM's LAMMPS contact mode)\n"
     "  -j, --threads T   OpenMP threads over grains, 0 = all cores (default 0); results do not depend on it\n"
     "  -o FILE.h5        write /tables/syncmap/<column> (one row per point, A outer, h inner),\n"
     "                    /tables/syncmap/period_counts (points x 17), parameters as attributes\n"
@@ -195,6 +196,16 @@ static int apply_set(const char *text, vb_dem_params *d) {
                     text, key);
             return -1;
         }
+    if (!strcmp(key, "contact")) { /* the contact law: the DEM's two modes, as the scene key */
+        const char *v = eq + 1;
+        if (!strcmp(v, "vibro") || !strcmp(v, "\"vibro\"")) d->contact = VB_DEM_CONTACT_VIBRO;
+        else if (!strcmp(v, "lammps") || !strcmp(v, "\"lammps\"")) d->contact = VB_DEM_CONTACT_LAMMPS;
+        else {
+            fprintf(stderr, "vibro syncmap: --set %s: dem.contact must be vibro or lammps\n", text);
+            return -1;
+        }
+        return 0;
+    }
     for (size_t i = 0; i < sizeof set_keys / sizeof set_keys[0]; i++) {
         const set_key *k = &set_keys[i];
         if (strcmp(key, k->key)) continue;
@@ -207,7 +218,7 @@ static int apply_set(const char *text, vb_dem_params *d) {
         *(double *)((char *)d + k->off) = v;
         return 0;
     }
-    fprintf(stderr, "vibro syncmap: --set %s: unknown key dem.%s (material keys: E nu e_gw f sigma m g dt_per_tc v_tc v0 max_overlap)\n",
+    fprintf(stderr, "vibro syncmap: --set %s: unknown key dem.%s (material keys: E nu e_gw f sigma m g dt_per_tc v_tc v0 max_overlap contact)\n",
             text, key);
     return -1;
 }
@@ -284,6 +295,7 @@ static int write_h5(const char *path, int force, const vb_syncmap_params *p, con
         fail |= vb_h5_attr_double(h, TA, an, *(const double *)((const char *)&p->dem + set_keys[i].off), set_keys[i].unit);
     }
     fail |= vb_h5_attr_double(h, TA, "dem.mu_gw", p->dem.mu_gw, "- (no effect: no horizontal motion)");
+    fail |= vb_h5_attr_string(h, TA, "dem.contact", p->dem.contact == VB_DEM_CONTACT_LAMMPS ? "lammps" : "vibro");
     fail |= vb_h5_attr_string(h, TA, "model",
                               "isolated grains, DEM grain-plate Hertz + Tsuji contact law and time step, closed-form flights");
     fail |= vb_h5_attr_string(h, "/results", "status", status);
@@ -499,8 +511,9 @@ int vb_cmd_syncmap(int argc, char **argv) {
         cJSON_Delete(o);
     } else {
         printf("# vibro syncmap: %ld grains, %ld transient periods, window %d, %d measurements, seed %ld, dem.E = %g Pa, "
-               "dem.e_gw = %g; %ld of %ld points in %.2f s\n",
-               p.grains, p.periods, p.window, p.average, p.dem.seed, p.dem.E, p.dem.e_gw, done, total, wall);
+               "dem.e_gw = %g%s; %ld of %ld points in %.2f s\n",
+               p.grains, p.periods, p.window, p.average, p.dem.seed, p.dem.E, p.dem.e_gw,
+               p.dem.contact == VB_DEM_CONTACT_LAMMPS ? ", dem.contact = lammps" : "", done, total, wall);
         printf("%-7s %-6s %-8s %-8s %-10s %-7s %-8s %-8s %-8s %-6s %-6s\n", "A", "h", "s", "s_floor", "s_shuffled", "c", "c_period",
                "jitter", "periodic", "floor", "ceil");
         for (long k = 0; k < done; k++)

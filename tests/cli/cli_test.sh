@@ -597,6 +597,23 @@ assert s["results"].attrs["stopped_absorbing"] == 1 and s["results"].attrs["t_en
 assert act["stopped_absorbing"] is False and act["t_end"] == 3 and not act["absorbing"], act
 PY
     ;;
+  syncmap_contact)
+    # --set dem.contact selects the DEM's contact law for the isolated grains too: a bad value is
+    # refused (exit 2, nothing written); the two laws give different orbits (the jitter, a
+    # continuous quantity, differs) and the map records which law made it
+    expect_status 2 "$vibro" syncmap --A 0.14 --h 1.63 --grains 8 --periods 20 --set dem.contact=hertz -o bad.h5
+    expect_err "dem.contact must be vibro or lammps"
+    [ -e bad.h5 ] && { echo "FAIL: bad.h5 written"; fail=1; }
+    for c in vibro lammps; do
+      expect_status 0 "$vibro" syncmap --A 0.14 --h 1.63 --grains 8 --periods 20 -j 1 --quiet --set dem.contact=$c -o $c.h5
+    done
+    /usr/bin/python3 - <<'PY' || fail=1
+import h5py
+v, l = (h5py.File("%s.h5" % c, "r")["tables/syncmap"] for c in ("vibro", "lammps"))
+assert v.attrs["dem.contact"] in (b"vibro", "vibro") and l.attrs["dem.contact"] in (b"lammps", "lammps")
+assert v["jitter"][0] != l["jitter"][0] or v["s"][0] != l["s"][0], (v["jitter"][0], l["jitter"][0])
+PY
+    ;;
   demo_sync)
     # the demo's synchronization movie shows what its caption says (README "What vibro demo
     # makes"): real steel (200 GPa), h = 1.63; at A = 0.14 the dilute cell (300 grains) ends on one

@@ -125,6 +125,9 @@ hid_t recipe_build(const uint8_t *data, size_t n, unsigned *flags) {
         if (len > r.n - r.pos) len = (uint32_t)(r.n - r.pos);
         const uint8_t *payload = r.p + r.pos;
         r.pos += len;
+        /* the root can carry attributes but is no new group, dataset or link: HDF5 refuses those
+         * (skipped here: each refusal built an error stack, a third of an input's time) */
+        if (op != 1 && !strcmp(path, "/")) continue;
         if (op == 2) {
             hid_t g = H5Gcreate2(f, path, p, H5P_DEFAULT, H5P_DEFAULT);
             if (g >= 0) H5Gclose(g);

@@ -295,30 +295,31 @@ int main(int argc, char **argv) {
                         "LAMMPS %.3g grain-steps/s\n",
                 N, info.dt_s, info.steps_per_period, r1, r2, rl);
     }
-    /* Free-flight skipping (dem.skip = true) at N = 1000, phi = 0.1 / 0.3 / 0.5 and N = 20000,
-     * phi = 0.3: effective
+    /* Free-flight skipping (dem.skip = true) at N = 1000 and 20000, phi = 0.1 / 0.3 / 0.5: effective
      * grain-steps per second (N x the stepped engine's steps over the wall time) beside the
      * stepped engine and LAMMPS on the same cell, interleaved. The skipping run starts from the
-     * same state, leaves the hot start for `warm` periods untimed (10, 50 at phi = 0.1: absorbing,
-     * 4 at N = 20000), then runs `per` periods
+     * same state, leaves the hot start for `warm` periods untimed (10, 4 at N = 20000; 50 at
+     * phi = 0.1: absorbing), then runs `per` periods
      * stopped every 1/32 period (as a run's observables stop it). Columns reused: steps = the
      * stepped-engine steps of the timed window; ratio_vs_1thread = speed over the stepped engine
      * (one thread). Extra row "skip-cost": steps = grain-steps taken per grain per period (of
      * 45 008), wall_s = flights begun per grain per period, grain_steps_per_s = the scheduler's
      * CPU time per flight, s (the skipping run's CPU time less its grain-steps at the stepped
-     * engine's CPU cost per grain-step, over its flights), cpu_s = T at the end. At N = 20000 a
+     * engine's CPU cost per grain-step, over its flights), cpu_s = T at the end. At N = 20000,
+     * phi = 0.3 a
      * 2-thread skipping run joins the interleaved runs (the calling thread steps, the team shares
      * the neighbour-list builds): row "vibro-skip-phi0.3" with threads = 2, ratio_vs_1thread =
      * its speed over the 1-thread skipping run's (both medians of the same repetitions). */
     {
-        const double phis[4] = {0.1, 0.3, 0.5, 0.3};
-        const long Ns[4] = {1000, 1000, 1000, 20000};
-        for (int f = 0; f < 4; f++) {
+        const double phis[6] = {0.1, 0.3, 0.5, 0.3, 0.1, 0.5};
+        const long Ns[6] = {1000, 1000, 1000, 20000, 20000, 20000};
+        for (int f = 0; f < 6; f++) {
             const long N = Ns[f];
             const int big = N > 1000;
             /* phi = 0.1 is warmed up into its absorbing state (T < dem.T_absorb = 1e-6 from
              * t ~ 45 periods at seed 2385; no collision after t ~ 40) */
-            const double warm = quick ? 2.0 : (big ? 4.0 : (phis[f] < 0.2 ? 50.0 : 10.0));
+            const double warm = quick ? 2.0 : (phis[f] < 0.2 ? 50.0 : (big ? 4.0 : 10.0));
+            const int two = big && phis[f] == 0.3; /* the 2-thread skipping row */
             const double per = quick ? 1.0 : (big ? 1.0 : 4.0);
             const long steps_v1 = quick || big ? 10000 : 40000, steps_l1 = quick ? 5000 / (big ? 5 : 1) : (big ? 2000 : 20000);
             double ts[20], tv[20], tl[20], cs[20], cv[20], cl[20], spg[20], fpg[20], Tend[20];
@@ -327,7 +328,7 @@ int main(int argc, char **argv) {
             long spp = 0;
             for (int r = 0; r < reps; r++) {
                 ts[r] = time_skip(N, 1, phis[f], warm, per, &spg[r], &fpg[r], &Tend[r], &cs[r]);
-                if (big) t2[r] = time_skip(N, 2, phis[f], warm, per, &d0, &d1, &d2, &c2[r]);
+                if (two) t2[r] = time_skip(N, 2, phis[f], warm, per, &d0, &d1, &d2, &c2[r]);
                 vb_dem_info info;
                 tv[r] = time_vibro(N, 1, 0, VB_DEM_CONTACT_VIBRO, 2000, steps_v1, &info, &cv[r]);
                 spp = info.steps_per_period;
@@ -354,7 +355,7 @@ int main(int argc, char **argv) {
                                     (long)(spp * per), msk, rs, rs / rl, rs / rv, qs, ge / qs, (ge / qs) / (gl / ql), load);
             len += (size_t)snprintf(out + len, sizeof out - len, "skip-cost-phi%.1f,%ld,1,%.1f,%.4g,%.4g,,,%.4g,,,%.2f\n",
                                     phis[f], N, ms, mf, sched, mT, load);
-            if (big) {
+            if (two) {
                 double m2 = median(t2, reps), q2 = median(c2, reps), r2 = ge / m2;
                 len += (size_t)snprintf(out + len, sizeof out - len,
                                         "vibro-skip-phi%.1f,%ld,2,%ld,%.4g,%.4g,%.3f,%.3f,%.4g,%.4g,%.3f,%.2f\n", phis[f],

@@ -374,7 +374,8 @@ def skip_times(rows, sk):
     """Run time with free-flight skipping (dem.skip, the scenes' default): the cost model's time
     times the skipping / stepped CPU-time ratio measured interleaved on the T_ss point
     (bench_accuracy_dem skip); the errors are the stepped engine's (bit for bit)."""
-    ratio = {(float(x["E"]), float(x["n"])): float(x["skip_over_stepped"]) for x in sk}
+    # (where skipping is not used, both runs are the stepped engine: the ratio is 1, whatever the noise)
+    ratio = {(float(x["E"]), float(x["n"])): float(x["skip_over_stepped"]) if int(x["skip_used"]) else 1.0 for x in sk}
     for r in rows:
         q = ratio.get((r["E_Pa"], r["n"]))
         if q is not None and "s_per_period_model" in r:

@@ -24,7 +24,7 @@ struct vb_h5 {
     int ntraj; /* number of time-dependent elements in use */
     /* H5MD settings from the scene (output.author, output.h5md_units, output.h5md_3d) */
     char author[128];
-    int si, flat3d, dem_phase;
+    int si, md, flat3d, dem_phase; /* si: physical units (si or md); md: nm, ps, kJ mol-1, u */
     double sigma_si, f_si, m_si;   /* dem: grain diameter (m), drive frequency (Hz), grain mass (kg) */
     double scale[3], scale_energy; /* written = reduced x scale: length, velocity, time; energy */
     struct qty_s { const char *reduced, *si; double scale; } q_time;
@@ -187,7 +187,8 @@ vb_h5 *vb_h5_create(const char *path, int force, const vb_scene *scene, vb_err *
     h->replace = force;
     if (scene) {
         snprintf(h->author, sizeof h->author, "%s", scene->output.author);
-        h->si = !strcmp(scene->output.h5md_units, "si") && scene->engine == VB_ENGINE_DEM;
+        h->md = !strcmp(scene->output.h5md_units, "md") && scene->engine == VB_ENGINE_DEM;
+        h->si = (h->md || !strcmp(scene->output.h5md_units, "si")) && scene->engine == VB_ENGINE_DEM;
         h->flat3d = scene->output.h5md_3d;
         h->dem_phase = scene->engine == VB_ENGINE_DEM && scene->dem.phase;
         h->sigma_si = scene->dem.sigma;
@@ -372,14 +373,17 @@ static int attr_int_vec(hid_t obj, const char *name, const int *v, hsize_t n) {
 
 /* The units of a quantity: in reduced units (the H5MD units module's grammar has no symbol
  * for sigma or tau-hat) the value is a pure number and carries no "unit" attribute, only
- * "vibro_unit" naming vibro's reduced unit; in SI (dem) the value is converted by "scale" and
- * carries the SI unit string, plus "vibro_scale" (SI per reduced unit) for vibro's own reader. */
+ * "vibro_unit" naming vibro's reduced unit; in SI or MD units (dem) the value is converted by
+ * "scale" and carries the unit string, plus "vibro_scale" (written per reduced unit) for vibro's
+ * own reader. MD units (nm, ps: what MDAnalysis converts) are written as variable-length strings,
+ * the form MDAnalysis 2.4's H5MD reader matches (it does not decode fixed-length ones). */
 typedef struct qty_s qty;
 
 static void set_units(vb_h5 *h, hid_t d, qty q) {
     if (!q.reduced) return;
     if (h->si && q.si) {
-        attr_fixed_string(d, "unit", q.si);
+        if (h->md) attr_string_id(d, "unit", q.si);
+        else attr_fixed_string(d, "unit", q.si);
         attr_double_id(d, "vibro_scale", q.scale);
     } else {
         attr_fixed_string(d, "vibro_unit", q.reduced);
@@ -466,13 +470,18 @@ static int traj_open(vb_h5 *h, const vb_frame *f) {
         fail |= attr_fixed_string(g, "system", "SI");
         H5Gclose(g);
     }
-    /* reduced -> SI factors (dem): sigma in m, 1/f in s, m in kg */
-    double L = h->sigma_si, T = h->f_si > 0 ? 1.0 / h->f_si : 1.0, M = h->m_si;
+    /* reduced -> SI factors (dem): sigma in m, 1/f in s, m in kg; MD units: nm, ps, u, and
+     * energies in kJ mol-1 (J x N_A / 1000) */
+    const double NA = 6.02214076e23, DALTON = 1.66053906660e-27; /* 1/mol, kg (CODATA 2018) */
+    const int md = h->md;
+    double L = h->sigma_si * (md ? 1e9 : 1.0), T = (h->f_si > 0 ? 1.0 / h->f_si : 1.0) * (md ? 1e12 : 1.0);
+    double M = h->m_si / (md ? DALTON : 1.0);
+    double E = h->m_si * (h->sigma_si * h->f_si) * (h->sigma_si * h->f_si) * (md ? NA / 1e3 : 1.0);
     int cg = !dem;
-    h->q_time = (qty){cg ? "tau-hat" : "1/f", "s", T};
-    qty q_len = {"sigma", "m", L};
-    qty q_vel = {cg ? "sigma/tau-hat" : "sigma f", "m s-1", L / T};
-    qty q_energy = {cg ? "m sigma^2/tau-hat^2" : "m (sigma f)^2", "J", M * L * L / (T * T)};
+    h->q_time = (qty){cg ? "tau-hat" : "1/f", md ? "ps" : "s", T};
+    qty q_len = {"sigma", md ? "nm" : "m", L};
+    qty q_vel = {cg ? "sigma/tau-hat" : "sigma f", md ? "nm ps-1" : "m s-1", L / T};
+    qty q_energy = {cg ? "m sigma^2/tau-hat^2" : "m (sigma f)^2", md ? "kJ mol-1" : "J", E};
     for (int i = 0; i < 3; i++) h->scale[i] = h->si ? (i == 0 ? L : i == 1 ? L / T : T) : 1.0;
     h->scale_energy = h->si ? q_energy.scale : 1.0;
 
@@ -533,7 +542,7 @@ static int traj_open(vb_h5 *h, const vb_frame *f) {
     for (size_t i = 0; i < n; i++) dv[i] = 0.5 * f->sigma * (h->si ? L : 1.0);
     r |= fixed_element(h, "radius", H5T_NATIVE_DOUBLE, dv, n, q_len);
     for (size_t i = 0; i < n; i++) dv[i] = h->si ? M : 1.0;
-    r |= fixed_element(h, "mass", H5T_NATIVE_DOUBLE, dv, n, (qty){"m", "kg", M});
+    r |= fixed_element(h, "mass", H5T_NATIVE_DOUBLE, dv, n, (qty){"m", md ? "u" : "kg", M});
     free(iv);
     free(dv);
     h->traj_open = 1;

@@ -163,8 +163,9 @@ static const field fields[] = {
      "ultrafast|superfast|veryfast|faster|fast|medium|slow|slower|veryslow", "x264 preset"},
     {"output.author", T_STRING, OFF(output.author), SZ(output.author), 0, 0, 0, 0, 0, SEC_ANY, "-", NULL,
      "author name stored in the H5MD trajectory; \"\" = the login name"},
-    {"output.h5md_units", T_ENUM, OFF(output.h5md_units), SZ(output.h5md_units), 0, 0, 0, 0, 0, SEC_ANY, "-", "reduced|si",
-     "H5MD trajectory units: reduced (sigma, engine time; no unit attributes) or si (dem: m, s, m s-1, J)"},
+    {"output.h5md_units", T_ENUM, OFF(output.h5md_units), SZ(output.h5md_units), 0, 0, 0, 0, 0, SEC_ANY, "-", "reduced|si|md",
+     "H5MD trajectory units: reduced (sigma, engine time; no unit attributes), si (dem: m, s, m s-1, J, kg) or "
+     "md (dem: nm, ps, nm ps-1, kJ mol-1, u: units MDAnalysis converts)"},
     {"output.h5md_3d", T_BOOL, OFF(output.h5md_3d), 0, 0, 0, 0, 0, 0, SEC_ANY, "-", NULL,
      "cg: store the trajectory in 3D (z = 0, boundary none), for readers of 3D boxes only (MDAnalysis)"},
     /* rendering */
@@ -1097,9 +1098,9 @@ int vb_scene_validate(const vb_scene *sc, vb_scene_errors *e) {
     else if (frames_wanted && r->duration / o->frame_dt > 1e6)
         add_err(e, "%soutput.frame_dt = %g: gives %.3g frames over run.duration = %g; at most 1e6 allowed",
                 AT("output.frame_dt"), o->frame_dt, r->duration / o->frame_dt, r->duration);
-    if (!strcmp(o->h5md_units, "si") && sc->engine == VB_ENGINE_CG)
-        add_err(e, "%soutput.h5md_units = \"si\": the cg engine has no SI scale (sigma and tau-hat only); use \"reduced\"",
-                AT("output.h5md_units"));
+    if (strcmp(o->h5md_units, "reduced") && sc->engine == VB_ENGINE_CG)
+        add_err(e, "%soutput.h5md_units = \"%s\": the cg engine has no physical scale (sigma and tau-hat only); use \"reduced\"",
+                AT("output.h5md_units"), o->h5md_units);
     if (o->h5md_3d && sc->engine == VB_ENGINE_DEM)
         add_err(e, "%soutput.h5md_3d = true: a DEM trajectory is 3D already; the key is for cg", AT("output.h5md_3d"));
     if (o->trajectory && !strcmp(o->hdf5, "none"))

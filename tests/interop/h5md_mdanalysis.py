@@ -11,7 +11,11 @@ file by other code paths, read with h5py:
   - no warning from MDAnalysis while loading and reading (except DeprecationWarnings of Python
     modules it imports);
 and the unit strings an SI trajectory carries follow the H5MD units grammar, with values equal to
-the reduced run's times the SI scale (same scene and seed).
+the reduced run's times the SI scale (same scene and seed). A trajectory in MD units
+(output.h5md_units = "md": nm, ps) is loaded with MDAnalysis' own unit conversion on (its
+default): positions, box and velocities in Angstrom and Angstrom/ps, times in ps, equal to the
+reduced run's times sigma, 1/f (MDAnalysis 2.4 knows no "m" or "s" lengths and times from H5MD
+units, so an SI file loads only with convert_units=False).
 Exits 77 (skipped) when MDAnalysis is not installed."""
 import math
 import os
@@ -121,7 +125,9 @@ def verify(path, engine, frame_dt, dim_real):
 
 # H5MD units module grammar: factors separated by one space; at most one number, first; a symbol
 # with an optional non-zero signed integer power; no symbol twice.
-SI_SYMBOLS = {"m", "kg", "s", "A", "K", "mol", "cd", "rad", "sr", "Hz", "N", "Pa", "J", "W", "C", "V"}
+SI_SYMBOLS = {"m", "kg", "s", "A", "K", "mol", "cd", "rad", "sr", "Hz", "N", "Pa", "J", "W", "C", "V",
+              "u"}  # u: the dalton, a unit accepted for use with the SI (SI brochure, table 8)
+SI_PREFIXES = ["", "n", "p", "k", "M", "G", "m", "f"]
 
 
 def unit_ok(u):
@@ -133,7 +139,8 @@ def unit_ok(u):
                 return False
             continue
         m = re.fullmatch(r"([A-Za-z]+)([-+]?[1-9][0-9]*)?", p)
-        if not m or m.group(1) not in SI_SYMBOLS or m.group(1) in seen:
+        if not m or not any(m.group(1) == pre + sym for pre in SI_PREFIXES for sym in SI_SYMBOLS if sym != "kg" or not pre) \
+                or m.group(1) in seen:
             return False
         seen.add(m.group(1))
     return True
@@ -194,6 +201,36 @@ with tempfile.TemporaryDirectory() as d:
     bad = []
     fr.visititems(lambda n, o: bad.append(n) if "unit" in o.attrs and n.startswith(("particles", "observables")) else None)
     check(not bad, f"reduced file: unit attributes {bad}")
+    # MD units: MDAnalysis converts them itself (convert_units=True, its default) to Angstrom, ps
+    md = os.path.join(d, "md.h5")
+    run("dem_active.cfg", md, "dem.N=200", "run.duration=6", "output.frame_dt=1", "output.h5md_units=md")
+    fm = h5py.File(md)
+    want = {"particles/all/position": "nm", "particles/all/velocity": "nm ps-1", "particles/all/box/edges": "nm",
+            "observables/temperature": "kJ mol-1"}
+    for g, unit in want.items():
+        got = fm[g + "/value"].attrs["unit"]
+        check(got == unit and unit_ok(got), f"MD file: {g}/value unit {got!r}, expected {unit!r}")
+    check(fm["particles/all/mass"].attrs["unit"] == "u", "MD file: mass unit is not u")
+    N = fm["particles/all/position/value"].shape[1]
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        um = mda.Universe.empty(N, trajectory=True)
+        um.load_new(md, format="H5MD")  # convert_units=True
+        got = [(ts.time, ts.dimensions.copy(), ts.positions.copy(), ts.velocities.copy()) for ts in um.trajectory]
+    bad = [f"{x.category.__name__}: {x.message}" for x in w if not issubclass(x.category, DeprecationWarning)]
+    check(not bad, f"MD file: MDAnalysis warned: {bad}")
+    A = sigma * 1e10                  # Angstrom per sigma
+    ps = 1e12 / freq                  # ps per drive period
+    P, V = fr["particles/all/position/value"][:], fr["particles/all/velocity/value"][:]
+    Bx = fr["particles/all/box/edges/value"][:]
+    check(len(got) == len(P), f"MD file: MDAnalysis read {len(got)} frames, the reduced file has {len(P)}")
+    for k, (t, dims, pos, vel) in enumerate(got):
+        # float32 in MDAnalysis: relative 6e-8; allow 1e-6
+        check(abs(t - fr["particles/all/position/time"][k] * ps) <= 1e-9 * ps * (k + 1), f"MD file frame {k}: time {t} ps")
+        check(np.allclose(dims[:3], np.diag(Bx[k]) * A, rtol=1e-6), f"MD file frame {k}: box {dims[:3]} Angstrom")
+        check(np.allclose(pos, P[k] * A, rtol=1e-6, atol=1e-6 * A), f"MD file frame {k}: positions != reduced x {A} Angstrom")
+        check(np.allclose(vel, V[k] * A / ps, rtol=1e-6, atol=1e-6 * A / ps), f"MD file frame {k}: velocities != reduced x sigma f in Angstrom/ps")
+    print(f"ok: {md}: MDAnalysis converted nm, ps to Angstrom, ps: {len(got)} frames = reduced x sigma, 1/f")
     # vibro reads its SI file back in reduced units: render draws the same box
     r = subprocess.run([VIBRO, "render", si, "-o", d, "--quiet", "--set", "output.png=" + os.path.join(d, "f"),
                         "--set", "render.width=64", "--set", "render.height=64", "--set", "render.overlay=false"])

@@ -86,7 +86,7 @@ typedef struct vb_scene_output {
     int crf;            ///< H.264 constant rate factor
     char preset[32];    ///< x264 preset
     char author[128];   ///< H5MD /h5md/author name ("" = the login name, else "unknown")
-    char h5md_units[16];///< H5MD trajectory units: "reduced" (no unit attributes) or "si" (dem only)
+    char h5md_units[16];///< H5MD trajectory units: "reduced" (no unit attributes), "si" or "md" (dem only)
     int h5md_3d;        ///< cg: write the trajectory as 3D (z = 0, boundary none) for 3D-only readers
 } vb_scene_output;
 

@@ -30,7 +30,7 @@ static const demo_scene scenes[] = {
      "engine = \"cg\"; run = { label = \"cg_absorbing_vs_active\"; duration = 1200.0; sample_dt = 1.0; seed = 11; };"
      "cg = { N = 800; phi = 0.04; alpha = 0.95; delta = 0.025; gamma = 0.01; tau_s = \"inf\"; T0 = 0.05; };"
      "output = { mp4 = \"cg_absorbing_vs_active.mp4\"; still = \"cg_absorbing_vs_active.png\"; still_t = 1100.0;"
-     "  frame_dt = 8.0; fps = 25.0; crf = 28; };"
+     "  frame_dt = 8.0; fps = 25.0; crf = 30; };"
      "render = { view = \"top\"; colour = \"energy\"; scale = \"log\"; cmin = 1e-6; cmax = 0.2; width = 960; height = 540; };"
      "panels = ( { name = \"cg_below_phic\"; label = \"φ = 0.04 < φc: absorbing\"; set = (\"cg.phi=0.04\", \"cg.N=800\"); },"
      "           { name = \"cg_above_phic\"; label = \"φ = 0.25 > φc: active\"; set = (\"cg.phi=0.25\", \"cg.N=5000\"); } );"},

@@ -1,5 +1,5 @@
 # Benchmark programs (not tests): each prints a CSV; see README "Benchmarks".
-foreach(b bench_cg bench_dem bench_render bench_accuracy_theory bench_accuracy_cg bench_accuracy_dem dem_lammps_state)
+foreach(b bench_cg bench_cg_window bench_dem bench_render bench_accuracy_theory bench_accuracy_cg bench_accuracy_dem dem_lammps_state)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${b}.c)
     if(b STREQUAL "bench_render")
       if(NOT TARGET vb_render)

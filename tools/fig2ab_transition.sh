@@ -15,8 +15,9 @@
 # runs are reused). Environment: VIBRO (default build/src/cli/vibro), WORK (default
 # build/fig2ab_t), OUT (default media/fig2ab_transition.png), JOBS (default: all cores), SEEDS
 # (default 4), TOL (default 0.0125), COARSE (default 5), DURATION (default 400), MAXEXT (default 2),
-# E (default 2e11 Pa), N (default 1000), POINTS (default "1.88:0.105:0.2:0.4 1.63:0.121:0.3:0.5
-# 1.88:0.121:0.15:0.35 1.63:0.105:0.2:0.4": h:A:phi_min:phi_max, run in this order).
+# E (default 2e11 Pa), N (default 1000), POINTS (default: the ten path points of docs/fig2.md,
+# five amplitudes per path, h:A:phi_min:phi_max, run in this order; about 2-3 hours on 2 shared
+# cores). The TOL=0.005 rows of docs/fig2.md rerun single points with POINTS and TOL set.
 set -eu
 cd "$(dirname "$0")/.."
 VIBRO=${VIBRO:-build/src/cli/vibro}
@@ -30,7 +31,8 @@ DURATION=${DURATION:-400}
 MAXEXT=${MAXEXT:-2}
 E=${E:-2e11}
 N=${N:-1000}
-POINTS=${POINTS:-"1.88:0.105:0.2:0.4 1.63:0.121:0.3:0.5 1.88:0.121:0.15:0.35 1.63:0.105:0.2:0.4"}
+POINTS=${POINTS:-"1.88:0.08:0.2:0.45 1.88:0.09:0.2:0.45 1.88:0.105:0.2:0.4 1.88:0.121:0.15:0.35 1.88:0.14:0.15:0.35
+1.63:0.095:0.2:0.4 1.63:0.105:0.2:0.4 1.63:0.121:0.3:0.5 1.63:0.13:0.3:0.55 1.63:0.14:0.3:0.55"}
 PY=/usr/bin/python3   # Debian's python3 with python3-matplotlib and python3-h5py
 SCENE=scenes/fig2_dem.cfg
 

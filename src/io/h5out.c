@@ -228,8 +228,9 @@ static hid_t parent_of(vb_h5 *h, const char *path, const char **name) {
     return open_group(h->file, n ? parent : "/");
 }
 
-static int write_nd(vb_h5 *h, const char *path, hid_t type, const void *data, int rank, const hsize_t *dims,
-                    const char *unit) {
+/* Datasets of at least deflate_from elements are chunked and deflated. */
+static int write_nd_deflate(vb_h5 *h, const char *path, hid_t type, const void *data, int rank, const hsize_t *dims,
+                            const char *unit, hsize_t deflate_from) {
     const char *name;
     hid_t g = parent_of(h, path, &name);
     if (g < 0) return -1;
@@ -237,7 +238,7 @@ static int write_nd(vb_h5 *h, const char *path, hid_t type, const void *data, in
     hid_t dcpl = H5Pcreate(H5P_DATASET_CREATE);
     hsize_t total = 1;
     for (int i = 0; i < rank; i++) total *= dims[i];
-    if (total >= 4096) {
+    if (total >= deflate_from) {
         hsize_t chunk[2] = {dims[0], rank > 1 ? dims[1] : 1};
         if (rank == 1 && chunk[0] > 65536) chunk[0] = 65536;
         if (rank == 2) {
@@ -255,6 +256,11 @@ static int write_nd(vb_h5 *h, const char *path, hid_t type, const void *data, in
     H5Sclose(s);
     H5Gclose(g);
     return r < 0 ? -1 : 0;
+}
+
+static int write_nd(vb_h5 *h, const char *path, hid_t type, const void *data, int rank, const hsize_t *dims,
+                    const char *unit) {
+    return write_nd_deflate(h, path, type, data, rank, dims, unit, 4096);
 }
 
 int vb_h5_write_1d(vb_h5 *h, const char *path, const double *data, size_t n, const char *unit) {
@@ -287,7 +293,8 @@ int vb_h5_write_snap(vb_h5 *h, const char *path, const vb_bytes *snap) {
         char p[600];
         snprintf(p, sizeof p, "%s/%s", path, it.name);
         hsize_t d = it.n;
-        if (write_nd(h, p, types[it.type], it.data, 1, &d, NULL) != 0) return -1;
+        /* deflated from 256 elements: a snapshot's per-grain fields are half zeros or repeats */
+        if (write_nd_deflate(h, p, types[it.type], it.data, 1, &d, NULL, 256) != 0) return -1;
     }
     return r == 0 ? 0 : -1;
 }

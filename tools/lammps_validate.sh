@@ -11,16 +11,20 @@
 # E (default 200e9 Pa): Young's modulus of all three codes. NOLMP=1: vibro only (no LAMMPS runs).
 # DTPC (default 30): steps per contact time t_c (dem.dt_per_tc) of all three codes; raised by
 # less than 1e-4 where needed so that a drive period is a multiple of 4 steps (below).
-# Environment: VIBRO, STATE (dem_lammps_state), LMP (default /usr/bin/lmp), WORK (default
-# build/lammps_validate); runs already in WORK are reused (delete them to redo).
+# Environment: NICE (default 10: niceness of the runs), VIBRO, STATE (dem_lammps_state), LMP
+# (default /usr/bin/lmp), WORK (default build/lammps_validate); runs already in WORK are
+# reused (delete them to redo).
 # LAMMPS' plates move as lo + A (1 - cos 2 pi (n - n0) / spp) with lo = -A, n0 the step at which
 # fix wall/gran is defined; in.vibro_T sets the step to n0 + spp / 4 right after, so its single
 # run starts where vibro's A sin(2 pi t) stands at t = 0. (A frozen quarter period in a first
 # run command, as this script once did, makes fix wall/gran convert its tsuji restitution a
 # second time: 20 times the plate damping. ctest test_lammps.pipeline checks this start.)
-# Cost: lmp did ~6e5 grain-steps per CPU-second here (docs/dem_lammps.md), vibro ~2-3x that;
-# the full table (5 points x 3 seeds x N = 1000 x 200 periods at steel) is 15 lmp runs of
-# 9e9 grain-steps each: about 4 h per lmp run on one idle core.
+# Order: seed by seed (all points at the first seed, then the next), so that a partial run
+# already gives a table over every point; runs whose output exists are skipped, so the script
+# resumes where it was stopped (a killed lmp run has no "Loop time" in its log and is redone).
+# Cost (docs/dem_lammps.md): lmp ~3.8e7 grain-steps per CPU-second, about 240 CPU-s per
+# 200-period run at N = 1000 and steel; the full table is 15 lmp runs (about 1 core-hour) plus
+# 30 vibro runs, which skip free flight and cost a tenth of that.
 set -eu
 cd "$(dirname "$0")/.."
 VIBRO=${VIBRO:-build/src/cli/vibro}
@@ -33,15 +37,16 @@ PERIODS=${PERIODS:-200}
 N=${N:-1000}
 DTPC=${DTPC:-30}
 E=${E:-200e9}
+NICE=${NICE:-10}
 [ -x "$VIBRO" ] && [ -x "$STATE" ] || { echo "lammps_validate.sh: build first (./setup.sh build)" >&2; exit 2; }
 NOLMP=${NOLMP:-0}
 [ "$NOLMP" = 1 ] || [ -x "$LMP" ] || { echo "lammps_validate.sh: $LMP not found (Debian package lammps)" >&2; exit 2; }
 mkdir -p "$WORK"
 SIGMA=2.5e-3 F=53.0 V0=1.0
 calc() { awk "BEGIN { printf \"%.17g\", $1 }"; }
-for pt in $POINTS; do
-  h=${pt%%:*}; rest=${pt#*:}; A=${rest%%:*}; phi=${rest#*:}
-  for s in $SEEDS; do
+for s in $SEEDS; do
+  for pt in $POINTS; do
+    h=${pt%%:*}; rest=${pt#*:}; A=${rest%%:*}; phi=${rest#*:}
     tag="h${h}_A${A}_phi${phi}_s${s}_N${N}_P${PERIODS}_dt$DTPC$( [ "$E" = 200e9 ] || echo "_E$E")"
     # steps per period a multiple of 4 (the quarter-period start of in.vibro_T): raise dt_per_tc
     # by about one step per period at a time
@@ -55,7 +60,7 @@ for pt in $POINTS; do
     for mode in vibro lammps; do
       out="$WORK/${mode}_$tag.h5"
       [ -s "$out" ] && continue
-      nice "$VIBRO" run scenes/dem_active.cfg --set run.label="${mode}_$tag" --set dem.N=$N --set dem.h=$h \
+      nice -n "$NICE" "$VIBRO" run scenes/dem_active.cfg --set run.label="${mode}_$tag" --set dem.N=$N --set dem.h=$h \
         --set dem.A=$A --set dem.phi=$phi --set run.seed=$s --set run.duration=$PERIODS --set run.sample_dt=0.25 \
         --set dem.phase=false --set run.threads=1 --set dem.dt_per_tc=$dtpc --set dem.E=$E --set dem.contact=\"$mode\" \
         --set output.hdf5=\"${mode}_$tag.h5\" -o "$WORK" --force --quiet
@@ -65,7 +70,7 @@ for pt in $POINTS; do
       data="$WORK/lmp_$tag.data"
       set -- $("$STATE" "$data" $N $phi $h $A $s $V0 $dtpc $E)
       dt=$1 spp=$2
-      nice env OMP_NUM_THREADS=1 "$LMP" -nocite -screen none -log "$log" -in tests/bench/lammps/in.vibro_T \
+      nice -n "$NICE" env OMP_NUM_THREADS=1 "$LMP" -nocite -screen none -log "$log" -in tests/bench/lammps/in.vibro_T \
         -var model tests/bench/lammps/model.lmp -var data "$data" -var E $E -var nu 0.3 -var e 0.9 -var mu 0.3 \
         -var zlo "$(calc "-$A * $SIGMA")" -var zhi "$(calc "($h - $A) * $SIGMA")" \
         -var A "$(calc "$A * $SIGMA")" -var T "$(calc "1 / $F")" -var g 9.81 -var dt $dt \

@@ -5,6 +5,8 @@ when (first period from which T stays below 1e-6), and the absorbing decay: the 
 which T falls per drive period, a least-squares fit of ln T over the samples with
 1e-8 < T < 1e-3 after T last exceeded 1e-3 (only where T falls below 1e-3 for good). Then,
 per point, the LAMMPS mode's distance from LAMMPS in combined standard errors of the seeds.
+With CSV=path in the environment, the per-run figures are also written there (one row per
+point, code and seed; the run tag's SUFFIX, e.g. _N1000_P200_dt30, names the run length and step).
 
     /usr/bin/python3 tools/lammps_validate.py WORK POINTS SEEDS SIGMA F [SUFFIX]"""
 import math
@@ -77,6 +79,7 @@ def mean_se(v):
 print("| h | A | phi | code | seeds | T (51-100) | T (101-200) | absorbing | t_abs (periods) | decay per period |")
 print("|---|---|---|---|---|---|---|---|---|---|")
 table = {}
+csv_rows = []
 for pt in points:
     h, A, phi = pt.split(":")
     for code in ("vibro", "lammps", "lmp"):
@@ -101,6 +104,7 @@ for pt in points:
                     continue
                 t, T = vibro_series(p)
             rows.append(stats(t, T))
+            csv_rows.append((h, A, phi, code, s, suffix.lstrip("_"), rows[-1]))
         if not rows:
             continue
         table[(pt, code)] = rows
@@ -109,6 +113,13 @@ for pt in points:
         print("| %s | %s | %s | %s | %d | %s | %s | %d/%d | %s | %s |" % (
             h, A, phi, name, len(rows), ms([r["T100"] for r in rows]), ms([r["T200"] for r in rows]), nab, len(rows),
             ms([r["t_abs"] for r in rows]), ms([r["decay"] for r in rows])))
+
+if os.environ.get("CSV"):
+    with open(os.environ["CSV"], "w") as out:
+        out.write("h,A,phi,code,seed,run,T_51_100,T_101_200,t_abs,decay_per_period\n")
+        for h, A, phi, code, s, run, r in csv_rows:
+            out.write("%s,%s,%s,%s,%s,%s,%.6g,%.6g,%.6g,%.6g\n" % (
+                h, A, phi, code, s, run, r["T100"], r["T200"], r["t_abs"], r["decay"]))
 
 # The target: the LAMMPS mode within 2 combined standard errors of LAMMPS, figure by figure:
 # |mean_mode - mean_lmp| / sqrt(se_mode^2 + se_lmp^2) (n/a below 2 seeds with a value in either)

@@ -4,7 +4,8 @@ over the seeds, m (sigma f)^2), how many seeds became absorbing (T < 1e-6 to the
 when (first period from which T stays below 1e-6), and the absorbing decay: the factor by
 which T falls per drive period, a least-squares fit of ln T over the samples with
 1e-8 < T < 1e-3 after T last exceeded 1e-3 (only where T falls below 1e-3 for good). Then,
-per point, the LAMMPS mode's distance from LAMMPS in combined standard errors of the seeds.
+per point, the LAMMPS mode's distance from LAMMPS in combined standard errors of the seeds
+(with one LAMMPS seed: against the mode's seed spread, marked *).
 With CSV=path in the environment, the per-run figures are also written there (one row per
 point, code and seed; the run tag's SUFFIX, e.g. _N1000_P200_dt30, names the run length and step).
 
@@ -122,7 +123,12 @@ if os.environ.get("CSV"):
                 h, A, phi, code, s, run, r["T100"], r["T200"], r["t_abs"], r["decay"]))
 
 # The target: the LAMMPS mode within 2 combined standard errors of LAMMPS, figure by figure:
-# |mean_mode - mean_lmp| / sqrt(se_mode^2 + se_lmp^2) (n/a below 2 seeds with a value in either)
+# |mean_mode - mean_lmp| / sqrt(se_mode^2 + se_lmp^2) (n/a below 2 seeds with a value in either;
+# a T window where every run of both is below the absorbing threshold is not compared: its
+# values, 1e-10 to 1e-50, are what remains of the decay, which t_abs and decay measure).
+# With a single LAMMPS seed (and >= 3 of the mode), marked *: |mean_mode - x_lmp| /
+# sqrt(se_mode^2 + sd_mode^2), the mode's seed standard deviation standing for the scatter of one
+# LAMMPS run (the two are the same law, so their seeds scatter alike if the mode is right).
 print()
 print("| h | A | phi | absorbing (mode / LAMMPS) | LAMMPS mode - LAMMPS, in combined standard errors: T (51-100) | T (101-200) | t_abs | decay | all within 2 |")
 print("|---|---|---|---|---|---|---|---|---|")
@@ -135,6 +141,15 @@ for pt in points:
         m2, e2, n2 = mean_se([r[key] for r in table[(pt, "lmp")]])
         if n1 == 0 and n2 == 0:
             cells.append("- (neither)")
+        elif key[0] == "T" and all(r[key] < T_ABS for c in ("lammps", "lmp") for r in table[(pt, c)]):
+            cells.append("- (absorbed)")  # decay remnants: t_abs and decay measure them
+        elif n2 == 1 and n1 >= 3:
+            # one LAMMPS seed: its scatter estimated by the mode's seed-to-seed spread
+            v = np.array([r[key] for r in table[(pt, "lammps")] if not math.isnan(r[key])])
+            z = abs(m1 - m2) / math.hypot(e1, v.std(ddof=1))
+            ok &= z <= 2
+            nz += 1
+            cells.append("%.2f*" % z)
         elif n1 < 2 or n2 < 2 or math.isnan(e1) or math.isnan(e2) or e1 + e2 == 0:
             cells.append("n/a (%d / %d seeds)" % (n1, n2))
         else:

@@ -29,12 +29,7 @@
 #include "vibro/cg.h"
 #include "vibro/stats.h"
 #include "vibro/theory.h"
-
-static double cpu_seconds(void) {
-    struct timespec ts;
-    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
+#include "bench_common.h"
 
 static void frame_sums(const vb_frame *f, double *e, double *px, double *py) {
     double se = 0, sx = 0, sy = 0;

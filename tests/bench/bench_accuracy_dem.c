@@ -40,6 +40,7 @@
 #include <time.h>
 
 #include "vibro/dem.h"
+#include "bench_common.h"
 
 static const double E_LIST[] = {200e9, 20e9, 2e9, 200e6, 20e6};
 static const double N_LIST[] = {10, 15, 20, 30, 60, 120, 240}; /* 240: the reference */
@@ -51,12 +52,6 @@ enum { NE = 5, NN = 7 };
 #define TRAJ_GAP_MIN 0.05
 /* The default drive's peak plate speed 2 pi A at A = 0.105 sigma, sigma f. */
 #define V_TC (2.0 * M_PI * 0.105)
-
-static double cpu_seconds(void) {
-    struct timespec ts;
-    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
 
 /* Continuous Tsuji-Hertz impact u'' = -max(0, u^(3/2) + c u^(1/4) u'), u(0) = 0, u'(0) = 1:
  * restitution and dimensionless contact time (RK4, linear interpolation of the exit). */

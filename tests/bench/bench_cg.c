@@ -26,12 +26,7 @@
 #include <time.h>
 
 #include "vibro/cg.h"
-
-static double cpu_seconds(void) {
-    struct timespec ts;
-    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
+#include "bench_common.h"
 
 typedef struct result {
     double rate;    /* collisions per CPU-second */
@@ -68,11 +63,7 @@ static int measure(long N, double phi, int active, vb_cg_neighbour nb, double ta
         fprintf(stderr, "bench_cg: %s\n", err.msg);
         return 1;
     }
-    double t = 0;
-    while (vb_cg_collisions(w) < (uint64_t)(2.5 * (double)N) && !vb_cg_absorbing(w, NULL)) {
-        t += 0.5 / vb_cg_enskog_frequency(phi, vb_cg_temperature(w));
-        vb_cg_run_until(w, t, &err);
-    }
+    double t = bench_cg_warm_up(w, N, phi, &err);
     uint64_t c0 = vb_cg_collisions(w);
     double s0 = cpu_seconds();
     while ((double)(vb_cg_collisions(w) - c0) < target && !vb_cg_absorbing(w, NULL)) {

@@ -11,6 +11,7 @@
 #include <time.h>
 
 #include "vibro/cg.h"
+#include "bench_common.h"
 
 #if defined(__has_include)
 #if __has_include(<valgrind/callgrind.h>)
@@ -21,12 +22,6 @@
 #define CALLGRIND_ZERO_STATS
 #define CALLGRIND_DUMP_STATS
 #endif
-
-static double cpu_seconds(void) {
-    struct timespec ts;
-    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
 
 int main(int argc, char **argv) {
     if (argc == 2 || argc > 4) {
@@ -48,11 +43,7 @@ int main(int argc, char **argv) {
         fprintf(stderr, "bench_cg_window: %s\n", err.msg);
         return 2;
     }
-    double t = 0;
-    while (vb_cg_collisions(w) < (uint64_t)(2.5 * (double)p.N)) {
-        t += 0.5 / vb_cg_enskog_frequency(p.phi, vb_cg_temperature(w));
-        if (vb_cg_run_until(w, t, &err) != VB_OK) break;
-    }
+    double t = bench_cg_warm_up(w, p.N, p.phi, &err); /* an elastic layer never absorbs */
     uint64_t c0 = vb_cg_collisions(w), e0 = vb_cg_events(w);
     CALLGRIND_ZERO_STATS;
     double s0 = cpu_seconds();

@@ -220,17 +220,21 @@ static inline void heap_swap(dem_ff *F, size_t a, size_t b) {
     F->hg[b] = g;
 }
 
+/* Room for cap entries in the heap's key and grain arrays (at least 256). -1 when out of memory. */
+static int heap_reserve(dem_ff *F, size_t cap) {
+    if (cap < 256) cap = 256;
+    long *hk = realloc(F->hk, cap * sizeof *hk);
+    if (!hk) return -1;
+    F->hk = hk;
+    int *hg = realloc(F->hg, cap * sizeof *hg);
+    if (!hg) return -1;
+    F->hg = hg;
+    F->hcap = cap;
+    return 0;
+}
+
 static int heap_push(dem_ff *F, long key, int g) {
-    if (F->hn == F->hcap) {
-        size_t cap = F->hcap < 256 ? 256 : 2 * F->hcap;
-        long *hk = realloc(F->hk, cap * sizeof *hk);
-        if (!hk) return -1;
-        F->hk = hk;
-        int *hg = realloc(F->hg, cap * sizeof *hg);
-        if (!hg) return -1;
-        F->hg = hg;
-        F->hcap = cap;
-    }
+    if (F->hn == F->hcap && heap_reserve(F, 2 * F->hcap) != 0) return -1;
     size_t q = F->hn++;
     F->hk[q] = key;
     F->hg[q] = g;
@@ -266,16 +270,7 @@ static void heap_pop(dem_ff *F) {
 static int heap_build(vb_dem *w) {
     dem_ff *F = &w->ff;
     size_t n = w->n;
-    if (F->hcap < n || !F->hk) {
-        size_t cap = n < 256 ? 256 : n;
-        long *hk = realloc(F->hk, cap * sizeof *hk);
-        if (!hk) return -1;
-        F->hk = hk;
-        int *hg = realloc(F->hg, cap * sizeof *hg);
-        if (!hg) return -1;
-        F->hg = hg;
-        F->hcap = cap;
-    }
+    if ((F->hcap < n || !F->hk) && heap_reserve(F, n) != 0) return -1;
     F->hn = 0;
     for (size_t i = 0; i < n; i++)
         if (!F->act[i]) {

@@ -5,10 +5,16 @@ one curve per amplitude A, hot starts (filled, solid) and cold starts (open, das
 over seeds of each value (absorbed runs count as T = 0), phi_c (hot) marked below each curve with
 its error. Prints one line per scan: the verdict and its evidence (/results of each file).
 
-Input: a directory with h<digits>_A<digits>[_N<n>].h5 (vibro transition outputs; the reader is
-tools/transition_plot.py's).
+Input: a directory with the scans as h<digits>_A<digits>[_N<n>][_lammps].csv (tools/transition_csv.py
+exports, kept in docs/data/fig2ab_transition: the figure is drawn from these alone) or .h5 (vibro
+transition outputs; a stem's .csv is preferred to its .h5; the reader is tools/transition_plot.py's).
+_N<n>: N grains (else 1000); _lammps: the LAMMPS-equivalent contact mode (dem.contact = lammps).
+--contact and --N choose which scans are drawn (default: vibro's contact law, N = 1000);
+--reference draws the default scans (vibro's law, N = 1000) at the same (h, A) in grey beside them.
 
-  /usr/bin/python3 tools/fig2ab_transition.py build/fig2ab_t -o media/fig2ab_transition.png
+  /usr/bin/python3 tools/fig2ab_transition.py docs/data/fig2ab_transition -o media/fig2ab_transition.png
+  /usr/bin/python3 tools/fig2ab_transition.py docs/data/fig2ab_transition --contact lammps --reference \\
+      -o media/fig2ab_transition_lammps.png
 """
 import argparse
 import glob
@@ -26,63 +32,86 @@ import numpy as np  # noqa: E402
 
 from transition_plot import read  # noqa: E402
 
-NAME = re.compile(r"h(\d)(\d+)_A(\d)(\d+)(?:_N(\d+))?$")
+NAME = re.compile(r"h(\d)(\d+)_A(\d)(\d+)(?:_N(\d+))?(_lammps)?$")
 PANELS = (1.88, 1.63)
 
 
 def load(work):
+    files = {}
+    for ext in (".h5", ".csv"):  # a stem's CSV replaces its HDF5 file
+        for path in glob.glob(os.path.join(work, "h*_A*" + ext)):
+            files[os.path.basename(path)[:-len(ext)]] = path
     scans = []
-    for path in sorted(glob.glob(os.path.join(work, "h*_A*.h5"))):
-        m = NAME.match(os.path.basename(path)[:-3])
+    for stem in sorted(files):
+        m = NAME.match(stem)
         if not m:
             continue
-        h0, h1, a0, a1, n = m.groups()
+        path = files[stem]
+        h0, h1, a0, a1, n, lmp = m.groups()
         try:
             key, runs, vals, res = read(path)
-        except (OSError, KeyError) as e:  # a scan still running or interrupted has no table yet
+        except (OSError, KeyError, IndexError) as e:  # a scan still running or interrupted has no table yet
             print("fig2ab_transition.py: %s skipped (%s)" % (path, e), file=sys.stderr)
             continue
-        scans.append(dict(h=float(h0 + "." + h1), A=float(a0 + "." + a1), N=int(n or 1000), key=key,
-                          runs=runs, vals=vals, res=res, path=path))
+        scans.append(dict(h=float(h0 + "." + h1), A=float(a0 + "." + a1), N=int(n or 1000),
+                          contact="lammps" if lmp else "vibro", key=key, runs=runs, vals=vals, res=res, path=path))
     return scans
 
 
 def report(s):
     r, runs = s["res"], s["runs"]
     unconv = int((runs["converged"] == 0).sum())
-    print("h = %.2f  A = %.3f  N = %d: %s, phi_c = %.4f +- %.4f (cold %.4f), Fisher p = %.3g, x0 = %.4f, "
+    print("h = %.2f  A = %.3f  N = %d  contact %s: %s, phi_c = %.4f +- %.4f (cold %.4f), Fisher p = %.3g, x0 = %.4f, "
           "T below / above = %.3g / %.3g, %d runs (%d not converged), %.0f s wall in its last invocation, status %s\n    evidence: %s"
-          % (s["h"], s["A"], s["N"], r.get("order", "?"), float(r.get("phi_c", math.nan)), float(r.get("phi_c_err", math.nan)),
+          % (s["h"], s["A"], s["N"], s["contact"], r.get("order", "?"), float(r.get("phi_c", math.nan)), float(r.get("phi_c_err", math.nan)),
              float(r.get("phi_c_cold", math.nan)), float(r.get("fisher_p", math.nan)), float(r.get("x0", math.nan)),
              float(r.get("T_below", math.nan)), float(r.get("T_above", math.nan)), len(runs[s["key"]]), unconv,
              float(r.get("wall_s", math.nan)), r.get("status", "?"), r.get("evidence", "")))
+
+
+def curve(ax, s, c, lw, label, grey):
+    v, key = s["vals"], s["key"]
+    for start, ls in ((0, "-"), (1, "--")):
+        m = v["start"] == start
+        o = np.argsort(v[key][m])
+        ax.errorbar(v[key][m][o], v["T_mean"][m][o], yerr=v["T_err"][m][o], color=c, ls=ls, marker="os"[start],
+                    mfc=c if start == 0 else "none", ms=3 if grey else 5, capsize=2, lw=lw, alpha=0.6 if grey else 1,
+                    label=label if start == 0 else None)
 
 
 def main(argv):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("work")
     ap.add_argument("-o", "--out", default="media/fig2ab_transition.png")
+    ap.add_argument("--contact", default="vibro", choices=("vibro", "lammps"), help="the scans drawn: this contact law")
+    ap.add_argument("--N", type=int, default=1000, help="the scans drawn: this N")
+    ap.add_argument("--reference", action="store_true",
+                    help="also draw the scans of vibro's law at N = 1000 at the same (h, A), grey")
     a = ap.parse_args(argv)
-    scans = load(a.work)
+    every = load(a.work)
+    scans = [s for s in every if s["contact"] == a.contact and s["N"] == a.N]
     if not scans:
-        sys.exit("fig2ab_transition.py: no h*_A*.h5 transition scans in %s" % a.work)
+        sys.exit("fig2ab_transition.py: no h*_A* transition scans (contact %s, N = %d) in %s" % (a.contact, a.N, a.work))
+    for s in sorted(every, key=lambda s: (s["contact"], s["N"], s["h"], s["A"])):
+        report(s)
+    refs = {}
+    if a.reference and (a.contact, a.N) != ("vibro", 1000):
+        refs = {(s["h"], s["A"]): s for s in every if s["contact"] == "vibro" and s["N"] == 1000}
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.8), sharey=True)
     amps = sorted({s["A"] for s in scans})
     cmap = plt.get_cmap("viridis")
     colour = {A: cmap(i / max(len(amps) - 1, 1) * 0.85) for i, A in enumerate(amps)}
-    for s in sorted(scans, key=lambda s: (s["h"], s["A"], s["N"])):
-        report(s)
+    n_ref = 0
+    for s in sorted(scans, key=lambda s: (s["h"], s["A"])):
         if s["h"] not in PANELS:
             continue
         ax = axes[PANELS.index(s["h"])]
-        v, key, c = s["vals"], s["key"], colour[s["A"]]
-        order = str(s["res"].get("order", "?"))
-        for start, ls, face in ((0, "-", c), (1, "--", "none")):
-            m = v["start"] == start
-            o = np.argsort(v[key][m])
-            lab = ("A = %.3f%s: %s" % (s["A"], "" if s["N"] == 1000 else " N = %d" % s["N"], order)) if start == 0 else None
-            ax.errorbar(v[key][m][o], v["T_mean"][m][o], yerr=v["T_err"][m][o], color=c, ls=ls, marker="os"[start],
-                        mfc=face, ms=5, capsize=2, lw=1, label=lab)
+        c = colour[s["A"]]
+        ref = refs.get((s["h"], s["A"]))
+        if ref is not None:
+            n_ref += 1
+            curve(ax, ref, "0.55", 0.8, "A = %.3f, vibro's law, N = 1000: %s" % (s["A"], ref["res"].get("order", "?")), True)
+        curve(ax, s, c, 1, "A = %.3f: %s" % (s["A"], s["res"].get("order", "?")), False)
         pc, pe = float(s["res"].get("phi_c", math.nan)), float(s["res"].get("phi_c_err", math.nan))
         if math.isfinite(pc):
             ax.errorbar([pc], [-0.01 - 0.008 * amps.index(s["A"])], xerr=[pe], color=c, marker="|", ms=10, capsize=3)
@@ -93,11 +122,13 @@ def main(argv):
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=7, loc="upper left")
     axes[0].set_ylabel("T_ss (sigma f)^2, mean over seeds (absorbed = 0)")
-    fig.suptitle("DEM, steel E = 200 GPa, N = 1000 (N = 2000 where labelled), vibro transition per path point: hot starts filled/solid, "
-                 "cold (v0 = 0.02 sigma f) open/dashed; bars below 0: phi_c (hot) +- error", fontsize=9)
+    law = "vibro's contact law" if a.contact == "vibro" else "LAMMPS-equivalent contacts (dem.contact = lammps)"
+    fig.suptitle("DEM, steel E = 200 GPa, N = %d, %s, vibro transition per path point: hot starts filled/solid, cold "
+                 "(v0 = 0.02 sigma f) open/dashed; bars below 0: phi_c (hot) +- error%s"
+                 % (a.N, law, "; grey: vibro's law at N = 1000" if n_ref else ""), fontsize=8)
     fig.tight_layout()
     fig.savefig(a.out, dpi=130)
-    print("wrote %s" % a.out)
+    print("wrote %s (%d scans%s)" % (a.out, len(scans), ", %d reference scans" % n_ref if n_ref else ""))
 
 
 if __name__ == "__main__":

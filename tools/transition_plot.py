@@ -3,13 +3,14 @@
 and the verdict.
 
 Reads FILE.h5 written by `vibro transition` (/tables/transition: one row per run;
-/tables/transition_values: per value and start; /results: order, phi_c, ...). Left: every run's
+/tables/transition_values: per value and start; /results: order, phi_c, ...), or the same scan
+as FILE.csv written from it by tools/transition_csv.py (what docs/data keeps). Left: every run's
 T_ss (hot: filled red circles, cold: blue squares; runs absorbed plotted at T = 0; runs not
 converged after their extensions as open markers) and the seed mean with its error; the band is
 phi_c +- its error from hot starts, the dotted line phi_c from cold starts. Right: the fraction
 of seeds that stayed active, hot and cold. The title states the verdict and its evidence.
 
-  /usr/bin/python3 tools/transition_plot.py FILE.h5 -o FILE.png [--log]
+  /usr/bin/python3 tools/transition_plot.py FILE.h5|FILE.csv -o FILE.png [--log]
 """
 import argparse
 import math
@@ -35,6 +36,10 @@ def attr(a, k, default=float("nan")):
 
 
 def read(path):
+    """(key, runs, vals, res) of a scan: FILE.h5 of vibro transition, or its CSV export"""
+    if path.endswith(".csv"):
+        from transition_csv import read_scan
+        return read_scan(path)
     with h5py.File(path, "r") as f:
         r = f["/tables/transition"]
         key = attr(r.attrs, "key", "x")
@@ -85,7 +90,7 @@ def draw(ax, axf, key, runs, vals, res, log):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("h5")
+    ap.add_argument("h5", help="FILE.h5 of vibro transition or its CSV (tools/transition_csv.py)")
     ap.add_argument("-o", "--out", required=True)
     ap.add_argument("--log", action="store_true", help="symmetric-log T axis")
     a = ap.parse_args()

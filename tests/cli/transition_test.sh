@@ -64,6 +64,61 @@ transition_continuous)
   "$PY" "$(dirname "$0")/json_documented.py" json_help.txt out.txt || fail=1
   "$PY" "$(dirname "$0")/../../tools/transition_plot.py" t.h5 -o t.png || { echo "FAIL: the plot"; fail=1; }
   [ -s t.png ] || { echo "FAIL: no t.png"; fail=1; }
+  # the scan as the CSV that docs/data keeps (tools/transition_csv.py): every column of both
+  # tables and every /results attribute read back equal to FILE.h5's, each run's t_absorbing
+  # equal to its own run file's (found here by listing FILE.h5.runs, not by the exporter's name
+  # rule), the plot drawn from the CSV alone, and the file small
+  "$PY" "$(dirname "$0")/../../tools/transition_csv.py" t.h5 -o t.csv --made-by "transition_test.sh" \
+    || { echo "FAIL: the CSV export"; fail=1; }
+  mv t.h5.runs runs.moved
+  "$PY" "$(dirname "$0")/../../tools/transition_plot.py" t.csv -o t_csv.png || { echo "FAIL: the plot from the CSV"; fail=1; }
+  mv runs.moved t.h5.runs
+  [ -s t_csv.png ] || { echo "FAIL: no t_csv.png"; fail=1; }
+  "$PY" - "$(dirname "$0")/../../tools" <<'PYEOF' || fail=1
+import glob, math, os, sys
+import h5py, numpy as np
+sys.path.insert(0, sys.argv[1])
+from transition_csv import read_scan
+from transition_plot import read
+key, runs, vals, res = read("t.h5")
+ckey, cruns, cvals, cres = read_scan("t.csv")
+bad = []
+if ckey != key: bad.append("key %s against %s" % (ckey, key))
+for name, a, b in (("run", runs, cruns), ("value", vals, cvals)):
+    order_a = np.lexsort((a.get("seed", a["start"]), a["start"], a[key]))
+    order_b = np.lexsort((b.get("seed", b["start"]), b["start"], b[key]))
+    for col in a:
+        if col not in b:
+            bad.append("%s column %s missing" % (name, col)); continue
+        x, y = np.asarray(a[col], float)[order_a], np.asarray(b[col], float)[order_b]
+        if x.shape != y.shape or not np.allclose(x, y, rtol=1e-6, atol=0, equal_nan=True):
+            bad.append("%s column %s differs" % (name, col))
+for k, v in res.items():
+    c = cres.get(k)
+    if isinstance(v, (float, int, np.floating, np.integer)):
+        if not (math.isnan(float(v)) and math.isnan(float(c))) and not math.isclose(float(v), float(c), rel_tol=1e-9):
+            bad.append("result %s = %r against %r" % (k, c, v))
+    elif str(v) != str(c):
+        bad.append("result %s = %r against %r" % (k, c, v))
+n_abs = 0
+for d in glob.glob("t.h5.runs/*_s*"):
+    start, x, seed = os.path.basename(d).rsplit("_", 2)
+    with h5py.File(os.path.join(d, "run.h5"), "r") as f:
+        t = float(f["/results"].attrs.get("t_absorbing", math.nan))
+    m = (cruns["start"] == (0 if start == "hot" else 1)) & np.isclose(cruns[key], float(x)) & (cruns["seed"] == int(seed[1:]))
+    if m.sum() != 1:
+        bad.append("%s: %d rows in the CSV" % (d, m.sum())); continue
+    got = cruns["t_absorbing"][m][0]
+    want = t if math.isfinite(t) and t >= 0 else math.nan
+    n_abs += math.isfinite(want)
+    if not (math.isnan(got) and math.isnan(want)) and not math.isclose(got, want, rel_tol=1e-6):
+        bad.append("%s: t_absorbing %r against %r" % (d, got, want))
+if n_abs == 0: bad.append("no run with a t_absorbing: the column is untested")
+if os.path.getsize("t.csv") > 30000: bad.append("t.csv is %d bytes" % os.path.getsize("t.csv"))
+for b in bad: print("FAIL: CSV:", b)
+print("CSV: %d runs, %d values, %d t_absorbing, %d bytes" % (len(cruns[key]), len(cvals[key]), n_abs, os.path.getsize("t.csv")))
+sys.exit(1 if bad else 0)
+PYEOF
   ;;
 transition_discontinuous)
   # tau_s = 10: the active branch ends at a finite T (saddle-node phi* = 0.1885) while T = 0

@@ -123,7 +123,7 @@ def main(argv):
             ax.legend(fontsize=7, loc="upper left")
     axes[0].set_ylabel("T_ss (sigma f)^2, mean over seeds (absorbed = 0)")
     law = "vibro's contact law" if a.contact == "vibro" else "LAMMPS-equivalent contacts (dem.contact = lammps)"
-    fig.suptitle("DEM, steel E = 200 GPa, N = %d, %s, vibro transition per path point: hot starts filled/solid, cold "
+    fig.suptitle("DEM, steel E = 200 GPa, N = %d, %s, vibro transition per path point\nhot starts filled/solid, cold "
                  "(v0 = 0.02 sigma f) open/dashed; bars below 0: phi_c (hot) +- error%s"
                  % (a.N, law, "; grey: vibro's law at N = 1000" if n_ref else ""), fontsize=8)
     fig.tight_layout()

@@ -95,6 +95,8 @@ def export(h5, made_by):
     for m in made_by:
         out.write("# made by: %s\n" % m.replace("\n", " "))
     out.write("# runs: %s\n" % run_facts(h5, runs, key))
+    out.write("# runs: %d, %d not converged, %.0f s of run wall time in all (the runs' wall_s summed)\n"
+              % (len(runs[key]), int((runs["converged"] == 0).sum()), float(np.sum(runs["wall_s"]))))
     for k, val in res.items():
         out.write("# result %s = %s\n" % (k, val))
     cols = ("kind", key, "start") + RUN_COLS + ("t_absorbing",) + VALUE_COLS

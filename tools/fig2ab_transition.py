@@ -5,10 +5,11 @@ one curve per amplitude A, hot starts (filled, solid) and cold starts (open, das
 over seeds of each value (absorbed runs count as T = 0), phi_c (hot) marked below each curve with
 its error. Prints one line per scan: the verdict and its evidence (/results of each file).
 
-Input: a directory with the scans as h<digits>_A<digits>[_N<n>][_lammps].csv (tools/transition_csv.py
+Input: a directory with the scans as h<digits>_A<digits>[_N<n>][_lammps][_tol<digits>].csv (tools/transition_csv.py
 exports, kept in docs/data/fig2ab_transition: the figure is drawn from these alone) or .h5 (vibro
 transition outputs; a stem's .csv is preferred to its .h5; the reader is tools/transition_plot.py's).
-_N<n>: N grains (else 1000); _lammps: the LAMMPS-equivalent contact mode (dem.contact = lammps).
+_N<n>: N grains (else 1000); _lammps: the LAMMPS-equivalent contact mode (dem.contact = lammps);
+_tol<digits>: the scan refined to that tol (else 0.0125); a point is drawn at its finest tol.
 --contact and --N choose which scans are drawn (default: vibro's contact law, N = 1000);
 --reference draws the default scans (vibro's law, N = 1000) at the same (h, A) in grey beside them.
 
@@ -32,7 +33,7 @@ import numpy as np  # noqa: E402
 
 from transition_plot import read  # noqa: E402
 
-NAME = re.compile(r"h(\d)(\d+)_A(\d)(\d+)(?:_N(\d+))?(_lammps)?$")
+NAME = re.compile(r"h(\d)(\d+)_A(\d)(\d+)(?:_N(\d+))?(_lammps)?(?:_tol(\d)(\d+))?$")
 PANELS = (1.88, 1.63)
 
 
@@ -47,23 +48,34 @@ def load(work):
         if not m:
             continue
         path = files[stem]
-        h0, h1, a0, a1, n, lmp = m.groups()
+        h0, h1, a0, a1, n, lmp, t0, t1 = m.groups()
         try:
             key, runs, vals, res = read(path)
         except (OSError, KeyError, IndexError) as e:  # a scan still running or interrupted has no table yet
             print("fig2ab_transition.py: %s skipped (%s)" % (path, e), file=sys.stderr)
             continue
         scans.append(dict(h=float(h0 + "." + h1), A=float(a0 + "." + a1), N=int(n or 1000),
-                          contact="lammps" if lmp else "vibro", key=key, runs=runs, vals=vals, res=res, path=path))
+                          contact="lammps" if lmp else "vibro", tol=float(t0 + "." + t1) if t0 else 0.0125,
+                          key=key, runs=runs, vals=vals, res=res, path=path))
     return scans
+
+
+def finest(scans):
+    # one scan per (h, A, N, contact): the finest tol (a finer tol continues the coarser scan)
+    best = {}
+    for s in scans:
+        k = (s["h"], s["A"], s["N"], s["contact"])
+        if k not in best or s["tol"] < best[k]["tol"]:
+            best[k] = s
+    return [best[k] for k in sorted(best)]
 
 
 def report(s):
     r, runs = s["res"], s["runs"]
     unconv = int((runs["converged"] == 0).sum())
-    print("h = %.2f  A = %.3f  N = %d  contact %s: %s, phi_c = %.4f +- %.4f (cold %.4f), Fisher p = %.3g, x0 = %.4f, "
+    print("h = %.2f  A = %.3f  N = %d  contact %s  tol %g: %s, phi_c = %.4f +- %.4f (cold %.4f), Fisher p = %.3g, x0 = %.4f, "
           "T below / above = %.3g / %.3g, %d runs (%d not converged), %.0f s wall in its last invocation, status %s\n    evidence: %s"
-          % (s["h"], s["A"], s["N"], s["contact"], r.get("order", "?"), float(r.get("phi_c", math.nan)), float(r.get("phi_c_err", math.nan)),
+          % (s["h"], s["A"], s["N"], s["contact"], s["tol"], r.get("order", "?"), float(r.get("phi_c", math.nan)), float(r.get("phi_c_err", math.nan)),
              float(r.get("phi_c_cold", math.nan)), float(r.get("fisher_p", math.nan)), float(r.get("x0", math.nan)),
              float(r.get("T_below", math.nan)), float(r.get("T_above", math.nan)), len(runs[s["key"]]), unconv,
              float(r.get("wall_s", math.nan)), r.get("status", "?"), r.get("evidence", "")))
@@ -88,11 +100,12 @@ def main(argv):
     ap.add_argument("--reference", action="store_true",
                     help="also draw the scans of vibro's law at N = 1000 at the same (h, A), grey")
     a = ap.parse_args(argv)
-    every = load(a.work)
+    loaded = load(a.work)
+    every = finest(loaded)
     scans = [s for s in every if s["contact"] == a.contact and s["N"] == a.N]
     if not scans:
         sys.exit("fig2ab_transition.py: no h*_A* transition scans (contact %s, N = %d) in %s" % (a.contact, a.N, a.work))
-    for s in sorted(every, key=lambda s: (s["contact"], s["N"], s["h"], s["A"])):
+    for s in sorted(loaded, key=lambda s: (s["contact"], s["N"], s["h"], s["A"], -s["tol"])):
         report(s)
     refs = {}
     if a.reference and (a.contact, a.N) != ("vibro", 1000):

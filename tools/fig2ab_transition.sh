@@ -25,7 +25,8 @@
 # LAMMPS-equivalent contact mode of docs/dem_lammps.md; scans named NAME_lammps), POINTS (default:
 # the ten path points of docs/fig2.md, five amplitudes per path, h:A:phi_min:phi_max, run in this
 # order; about 2-3 hours on 2 shared cores; with CONTACT=lammps the paper's four points). The
-# TOL=0.005 rows of docs/fig2.md rerun single points with POINTS and TOL set; the finite-size rows
+# TOL=0.005 rows of docs/fig2.md rerun single points with POINTS and TOL set (tables
+# NAME_tol0005.csv; the figure draws the finest TOL of each point); the finite-size rows
 # N=2000 with POINTS narrowed around the N = 1000 phi_c (and COARSE to match).
 set -eu
 cd "$(dirname "$0")/.."
@@ -62,12 +63,17 @@ mkdir -p "$WORK" "$DATA" "$(dirname "$OUT")"
 COMMIT=$(git rev-parse --short HEAD 2>/dev/null || echo unknown)
 git diff --quiet HEAD -- src 2>/dev/null || COMMIT="$COMMIT (src modified)"
 
-# name H A: the scan's file stem, h<digits>_A<digits>[_N<n>][_lammps] (what fig2ab_transition.py parses)
+# name H A: the scan's table stem in $DATA, h<digits>_A<digits>[_N<n>][_lammps][_tol<digits>]
+# (what fig2ab_transition.py parses); the run files of every TOL are one scan in $WORK (a finer
+# TOL continues it), so the coarser table stays beside the finer one
 name() {
   s="h$(echo "$1" | tr -d .)_A$(echo "$2" | tr -d .)"
   [ "$N" = 1000 ] || s="${s}_N$N"
   [ "$CONTACT" = vibro ] || s="${s}_$CONTACT"
   echo "$s"
+}
+tolname() {
+  if [ "$TOL" = 0.0125 ]; then echo "$1"; else echo "${1}_tol$(echo "$TOL" | tr -d .)"; fi
 }
 
 # scan H A PHI_MIN PHI_MAX: one transition scan into $WORK/NAME.h5 (and NAME.json, NAME.png)
@@ -82,10 +88,11 @@ scan() {
   "$VIBRO" "$@" -j "$JOBS" -o "$WORK/$n.h5" --json > "$WORK/$n.json" || rc=$?
   # exit 1: a run failed (the table says which); the scan's other results stand
   [ "$rc" -le 1 ] || exit "$rc"
-  "$PY" tools/transition_csv.py "$WORK/$n.h5" -o "$DATA/$n.csv" \
+  t=$(tolname "$n")
+  "$PY" tools/transition_csv.py "$WORK/$n.h5" -o "$DATA/$t.csv" \
     --made-by "tools/fig2ab_transition.sh (commit $COMMIT, $(date -u +%Y-%m-%d)): vibro $*" \
     --made-by "N = $N, E = $E Pa, contact $CONTACT, seeds $SEEDS per value and start, runs of $DURATION periods doubled up to $MAXEXT times, tol $TOL"
-  "$PY" tools/transition_plot.py "$DATA/$n.csv" -o "$WORK/$n.png"
+  "$PY" tools/transition_plot.py "$DATA/$t.csv" -o "$WORK/$t.png"
   echo "fig2ab_transition.sh: $n done (exit $rc)"
 }
 

@@ -30,8 +30,11 @@
 /* dem.skip: the scheduler's arrays (act, wake, pwake, mstep, lists, adjacency, pair stamps, heap
  * and the rollback copy); measured peak resident set at N = 1e5, phi = 0.3: 160.2 MB with
  * skipping, 151.9 MB without (83 bytes per grain); since then the pair times of the shared list
- * build, 8 bytes per pair (0.7 pairs per grain at phi = 0.3, skin 0.1; allowed 1.5). */
-#define DEM_BYTES_PER_GRAIN_SKIP (84.0 + 12.0)
+ * build, 8 bytes per pair (0.7 pairs per grain at phi = 0.3, skin 0.1; allowed 1.5), and the
+ * border marks and list of the two halves (5 bytes per grain); on 2 or more threads the halves'
+ * active and candidate lists (16 bytes per grain, counted). */
+#define DEM_BYTES_PER_GRAIN_SKIP (84.0 + 12.0 + 5.0)
+#define DEM_BYTES_PER_GRAIN_SKIP_TEAM 16.0
 /* With dem.phase (the default) the phase tracker keeps 16 periods x 32 samples of z and vz per
  * grain (8192 bytes), and a checkpoint (Ctrl-C, output.checkpoint) copies it once more: measured
  * 15.7 kB per grain more than without, peak RSS of an 18-period run of N = 5000 with a final
@@ -48,8 +51,9 @@ int vb_dem_scene_check(const vb_scene *sc, double *bytes, vb_err *err) {
         if (rc != VB_OK) return rc;
     }
     double threads = p.threads > 0 ? p.threads : 1;
+    double skip = p.skip ? DEM_BYTES_PER_GRAIN_SKIP + (threads > 1 ? DEM_BYTES_PER_GRAIN_SKIP_TEAM : 0) : 0;
     *bytes += (double)p.N * (DEM_BYTES_PER_GRAIN + DEM_BYTES_PER_GRAIN_OVER_PHI / p.phi +
-                             DEM_BYTES_PER_GRAIN_THREAD * threads + (p.skip ? DEM_BYTES_PER_GRAIN_SKIP : 0) +
+                             DEM_BYTES_PER_GRAIN_THREAD * threads + skip +
                              (sc->dem.phase ? DEM_BYTES_PER_GRAIN_PHASE : 0.0));
     return VB_OK;
 }

@@ -82,7 +82,7 @@ case "$case_name" in
     # memory: 1e8 grains need about 82 GB (with the free-flight scheduler of dem.skip)
     mem_kb=$(awk '/MemTotal/ {print $2}' /proc/meminfo)
     if [ "$mem_kb" -lt 60000000 ]; then
-      refuse dem "dem = { N = 100000000; phase = false; };" dembig "the run needs about 83.1 GB of memory (estimated from the measured bytes per grain), more than this machine's"
+      refuse dem "dem = { N = 100000000; phase = false; };" dembig "the run needs about 83.6 GB of memory (estimated from the measured bytes per grain), more than this machine's"
     else
       echo "skipped: the 1e8-grain memory refusal (this machine has $mem_kb kB)"
     fi

@@ -197,8 +197,9 @@ vb_dem *vb_dem_create(const vb_dem_params *p, vb_err *err) {
     w->near = calloc(w->n + 8, 1); /* (+8: whole words at the end of the scan) */
     w->cell_start = malloc(((size_t)w->nc * (size_t)w->nc + 1) * sizeof(int));
     w->cell_list = malloc(w->n * sizeof(int));
-    w->slots = aligned_alloc(64, (size_t)w->nthreads * sizeof(dem_slot)); /* sizeof is a multiple of 64 */
-    if (w->slots) memset(w->slots, 0, (size_t)w->nthreads * sizeof(dem_slot));
+    w->nslots = w->nthreads < 2 ? 2 : w->nthreads;
+    w->slots = aligned_alloc(64, (size_t)w->nslots * sizeof(dem_slot)); /* sizeof is a multiple of 64 */
+    if (w->slots) memset(w->slots, 0, (size_t)w->nslots * sizeof(dem_slot));
     w->id = malloc(w->n * sizeof(int));
     w->slot = malloc(w->n * sizeof(int));
     w->sort_d = malloc((size_t)w->nthreads * w->n * sizeof(double));
@@ -270,7 +271,7 @@ void vb_dem_destroy(vb_dem *w) {
     free(w->rb.oi);
     free(w->rb.oh);
     if (w->slots)
-        for (int t = 0; t < w->nthreads; t++) {
+        for (int t = 0; t < w->nslots; t++) {
             free(w->slots[t].pi);
             free(w->slots[t].pj);
             free(w->slots[t].psx);
@@ -509,6 +510,8 @@ void vb_dem_get_counts(const vb_dem *w, vb_dem_counts *c) {
     c->pairs = w->pairs.n;
     c->grain_steps = w->ff.grain_steps;
     c->flights = w->ff.flights;
+    c->split_steps = w->ff.split_steps;
+    c->redos = w->ff.redos;
 }
 
 void vb_dem_touch_fractions(vb_dem *w, double *floor_frac, double *ceil_frac) {

@@ -25,12 +25,26 @@
  * read a free grain's state at the current step (dem_ff_state) without stepping it.
  * Determinism: everything that decides when a grain is woken or freed is in the arrays act,
  * wake, pwake, mstep and the flight bases (kept by snapshots and the rollback checkpoint); grains
- * are freed in index order and woken in (step, index) order, and the derived structures (active
- * list, heap, adjacency) are rebuilt from them, so a resumed run takes the same decisions.
- * Threads: the calling thread steps; the team (the pool's workers, asleep in dem_ff_helper
- * between builds) shares each neighbour-list build, the largest serial cost of a big cell
- * (at N = 20 000, phi = 0.3: ~55 builds a period, a third of the time), with results that do
- * not depend on the thread count (ff_rebuild_team). */
+ * are freed in index order, and the derived structures (active list, heaps, adjacency) are
+ * rebuilt from them, so a resumed run takes the same decisions. Which grain is stepped changes
+ * no number (a stepped free grain follows its flight), and the order in which the stepped grains
+ * are visited changes none either (forces are summed per pair and then in pair order).
+ * Threads: a team of two or more steps the cell as two halves side by side. Grains are kept in
+ * cell order, so the halves [0, n/2) and [n/2, n) are two bands of the box; the border grains
+ * are those with a pair across the halves (known at every list build). While no border grain
+ * is active, each half's grains interact only with each other: its active grains' pairs, its
+ * candidates' neighbours and its wake-ups all stay inside it. So from such a step on, the halves
+ * are stepped apart (thread 0 and thread 1, each with its own heap, active list and slot) up to
+ * the first step at which they may need each other: the earliest wake of a free border grain
+ * or the earliest possible list build (the lowest rebuild check), within the chunk. A half that
+ * would still reach beyond itself before that step (a border grain's wake moved earlier by a
+ * neighbour's new flight, a border grain touched, a list build due to an active grain, an
+ * error) stops; the chunk is then redone from the last checkpoint, whole (dem_step.c): measured
+ * at N = 20 000, phi = 0.3, 90 % of the steps are split, in ~190 intervals a period, and one
+ * chunk in ~6 periods is redone. Each grain sees exactly the operations of the whole step, so
+ * the results are the same, bit for bit, for 1 thread (which never splits) and for 2. The team
+ * also shares each neighbour-list build (ff_rebuild_team), with results that do not depend on
+ * the thread count. */
 #include "dem_contact.h"
 
 #include <limits.h>
@@ -63,7 +77,15 @@ int dem_ff_alloc(vb_dem *w) {
     F->al = malloc(n * sizeof(int));
     F->cand = malloc(n * sizeof(int));
     F->adj_off = malloc((n + 1) * sizeof(int));
-    if (!F->act || !F->wake || !F->pwake || !F->mstep || !F->al || !F->cand || !F->adj_off) return -1;
+    F->bord = malloc(n);
+    F->blist = malloc(n * sizeof(int));
+    for (int h = 0; h < 2 && w->nthreads > 1; h++) { /* the split intervals of a team */
+        F->hal[h] = malloc(n * sizeof(int));
+        F->hcand[h] = malloc(n * sizeof(int));
+        if (!F->hal[h] || !F->hcand[h]) return -1;
+    }
+    if (!F->act || !F->wake || !F->pwake || !F->mstep || !F->al || !F->cand || !F->adj_off || !F->bord || !F->blist)
+        return -1;
     memset(F->act, 1, n);
     for (size_t i = 0; i < n; i++) {
         F->wake[i] = 0; /* active grains: the first step they may be freed */
@@ -82,8 +104,14 @@ void dem_ff_free(vb_dem *w) {
     free(F->mstep);
     free(F->al);
     free(F->cand);
-    free(F->hk);
-    free(F->hg);
+    for (int h = 0; h < 2; h++) {
+        free(F->heap[h].hk);
+        free(F->heap[h].hg);
+        free(F->hal[h]);
+        free(F->hcand[h]);
+    }
+    free(F->bord);
+    free(F->blist);
     free(F->adj_off);
     free(F->adj);
     free(F->pstamp);
@@ -205,80 +233,100 @@ static long ff_move_step(const vb_dem *w, size_t i, long m) {
     return s > m ? s : m + 1;
 }
 
-/* ---------------------------------------------------------------- wake-up heap */
+/* ---------------------------------------------------------------- wake-up heaps */
 
-static inline int heap_less(const dem_ff *F, size_t a, size_t b) {
-    return F->hk[a] < F->hk[b] || (F->hk[a] == F->hk[b] && F->hg[a] < F->hg[b]);
+/* The half of the cell grain i belongs to (its heap, and its thread in a split interval). */
+static inline int ff_owner(const vb_dem *w, size_t i) { return i >= w->n / 2; }
+
+static inline int heap_less(const ff_heap *H, size_t a, size_t b) {
+    return H->hk[a] < H->hk[b] || (H->hk[a] == H->hk[b] && H->hg[a] < H->hg[b]);
 }
 
-static inline void heap_swap(dem_ff *F, size_t a, size_t b) {
-    long k = F->hk[a];
-    int g = F->hg[a];
-    F->hk[a] = F->hk[b];
-    F->hg[a] = F->hg[b];
-    F->hk[b] = k;
-    F->hg[b] = g;
+static inline void heap_swap(ff_heap *H, size_t a, size_t b) {
+    long k = H->hk[a];
+    int g = H->hg[a];
+    H->hk[a] = H->hk[b];
+    H->hg[a] = H->hg[b];
+    H->hk[b] = k;
+    H->hg[b] = g;
 }
 
 /* Room for cap entries in the heap's key and grain arrays (at least 256). -1 when out of memory. */
-static int heap_reserve(dem_ff *F, size_t cap) {
+static int heap_reserve(ff_heap *H, size_t cap) {
     if (cap < 256) cap = 256;
-    long *hk = realloc(F->hk, cap * sizeof *hk);
+    long *hk = realloc(H->hk, cap * sizeof *hk);
     if (!hk) return -1;
-    F->hk = hk;
-    int *hg = realloc(F->hg, cap * sizeof *hg);
+    H->hk = hk;
+    int *hg = realloc(H->hg, cap * sizeof *hg);
     if (!hg) return -1;
-    F->hg = hg;
-    F->hcap = cap;
+    H->hg = hg;
+    H->hcap = cap;
     return 0;
 }
 
-static int heap_push(dem_ff *F, long key, int g) {
-    if (F->hn == F->hcap && heap_reserve(F, 2 * F->hcap) != 0) return -1;
-    size_t q = F->hn++;
-    F->hk[q] = key;
-    F->hg[q] = g;
-    while (q > 0 && heap_less(F, q, (q - 1) / 2)) {
-        heap_swap(F, q, (q - 1) / 2);
+/* Grain g's wake-up at step key, into the heap of its half. */
+static int heap_push(vb_dem *w, long key, int g) {
+    ff_heap *H = &w->ff.heap[ff_owner(w, (size_t)g)];
+    if (H->hn == H->hcap && heap_reserve(H, 2 * H->hcap) != 0) return -1;
+    size_t q = H->hn++;
+    H->hk[q] = key;
+    H->hg[q] = g;
+    while (q > 0 && heap_less(H, q, (q - 1) / 2)) {
+        heap_swap(H, q, (q - 1) / 2);
         q = (q - 1) / 2;
     }
     return 0;
 }
 
-static void heap_down(dem_ff *F, size_t q) {
+static void heap_down(ff_heap *H, size_t q) {
     for (;;) {
         size_t l = 2 * q + 1, r = l + 1, s = q;
-        if (l < F->hn && heap_less(F, l, s)) s = l;
-        if (r < F->hn && heap_less(F, r, s)) s = r;
+        if (l < H->hn && heap_less(H, l, s)) s = l;
+        if (r < H->hn && heap_less(H, r, s)) s = r;
         if (s == q) break;
-        heap_swap(F, q, s);
+        heap_swap(H, q, s);
         q = s;
     }
 }
 
-static void heap_pop(dem_ff *F) {
-    F->hn--;
-    if (F->hn == 0) return;
-    F->hk[0] = F->hk[F->hn];
-    F->hg[0] = F->hg[F->hn];
-    heap_down(F, 0);
+static void heap_pop(ff_heap *H) {
+    H->hn--;
+    if (H->hn == 0) return;
+    H->hk[0] = H->hk[H->hn];
+    H->hg[0] = H->hg[H->hn];
+    heap_down(H, 0);
 }
 
-/* The heap of every free grain at its wake time, built in linear time (the order in which
- * grains leave it depends only on the keys and grain indices, not on the layout). -1 when out
- * of memory. */
-static int heap_build(vb_dem *w) {
+/* The heap of half h: every free grain of it at its wake time, built in linear time (the order
+ * in which grains leave it depends only on the keys and grain indices, not on the layout). -1
+ * when out of memory. */
+static int heap_build_half(vb_dem *w, int h) {
     dem_ff *F = &w->ff;
-    size_t n = w->n;
-    if ((F->hcap < n || !F->hk) && heap_reserve(F, n) != 0) return -1;
-    F->hn = 0;
-    for (size_t i = 0; i < n; i++)
+    ff_heap *H = &F->heap[h];
+    size_t n = w->n, g0 = h ? n / 2 : 0, g1 = h ? n : n / 2;
+    if ((H->hcap < g1 - g0 || !H->hk) && heap_reserve(H, g1 - g0) != 0) return -1;
+    H->hn = 0;
+    for (size_t i = g0; i < g1; i++)
         if (!F->act[i]) {
-            F->hk[F->hn] = F->wake[i];
-            F->hg[F->hn++] = (int)i;
+            H->hk[H->hn] = F->wake[i];
+            H->hg[H->hn++] = (int)i;
         }
-    for (size_t q = F->hn / 2; q-- > 0;) heap_down(F, q);
+    for (size_t q = H->hn / 2; q-- > 0;) heap_down(H, q);
     return 0;
+}
+
+static int heap_build(vb_dem *w) { return heap_build_half(w, 0) != 0 || heap_build_half(w, 1) != 0 ? -1 : 0; }
+
+/* The border grains: those with a pair across the halves (after every list build). */
+static void ff_border(vb_dem *w) {
+    dem_ff *F = &w->ff;
+    const dem_pairs *P = &w->pairs;
+    memset(F->bord, 0, w->n);
+    for (size_t k = 0; k < P->n; k++)
+        if (ff_owner(w, (size_t)P->i[k]) != ff_owner(w, (size_t)P->j[k])) F->bord[P->i[k]] = F->bord[P->j[k]] = 1;
+    F->nb = 0;
+    for (size_t i = 0; i < w->n; i++)
+        if (F->bord[i]) F->blist[F->nb++] = (int)i;
 }
 
 /* ---------------------------------------------------------------- derived structures */
@@ -326,7 +374,8 @@ static int ff_derive(vb_dem *w) {
     for (size_t i = 0; i < w->n; i++)
         if (F->act[i]) F->al[F->na++] = (int)i;
     if (ff_adjacency(w) != 0) return -1;
-    /* the heap from the stored wake times (pair times are already in them) */
+    ff_border(w);
+    /* the heaps from the stored wake times (pair times are already in them) */
     if (heap_build(w) != 0) return -1;
     F->next_move = LONG_MAX;
     for (size_t i = 0; i < w->n; i++)
@@ -357,7 +406,7 @@ static int cmp_int(const void *a, const void *b) {
 /* Active grain i after step m: free it when it has no contact, no plate contact, no pending
  * velocity prediction and a predicted flight of at least FF_MIN_FLIGHT steps. 1 when freed, -1
  * when out of memory. */
-static int ff_try_free(vb_dem *w, size_t i, long m) {
+static int ff_try_free(vb_dem *w, size_t i, long m, long *next_move, long *flights) {
     dem_ff *F = &w->ff;
     const dem_pairs *P = &w->pairs;
     if (w->wall[i] || w->pvx[i] != 0 || w->pvy[i] != 0 || w->pvz[i] != 0 || w->pwx[i] != 0 || w->pwy[i] != 0 ||
@@ -384,9 +433,9 @@ static int ff_try_free(vb_dem *w, size_t i, long m) {
     F->act[i] = 0;
     F->pwake[i] = pw;
     F->wake[i] = wk;
-    if (heap_push(F, wk, (int)i) != 0) return -1;
+    if (heap_push(w, wk, (int)i) != 0) return -1;
     F->mstep[i] = ff_move_step(w, i, m);
-    if (F->mstep[i] < F->next_move) F->next_move = F->mstep[i];
+    if (F->mstep[i] < *next_move) *next_move = F->mstep[i];
     /* free neighbours now have a free partner: their wake times may come earlier */
     for (int q = F->adj_off[i]; q < F->adj_off[i + 1]; q++) {
         size_t k = (size_t)F->adj[q];
@@ -395,10 +444,10 @@ static int ff_try_free(vb_dem *w, size_t i, long m) {
         long t = ff_pair_wake(w, k, m);
         if (t < F->wake[j]) {
             F->wake[j] = t;
-            if (heap_push(F, t, (int)j) != 0) return -1;
+            if (heap_push(w, t, (int)j) != 0) return -1;
         }
     }
-    F->flights++;
+    (*flights)++;
     return 1;
 }
 
@@ -513,6 +562,7 @@ static int ff_rebuild_team(vb_dem *w, int tid, int nt, dem_barrier *bar, long m)
         for (size_t i = 0; i < n; i++)
             if (F->act[i]) F->al[F->na++] = (int)i;
         if (ff_adjacency(w) != 0) F->rb_fail = 1;
+        else ff_border(w);
     }
     team_barrier_serial(bar);
     if (F->rb_fail) return -1;
@@ -527,27 +577,263 @@ static int ff_rebuild_team(vb_dem *w, int tid, int nt, dem_barrier *bar, long m)
         F->wake[i] = wk;
     }
     team_barrier(bar);
+    /* the halves' heaps (thread 0 and 1, or thread 0 both) */
     if (tid == 0) {
         F->next_move = LONG_MAX;
         for (int t = 0; t < nt; t++)
             if (w->slots[t].ff_nm < F->next_move) F->next_move = w->slots[t].ff_nm;
-        if (heap_build(w) != 0) F->rb_fail = 1;
+    }
+    if (tid < 2) {
+        for (int h = tid; h < 2; h += nt < 2 ? 1 : 2)
+            if (heap_build_half(w, h) != 0) F->hfail[h] = 1;
+    }
+    team_barrier(bar);
+    if (tid == 0 && (F->hfail[0] || F->hfail[1])) {
+        F->rb_fail = 1;
+        F->hfail[0] = F->hfail[1] = 0;
     }
     /* (the helpers wait at the next command; thread 0 reads rb_fail itself) */
     return tid == 0 && F->rb_fail ? -1 : 0;
 }
 
+/* ---------------------------------------------------------------- steps, whole and split */
+
+/* What one stepper works on: the whole cell (h = -1: both heaps, the cell's active list, slot 0)
+ * or one half of it during a split interval (h = 0, 1: its heap, its own active list and
+ * candidates, slot h). */
+typedef struct ff_ctx {
+    int h;
+    int *al;
+    size_t na;
+    int *cand;
+    dem_slot *ts;
+    long next_move;
+    long grain_steps, flights;
+} ff_ctx;
+
+/* The rebuild checks of the free grains in [g0, g1) due at step m: has one really moved skin / 2?
+ * Resets the checks of those that have not to the next step's; *nm: their lowest. */
+static int ff_moved_due(vb_dem *w, size_t g0, size_t g1, long m, long *nm) {
+    dem_ff *F = &w->ff;
+    int moved = 0;
+    *nm = LONG_MAX;
+    for (size_t i = g0; i < g1; i++) {
+        if (F->act[i]) continue;
+        if (F->mstep[i] <= m) {
+            if (ff_moved(w, i, m)) moved = 1;
+            else F->mstep[i] = m + 1;
+        }
+        if (F->mstep[i] < *nm) *nm = F->mstep[i];
+    }
+    return moved;
+}
+
+static int ff_rebuild(vb_dem *w, long m);
+
+/* Outcomes of a step. */
+enum { FF_OK, FF_STOP, FF_MEET };
+
+/* Step m for C (the stepped engine's step, on the active grains). The whole cell: FF_STOP when
+ * the chunk ends here (an error, filled into the job, or a plate overlap to resolve). A half:
+ * FF_MEET when the step would reach beyond the half (wake or touch a border grain), rebuild the
+ * list, or fail: the chunk is then redone whole (dem_ff_body). */
+static int ff_step(vb_dem *w, ff_ctx *C, long m) {
+    dem_job *J = &w->job;
+    dem_ff *F = &w->ff;
+    dem_pairs *P = &w->pairs;
+    dem_slot *ts = C->ts;
+    const int half = C->h >= 0;
+    const double dt = w->dt, zlim = J->zlim;
+    double zb, vw;
+    plate_at(w, m, &zb, &vw);
+    /* wake the grains whose flight ends here: their state at m - 1, then a normal step */
+    for (int h = 0; h < 2; h++) {
+        if (half && h != C->h) continue;
+        ff_heap *H = &F->heap[h];
+        while (H->hn > 0 && H->hk[0] <= m) {
+            long key = H->hk[0];
+            int g = H->hg[0];
+            if (F->act[g] || F->wake[g] != key) { /* stale */
+                heap_pop(H);
+                continue;
+            }
+            if (half && F->bord[g]) return FF_MEET;
+            heap_pop(H);
+            ff_materialize(w, (size_t)g, m - 1);
+            F->act[g] = 1;
+            F->wake[g] = m + FF_RETRY;
+            C->al[C->na++] = g;
+        }
+    }
+    /* pair terms of the last step's contacts (pair order), kicks */
+    for (size_t q = 0; q < ts->nact; q++) {
+        int k = ts->act[q];
+        dem_pair_term(w, P, k, (size_t)P->i[k], 1, ts);
+        dem_pair_term(w, P, k, (size_t)P->j[k], -1, ts);
+    }
+    int esc = ff_kick(w, ts, m);
+    if (ts->spin_all) {
+        const double wlim = w->vlim / GRAIN_R;
+        for (size_t q = 0; q < C->na; q++) {
+            size_t i = (size_t)C->al[q];
+            esc |= !(fabs(w->wx[i]) < wlim) | !(fabs(w->wy[i]) < wlim) | !(fabs(w->wz[i]) < wlim);
+        }
+        ts->spin_all = 0;
+    }
+    /* gravity kick, drift and plate forces of the active grains */
+    int moved = 0;
+    {
+        const double gdt = w->g * dt, lim2 = 0.25 * w->p.skin * w->p.skin, zmid = zb + 0.5 * w->h;
+        const double zlo = zb + GRAIN_R, zhi = zb + w->h - GRAIN_R, vlim = w->vlim;
+        for (size_t q = 0; q < C->na; q++) {
+            size_t i = (size_t)C->al[q];
+            double xn, yn, zn, v;
+            dem_flight(w->xb[i], w->yb[i], w->zb[i], w->vzb[i], w->vx[i], w->vy[i], (double)m - w->sb[i], dt, gdt,
+                       &xn, &yn, &zn, &v);
+            w->vz[i] = v;
+            w->x[i] = xn;
+            w->y[i] = yn;
+            w->z[i] = zn;
+            double ddx = xn - w->x0[i], ddy = yn - w->y0[i];
+            moved |= !(ddx * ddx + ddy * ddy <= lim2);
+            esc |= !(fabs(zn - zmid) < zlim) | !(fabs(w->vx[i]) < vlim) | !(fabs(w->vy[i]) < vlim) |
+                   !(fabs(v) < vlim);
+            if ((zn < zlo) | (zn > zhi) | (w->wall[i] != 0)) plate_grain(w, i, zb, vw, ts);
+        }
+        C->grain_steps += (long)C->na;
+    }
+    if (esc || ts->bad != LONG_MAX) {
+        if (half) return FF_MEET;
+        if (esc) {
+            /* the lowest index among the active grains (free ones fly between the plates) */
+            long bad = LONG_MAX;
+            int kind = BAD_NONE;
+            double val = 0;
+            for (size_t q = 0; q < C->na; q++) {
+                size_t i = (size_t)C->al[q];
+                int kd = BAD_NONE;
+                double vv = 0;
+                if (!isfinite(w->x[i]) || !isfinite(w->y[i]) || !(fabs(w->z[i] - zb - 0.5 * w->h) < zlim)) {
+                    kd = BAD_NAN;
+                    vv = w->z[i];
+                } else if ((vv = dem_runaway_speed(w, i)) != 0) {
+                    kd = BAD_VEL;
+                }
+                if (kd != BAD_NONE && (long)i < bad) {
+                    bad = (long)i;
+                    kind = kd;
+                    val = vv;
+                }
+            }
+            if (kind != BAD_NONE) {
+                J->fail = 1;
+                J->fail_kind = kind;
+                J->fail_idx = bad;
+                J->fail_step = m;
+                J->fail_val = val;
+            }
+        }
+        return FF_STOP; /* plate overlaps are resolved after the chunk */
+    }
+    if (!moved && m >= C->next_move) {
+        size_t n = w->n;
+        moved = half ? ff_moved_due(w, C->h ? n / 2 : 0, C->h ? n : n / 2, m, &C->next_move)
+                     : ff_moved_due(w, 0, n, m, &C->next_move);
+    }
+    if (moved) {
+        if (half) return FF_MEET;
+        F->na = C->na;
+        if (ff_rebuild(w, m) != 0) {
+            J->fail = 1;
+            J->rebuild_fail = 1;
+            return FF_STOP;
+        }
+        C->na = F->na; /* the build rebuilt the active list (and renumbered, after a re-sort) */
+        C->next_move = F->next_move;
+    }
+    /* pair phase: the pairs of the active grains; a free partner's position is evaluated
+     * analytically and the partner woken when the pair overlaps */
+    ts->nact = ts->nxact = 0;
+    for (size_t q = 0; q < C->na; q++) {
+        size_t a = (size_t)C->al[q];
+        for (int e = F->adj_off[a]; e < F->adj_off[a + 1]; e++) {
+            size_t k = (size_t)F->adj[e];
+            if (F->pstamp[k] == m) continue;
+            F->pstamp[k] = m;
+            size_t i = (size_t)P->i[k], j = (size_t)P->j[k];
+            size_t o = i == a ? j : i;
+            double xo, yo, zo;
+            if (F->act[o]) {
+                xo = w->x[o], yo = w->y[o], zo = w->z[o];
+            } else {
+                ff_pos(w, o, m, &xo, &yo, &zo);
+            }
+            double xi = i == a ? w->x[a] : xo, yi = i == a ? w->y[a] : yo, zi = i == a ? w->z[a] : zo;
+            double xj = i == a ? xo : w->x[a], yj = i == a ? yo : w->y[a], zj = i == a ? zo : w->z[a];
+            double dx = xi - xj + P->sx[k], dy = yi - yj + P->sy[k], dz = zi - zj;
+            int ov = dx * dx + dy * dy + dz * dz < 1.0;
+            if (!ov && !P->c[k]) continue;
+            if (!F->act[o]) {
+                if (half && F->bord[o]) return FF_MEET;
+                ff_materialize(w, o, m);
+                F->act[o] = 1;
+                F->wake[o] = m + FF_RETRY;
+                C->al[C->na++] = (int)o;
+            }
+            if (pair_force(w, k, ts)) ts->act[ts->nact++] = (int)k;
+        }
+    }
+    if (ts->nact > 1) qsort(ts->act, ts->nact, sizeof *ts->act, cmp_int);
+    if (ts->bad != LONG_MAX) return half ? FF_MEET : FF_STOP;
+    /* free the grains that fly freely from here, in index order */
+    size_t nc = 0, na = 0;
+    for (size_t q = 0; q < C->na; q++) {
+        int i = C->al[q];
+        if (F->wake[i] <= m && !w->wall[i]) C->cand[nc++] = i;
+    }
+    if (nc > 1) qsort(C->cand, nc, sizeof *C->cand, cmp_int);
+    int oom = 0;
+    for (size_t q = 0; q < nc; q++)
+        if (ff_try_free(w, (size_t)C->cand[q], m, &C->next_move, &C->flights) < 0) oom = 1;
+    for (size_t q = 0; q < C->na; q++)
+        if (F->act[C->al[q]]) C->al[na++] = C->al[q];
+    C->na = na;
+    if (oom) {
+        if (half) return FF_MEET;
+        J->fail = 1;
+        J->rebuild_fail = 1;
+        return FF_STOP;
+    }
+    return FF_OK;
+}
+
+/* Steps [m0, m1) of half h (its context in the cell's scratch); 0, or FF_MEET. */
+static int ff_run_half(vb_dem *w, ff_ctx *H, long m0, long m1) {
+    for (long m = m0; m < m1; m++)
+        if (ff_step(w, H, m) != FF_OK) return FF_MEET;
+    return FF_OK;
+}
+
 /* Thread tid >= 1 of the team during a chunk of free-flight skipping: sleep until thread 0 sends
- * a command, join the list build it names, until it says the chunk is done. */
+ * a command, join the list build it names or run half 1 of a split interval, until it says the
+ * chunk is done. */
 void dem_ff_helper(vb_dem *w, int tid) {
     dem_ff *F = &w->ff;
     dem_barrier *bar = &w->pool.bar;
     for (;;) {
-        dem_barrier_wait_idle(bar);
+        /* polls first: on two threads the next command (a split interval, a list build) is
+         * usually a few hundred microseconds away, less than a futex wake-up costs here */
+        dem_barrier_wait(bar);
         int cmd = F->cmd;
         long m = F->cmd_step;
         if (!cmd) break;
-        ff_rebuild_team(w, tid, w->nthreads, bar, m);
+        if (cmd == 2) {
+            ff_ctx *H = (ff_ctx *)F->cmd_ctx;
+            if (tid == 1) F->hstat[1] = ff_run_half(w, H, m, F->cmd_end);
+            team_barrier(bar);
+        } else {
+            ff_rebuild_team(w, tid, w->nthreads, bar, m);
+        }
     }
     team_barrier(bar); /* thread 0 continues once every helper has read the command */
 }
@@ -572,30 +858,89 @@ static void ff_helpers_done(vb_dem *w) {
     team_barrier(&w->pool.bar);
 }
 
-/* A free grain's rebuild check is due at step m: has one really moved skin / 2? Resets the
- * checks of those that have not to the next step's. */
-static int ff_moved_due(vb_dem *w, long m) {
-    dem_ff *F = &w->ff;
-    int moved = 0;
-    F->next_move = LONG_MAX;
-    for (size_t i = 0; i < w->n; i++) {
-        if (F->act[i]) continue;
-        if (F->mstep[i] <= m) {
-            if (ff_moved(w, i, m)) moved = 1;
-            else F->mstep[i] = m + 1;
-        }
-        if (F->mstep[i] < F->next_move) F->next_move = F->mstep[i];
+/* Split intervals shorter than this (steps) are stepped whole. */
+#define FF_MIN_SPLIT 16
+
+/* After step m - 1, with no border grain active: the first step at which the two halves may
+ * interact or need each other (a border grain's wake, the next possible list build), bounded by
+ * the chunk's end `last` + 1; 0 when a border grain is active. */
+static long ff_split_end(const vb_dem *w, const ff_ctx *C, long last) {
+    const dem_ff *F = &w->ff;
+    for (size_t q = 0; q < C->na; q++)
+        if (F->bord[C->al[q]]) return 0;
+    long e = last + 1;
+    if (C->next_move < e) e = C->next_move;
+    for (size_t q = 0; q < F->nb; q++) {
+        int i = F->blist[q];
+        if (!F->act[i] && F->wake[i] < e) e = F->wake[i];
     }
-    return moved;
+    return e;
+}
+
+/* Move the entries of list a (grains, or pairs when pairs: by their grain i) that belong to
+ * half 1 to the end of list b, keeping the order of both. */
+static void split_list(const vb_dem *w, int *a, size_t *na, int *b, size_t *nb, int pairs) {
+    size_t k = 0;
+    for (size_t q = 0; q < *na; q++) {
+        int e = a[q];
+        if (ff_owner(w, (size_t)(pairs ? w->pairs.i[e] : e))) b[(*nb)++] = e;
+        else a[k++] = e;
+    }
+    *na = k;
+}
+
+/* Split the whole context C (slot 0) into the halves' contexts H[0], H[1] (slots 0 and 1). */
+static void ff_split(vb_dem *w, const ff_ctx *C, ff_ctx H[2]) {
+    dem_ff *F = &w->ff;
+    dem_slot *s0 = &w->slots[0], *s1 = &w->slots[1];
+    for (int h = 0; h < 2; h++) {
+        H[h].h = h;
+        H[h].al = F->hal[h];
+        H[h].na = 0;
+        H[h].cand = F->hcand[h];
+        H[h].ts = &w->slots[h];
+        H[h].next_move = C->next_move;
+        H[h].grain_steps = H[h].flights = 0;
+    }
+    for (size_t q = 0; q < C->na; q++) {
+        int i = C->al[q];
+        ff_ctx *D = &H[ff_owner(w, (size_t)i)];
+        D->al[D->na++] = i;
+    }
+    s1->nact = s1->nbl = s1->npl = 0;
+    split_list(w, s0->act, &s0->nact, s1->act, &s1->nact, 1);
+    split_list(w, s0->bl, &s0->nbl, s1->bl, &s1->nbl, 0);
+    split_list(w, s0->pl, &s0->npl, s1->pl, &s1->npl, 0);
+    s1->spin_all = s0->spin_all;
+    s1->bad = LONG_MAX;
+}
+
+/* Join the halves back into the whole context C (slot 0): contacts in pair order. */
+static void ff_join(vb_dem *w, ff_ctx *C, ff_ctx H[2]) {
+    dem_slot *s0 = &w->slots[0], *s1 = &w->slots[1];
+    C->na = 0;
+    for (int h = 0; h < 2; h++) {
+        for (size_t q = 0; q < H[h].na; q++) C->al[C->na++] = H[h].al[q];
+        if (H[h].next_move < C->next_move) C->next_move = H[h].next_move;
+        C->grain_steps += H[h].grain_steps;
+        C->flights += H[h].flights;
+    }
+    for (size_t q = 0; q < s1->nact; q++) s0->act[s0->nact++] = s1->act[q];
+    if (s0->nact > 1) qsort(s0->act, s0->nact, sizeof *s0->act, cmp_int);
+    for (size_t q = 0; q < s1->nbl; q++) s0->bl[s0->nbl++] = s1->bl[q];
+    for (size_t q = 0; q < s1->npl; q++) s0->pl[s0->npl++] = s1->pl[q];
+    s0->spin_all |= s1->spin_all;
+    s0->ncoll += s1->ncoll;
+    s0->nimp_floor += s1->nimp_floor;
+    s0->nimp_ceil += s1->nimp_ceil;
+    s1->ncoll = s1->nimp_floor = s1->nimp_ceil = 0;
+    s1->nact = s1->nbl = s1->npl = 0;
 }
 
 void dem_ff_body(vb_dem *w) {
     dem_job *J = &w->job;
     dem_ff *F = &w->ff;
-    dem_pairs *P = &w->pairs;
-    dem_slot *ts = &w->slots[0];
-    const double dt = w->dt, zlim = J->zlim;
-    const long nsteps = J->nsteps, step0 = w->step;
+    const long nsteps = J->nsteps, step0 = w->step, last = step0 + nsteps;
     long s = 0;
     if (F->dirty && ff_derive(w) != 0) {
         ff_helpers_done(w);
@@ -605,149 +950,49 @@ void dem_ff_body(vb_dem *w) {
         return;
     }
     dem_chunk_lists(w, 0, 1);
-    /* the contacts of the last pair phase, in pair order */
-    for (; s < nsteps; s++) {
+    w->slots[1].nact = w->slots[1].nbl = w->slots[1].npl = 0;
+    w->slots[1].ncoll = w->slots[1].nimp_floor = w->slots[1].nimp_ceil = 0;
+    w->slots[1].bad = LONG_MAX;
+    ff_ctx C = {-1, F->al, F->na, F->cand, &w->slots[0], F->next_move, 0, 0};
+    ff_ctx H[2];
+    while (s < nsteps) {
         const long m = step0 + s + 1;
-        double zb, vw;
-        plate_at(w, m, &zb, &vw);
-        /* wake the grains whose flight ends here: their state at m - 1, then a normal step */
-        while (F->hn > 0 && F->hk[0] <= m) {
-            long key = F->hk[0];
-            int g = F->hg[0];
-            heap_pop(F);
-            if (F->act[g] || F->wake[g] != key) continue; /* stale */
-            ff_materialize(w, (size_t)g, m - 1);
-            F->act[g] = 1;
-            F->wake[g] = m + FF_RETRY;
-            F->al[F->na++] = g;
-        }
-        /* pair terms of the last step's contacts (pair order), kicks */
-        for (size_t q = 0; q < ts->nact; q++) {
-            int k = ts->act[q];
-            dem_pair_term(w, P, k, (size_t)P->i[k], 1, ts);
-            dem_pair_term(w, P, k, (size_t)P->j[k], -1, ts);
-        }
-        int esc = ff_kick(w, ts, m);
-        if (ts->spin_all) {
-            const double wlim = w->vlim / GRAIN_R;
-            for (size_t q = 0; q < F->na; q++) {
-                size_t i = (size_t)F->al[q];
-                esc |= !(fabs(w->wx[i]) < wlim) | !(fabs(w->wy[i]) < wlim) | !(fabs(w->wz[i]) < wlim);
+        /* a split interval: the halves step apart until they may meet */
+        long e = w->nthreads > 1 && m > F->serial_until ? ff_split_end(w, &C, last) : 0;
+        if (e - m >= FF_MIN_SPLIT) {
+            ff_split(w, &C, H);
+            if (w->nthreads > 1) {
+                F->cmd = 2;
+                F->cmd_step = m;
+                F->cmd_end = e;
+                F->cmd_ctx = &H[1];
+                dem_barrier_wait_idle(&w->pool.bar);
+                F->hstat[0] = ff_run_half(w, &H[0], m, e);
+                team_barrier(&w->pool.bar);
+            } else {
+                F->hstat[0] = ff_run_half(w, &H[0], m, e);
+                F->hstat[1] = ff_run_half(w, &H[1], m, e);
             }
-            ts->spin_all = 0;
-        }
-        /* gravity kick, drift and plate forces of the active grains */
-        int moved = 0;
-        {
-            const double gdt = w->g * dt, lim2 = 0.25 * w->p.skin * w->p.skin, zmid = zb + 0.5 * w->h;
-            const double zlo = zb + GRAIN_R, zhi = zb + w->h - GRAIN_R, vlim = w->vlim;
-            for (size_t q = 0; q < F->na; q++) {
-                size_t i = (size_t)F->al[q];
-                double xn, yn, zn, v;
-                dem_flight(w->xb[i], w->yb[i], w->zb[i], w->vzb[i], w->vx[i], w->vy[i], (double)m - w->sb[i], dt, gdt,
-                           &xn, &yn, &zn, &v);
-                w->vz[i] = v;
-                w->x[i] = xn;
-                w->y[i] = yn;
-                w->z[i] = zn;
-                double ddx = xn - w->x0[i], ddy = yn - w->y0[i];
-                moved |= !(ddx * ddx + ddy * ddy <= lim2);
-                esc |= !(fabs(zn - zmid) < zlim) | !(fabs(w->vx[i]) < vlim) | !(fabs(w->vy[i]) < vlim) |
-                       !(fabs(v) < vlim);
-                if ((zn < zlo) | (zn > zhi) | (w->wall[i] != 0)) plate_grain(w, i, zb, vw, ts);
+            if (F->hstat[0] != FF_OK || F->hstat[1] != FF_OK) {
+                /* they met: the chunk is redone whole from the last checkpoint (dem_step.c) */
+                J->redo = 1;
+                F->serial_until = last;
+                F->redos++;
+                break;
             }
-            F->grain_steps += (long)F->na;
+            ff_join(w, &C, H);
+            F->splits++;
+            F->split_steps += e - m;
+            s += e - m;
+            continue;
         }
-        if (esc || ts->bad != LONG_MAX) {
-            if (esc) {
-                /* the lowest index among the active grains (free ones fly between the plates) */
-                long bad = LONG_MAX;
-                int kind = BAD_NONE;
-                double val = 0;
-                for (size_t q = 0; q < F->na; q++) {
-                    size_t i = (size_t)F->al[q];
-                    int kd = BAD_NONE;
-                    double vv = 0;
-                    if (!isfinite(w->x[i]) || !isfinite(w->y[i]) || !(fabs(w->z[i] - zb - 0.5 * w->h) < zlim)) {
-                        kd = BAD_NAN;
-                        vv = w->z[i];
-                    } else if ((vv = dem_runaway_speed(w, i)) != 0) {
-                        kd = BAD_VEL;
-                    }
-                    if (kd != BAD_NONE && (long)i < bad) {
-                        bad = (long)i;
-                        kind = kd;
-                        val = vv;
-                    }
-                }
-                if (kind != BAD_NONE) {
-                    J->fail = 1;
-                    J->fail_kind = kind;
-                    J->fail_idx = bad;
-                    J->fail_step = m;
-                    J->fail_val = val;
-                }
-            }
-            break; /* plate overlaps are resolved after the chunk */
-        }
-        if (!moved && m >= F->next_move) moved = ff_moved_due(w, m);
-        if (moved && ff_rebuild(w, m) != 0) {
-            J->fail = 1;
-            J->rebuild_fail = 1;
-            break;
-        }
-        /* pair phase: the pairs of the active grains; a free partner's position is evaluated
-         * analytically and the partner woken when the pair overlaps */
-        ts->nact = ts->nxact = 0;
-        for (size_t q = 0; q < F->na; q++) {
-            size_t a = (size_t)F->al[q];
-            for (int e = F->adj_off[a]; e < F->adj_off[a + 1]; e++) {
-                size_t k = (size_t)F->adj[e];
-                if (F->pstamp[k] == m) continue;
-                F->pstamp[k] = m;
-                size_t i = (size_t)P->i[k], j = (size_t)P->j[k];
-                size_t o = i == a ? j : i;
-                double xo, yo, zo;
-                if (F->act[o]) {
-                    xo = w->x[o], yo = w->y[o], zo = w->z[o];
-                } else {
-                    ff_pos(w, o, m, &xo, &yo, &zo);
-                }
-                double xi = i == a ? w->x[a] : xo, yi = i == a ? w->y[a] : yo, zi = i == a ? w->z[a] : zo;
-                double xj = i == a ? xo : w->x[a], yj = i == a ? yo : w->y[a], zj = i == a ? zo : w->z[a];
-                double dx = xi - xj + P->sx[k], dy = yi - yj + P->sy[k], dz = zi - zj;
-                int ov = dx * dx + dy * dy + dz * dz < 1.0;
-                if (!ov && !P->c[k]) continue;
-                if (!F->act[o]) {
-                    ff_materialize(w, o, m);
-                    F->act[o] = 1;
-                    F->wake[o] = m + FF_RETRY;
-                    F->al[F->na++] = (int)o;
-                }
-                if (pair_force(w, k, ts)) ts->act[ts->nact++] = (int)k;
-            }
-        }
-        if (ts->nact > 1) qsort(ts->act, ts->nact, sizeof *ts->act, cmp_int);
-        if (ts->bad != LONG_MAX) break;
-        /* free the grains that fly freely from here, in index order */
-        size_t nc = 0, na = 0;
-        for (size_t q = 0; q < F->na; q++) {
-            int i = F->al[q];
-            if (F->wake[i] <= m && !w->wall[i]) F->cand[nc++] = i;
-        }
-        if (nc > 1) qsort(F->cand, nc, sizeof *F->cand, cmp_int);
-        int oom = 0;
-        for (size_t q = 0; q < nc; q++)
-            if (ff_try_free(w, (size_t)F->cand[q], m) < 0) oom = 1;
-        for (size_t q = 0; q < F->na; q++)
-            if (F->act[F->al[q]]) F->al[na++] = F->al[q];
-        F->na = na;
-        if (oom) {
-            J->fail = 1;
-            J->rebuild_fail = 1;
-            break;
-        }
+        if (ff_step(w, &C, m) != FF_OK) break;
+        s++;
     }
+    F->na = C.na;
+    F->next_move = C.next_move;
+    F->grain_steps += C.grain_steps;
+    F->flights += C.flights;
     ff_helpers_done(w);
     J->done = s;
 }

@@ -110,6 +110,7 @@ typedef struct dem_job {
     double zlim;
     long done;                /* steps completed without error */
     int fail, fail_kind, rebuild_fail;
+    int redo;                 /* free-flight skipping: the halves met; redo from the checkpoint, whole */
     long fail_step, fail_idx;
     double fail_val;
 } dem_job;
@@ -134,6 +135,13 @@ typedef struct dem_pool {
     dem_barrier bar;
 } dem_pool;
 
+/* A wake-up heap: keys (steps) and grains, ordered by (key, grain). */
+typedef struct ff_heap {
+    long *hk;
+    int *hg;
+    size_t hn, hcap;
+} ff_heap;
+
 /* Free-flight scheduler (dem_freeflight.c). A grain is active (stepped every step) or free: then
  * its flight base (dem_flight) gives its state at any step and it is stepped again from step
  * wake on. The arrays act, wake, pwake, mstep are the scheduler's state
@@ -148,9 +156,7 @@ typedef struct dem_ff {
     int *al;                  /* active grains (na) */
     size_t na;
     int *cand;                /* scratch: grains to free, in index order */
-    long *hk;                 /* wake-up heap: keys (steps) and grains */
-    int *hg;
-    size_t hn, hcap;
+    ff_heap heap[2];          /* wake-up heaps of the two halves (grains [0, n/2) and [n/2, n)) */
     int *adj_off, *adj;       /* n + 1, 2 npairs: the pairs of each grain (CSR) */
     size_t adj_cap;
     long *pstamp;             /* npairs: step at which a pair was last looked at */
@@ -159,9 +165,19 @@ typedef struct dem_ff {
     int dirty;                /* derived structures to rebuild before the next step */
     long *pt;                 /* npairs: scratch of a list build, the pair wake of two free grains */
     size_t ptcap;
-    int cmd;                  /* to the helper threads: 1 = join a list build at step cmd_step, 0 = chunk done */
-    long cmd_step;
+    int cmd;                  /* to the helper threads: 1 = join a list build at step cmd_step, 2 = run half 1
+                                 over the steps [cmd_step, cmd_end), 0 = chunk done */
+    long cmd_step, cmd_end;
+    void *cmd_ctx;            /* half 1's context (dem_freeflight.c) */
+    unsigned char *bord;      /* n: the grain has a pair with a grain of the other half (derived from the list) */
+    int *blist;               /* the border grains (nb) */
+    size_t nb;
+    int *hal[2], *hcand[2];   /* n each: the halves' active lists and candidates during a split interval */
+    int hstat[2];             /* a half's result: 0 done, 1 it met something the halves cannot do apart */
+    long serial_until;        /* no split intervals before this step (a chunk redone after such a meeting) */
+    long splits, split_steps, redos; /* counters since creation (not part of the state) */
     int rb_fail;              /* a list build ran out of memory (seen by the whole team) */
+    int hfail[2];             /* building half h's heap ran out of memory */
     long grain_steps, flights; /* counters since creation */
 } dem_ff;
 
@@ -175,6 +191,7 @@ typedef struct dem_checkpoint {
     unsigned char *ff_act;    /* the scheduler's arrays (dem.skip) */
     long *ff_wake, *ff_pwake, *ff_mstep;
     long ff_grain_steps, ff_flights;
+    long rebuilds, last_sort;
     int valid;
 } dem_checkpoint;
 
@@ -197,6 +214,7 @@ struct vb_dem {
     int rot, tan_gg, tan_gw;  /* rotation integrated; tangential forces on */
     int lmp;                  /* VB_DEM_CONTACT_LAMMPS: LAMMPS' terms (dem_contact.h, dem.c) */
     int nthreads;
+    int nslots;               /* per-thread slots: nthreads, at least 2 (the halves of free-flight skipping) */
     vb_dem_info info;
 
     double *g_block;          /* G_NFIELDS fields of fs doubles each (n used) */

@@ -116,9 +116,10 @@ static inline void search_range(const vb_dem *w, dem_slot *ts, size_t i, double 
 
 /* Build the pair list from scratch (positions wrapped into [0, L)), carrying the contact state
  * (history, contact flag) of pairs that are in contact now. Run by every thread of a team
- * (tid of nt, its barrier bar) or by one (0, 1, NULL). Stages: thread 0 saves the contacts,
- * wraps and bins the grains (counting sort) and renumbers them; the threads permute the grain
- * fields (a share of the fields each) and search the pairs of their grain ranges; thread 0
+ * (tid of nt, its barrier bar) or by one (0, 1, NULL). Stages: the threads wrap the positions
+ * (a share each); thread 0 saves the contacts, bins the grains (counting sort) and renumbers
+ * them; the threads permute the grain fields (a share of the fields each) and search the pairs
+ * of their grain ranges; thread 0
  * joins the ranges' pairs in grain order (the list is the same for any thread count) and
  * restores the contacts. Returns -1 when out of memory (on thread 0; the other threads see it
  * through J->rebuild_fail after the caller's barrier). */
@@ -129,6 +130,22 @@ int dem_rebuild_team(vb_dem *w, int tid, int nt, dem_barrier *bar, long step) {
     dem_rebuild *R = &w->rb;
     const int nc = w->nc;
     const double inv_cs = nc / L;
+
+    /* Wrap into the box (a share of the grains per thread): the positions of the build, and the
+     * flights start again from them. */
+    {
+        size_t g0 = n * (size_t)tid / (size_t)nt, g1 = n * (size_t)(tid + 1) / (size_t)nt;
+        for (size_t i = g0; i < g1; i++) {
+            w->x[i] -= L * floor(w->x[i] / L);
+            w->y[i] -= L * floor(w->y[i] / L);
+            if (w->x[i] >= L) w->x[i] = 0; /* floor() round-off at the upper edge */
+            if (w->y[i] >= L) w->y[i] = 0;
+            w->x0[i] = w->x[i];
+            w->y0[i] = w->y[i];
+            dem_rebase(w, i, step);
+        }
+    }
+    team_barrier(bar);
 
     if (tid == 0) {
         R->fail = 0;
@@ -162,16 +179,7 @@ int dem_rebuild_team(vb_dem *w, int tid, int nt, dem_barrier *bar, long step) {
             q++;
         }
 
-        /* Wrap into the box and bin into cells (counting sort, cell order = grain order within). */
-        for (size_t i = 0; i < n; i++) {
-            w->x[i] -= L * floor(w->x[i] / L);
-            w->y[i] -= L * floor(w->y[i] / L);
-            if (w->x[i] >= L) w->x[i] = 0; /* floor() round-off at the upper edge */
-            if (w->y[i] >= L) w->y[i] = 0;
-            w->x0[i] = w->x[i];
-            w->y0[i] = w->y[i];
-            dem_rebase(w, i, step); /* the flights start again from the wrapped positions */
-        }
+        /* Bin into cells (counting sort, cell order = grain order within). */
         int ncell = nc * nc;
         int *fill = w->cell_fill;
         memset(w->cell_start, 0, (size_t)(ncell + 1) * sizeof(int));

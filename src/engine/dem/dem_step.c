@@ -106,6 +106,8 @@ static int checkpoint_save(vb_dem *w) {
         c->ff_grain_steps = w->ff.grain_steps;
         c->ff_flights = w->ff.flights;
     }
+    c->rebuilds = w->rebuilds;
+    c->last_sort = w->rb.last_sort;
     c->valid = 1;
     return 0;
 }
@@ -133,6 +135,8 @@ static int checkpoint_restore(vb_dem *w) {
         w->ff.flights = c->ff_flights;
         w->ff.dirty = 1;
     }
+    w->rebuilds = c->rebuilds;
+    w->rb.last_sort = c->last_sort;
     return 0;
 }
 
@@ -543,8 +547,11 @@ void dem_team_body(vb_dem *w, int tid) {
     team_barrier(bar);
 }
 
+/* run_chunk_team: the chunk was undone (the state is the checkpoint's again); run on from there. */
+#define DEM_REDO 1000
+
 /* Run nsteps steps with the team of w->nthreads threads (the pool's workers and the calling
- * thread). Returns VB_OK or VB_ERR_RUNTIME (err filled). */
+ * thread). Returns VB_OK, VB_ERR_RUNTIME (err filled) or DEM_REDO. */
 static int run_chunk_team(vb_dem *w, long nsteps, vb_err *err) {
     int nt = w->nthreads;
     if (dem_slots_reserve(w) != 0) return vb_err_set(err, VB_ERR_RUNTIME, "DEM: out of memory");
@@ -559,6 +566,13 @@ static int run_chunk_team(vb_dem *w, long nsteps, vb_err *err) {
          * builds (dem_ff_helper) */
         if (nt > 1) dem_pool_wake(w);
         dem_ff_body(w);
+        if (J->redo) {
+            /* the halves met (dem_freeflight.c): back to the checkpoint, to step on whole */
+            for (int t = 0; t < w->nslots; t++) w->slots[t].ncoll = w->slots[t].nimp_floor = w->slots[t].nimp_ceil = 0;
+            if (checkpoint_restore(w) != 0)
+                return vb_err_set(err, VB_ERR_RUNTIME, "DEM: no checkpoint to redo a chunk from");
+            return DEM_REDO;
+        }
     } else {
         if (nt > 1) dem_pool_wake(w); /* publish the job and wake the workers */
         dem_team_body(w, 0);
@@ -695,17 +709,21 @@ int vb_dem_step(vb_dem *w, long nsteps, vb_err *err) {
     if (nsteps <= 0) return VB_OK;
     int cst = checkpoint_or_fail(w, err);
     if (cst != VB_OK) return cst;
+    const long target = w->step + nsteps;
     long since_ck = 0;
-    while (nsteps > 0) {
+    while (w->step < target) {
         if (vb_cancel_requested())
             return vb_err_set(err, VB_ERR_CANCEL, "DEM run interrupted at step %ld (t = %.6f periods)", w->step,
                               vb_dem_time(w));
-        long c = nsteps < CHUNK_STEPS ? nsteps : CHUNK_STEPS;
+        long c = target - w->step < CHUNK_STEPS ? target - w->step : CHUNK_STEPS;
         int st = run_chunk(w, c, err);
+        if (st == DEM_REDO) { /* back at the checkpoint: on from there */
+            since_ck = 0;
+            continue;
+        }
         if (st != VB_OK) return st;
-        nsteps -= c;
         since_ck += c;
-        if (since_ck >= w->spp && nsteps > 0) {
+        if (since_ck >= w->spp && w->step < target) {
             cst = checkpoint_or_fail(w, err);
             if (cst != VB_OK) return cst;
             since_ck = 0;

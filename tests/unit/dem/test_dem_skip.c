@@ -39,8 +39,9 @@ static double state_diff(vb_dem *a, vb_dem *b, vb_dem_grain *ga, vb_dem_grain *g
     return e;
 }
 
-/* One cell run three periods with and without skipping, compared every 1/64 period (the
- * skipping run is stopped there, as observables stop a run, and read through get_grains, which
+/* One cell run three periods with and without skipping (the skipping run on 1 thread and on 2,
+ * which step the two halves of the cell side by side while they cannot meet), compared every
+ * 1/64 period (the skipping runs are stopped there, as observables stop a run, and read through get_grains, which
  * evaluates the free grains on their flights): every grain's position, velocity and spin, the
  * collision, plate-impact and neighbour-list counters and the contacts are the same, bit for
  * bit. Both engines evaluate a flight by one expression (dem_flight) and skipping starts every
@@ -55,16 +56,20 @@ static void compare_run(long N, double phi, int contact) {
     vb_dem *a = vb_dem_create(&p, &err);
     p.skip = 1;
     vb_dem *b = vb_dem_create(&p, &err);
-    CHECK(a && b);
-    if (!a || !b) return;
+    p.threads = 2;
+    vb_dem *c = vb_dem_create(&p, &err);
+    CHECK(a && b && c);
+    if (!a || !b || !c) return;
+    CHECK(vb_dem_threads(c) == 2);
     vb_dem_grain *ga = malloc((size_t)N * sizeof *ga), *gb = malloc((size_t)N * sizeof *gb);
     long spp = vb_dem_steps_per_period(a);
-    double worst = 0;
-    vb_dem_counts ca, cb;
+    double worst = 0, worst2 = 0;
+    vb_dem_counts ca, cb, cc;
     for (int s = 1; s <= 3 * 64; s++) {
         long k = spp * s / 64 - spp * (s - 1) / 64;
         CHECK(vb_dem_step(a, k, &err) == VB_OK);
         CHECK(vb_dem_step(b, k, &err) == VB_OK);
+        CHECK(vb_dem_step(c, k, &err) == VB_OK);
         if (s == 64) {
             /* a grain changed from outside (vb_dem_set_grain) in both runs */
             vb_dem_grain g;
@@ -72,11 +77,18 @@ static void compare_run(long N, double phi, int contact) {
             g.vx += 0.25;
             CHECK(vb_dem_set_grain(a, 1, &g, &err) == VB_OK);
             CHECK(vb_dem_set_grain(b, 1, &g, &err) == VB_OK);
+            CHECK(vb_dem_set_grain(c, 1, &g, &err) == VB_OK);
         }
         vb_dem_get_counts(a, &ca);
         vb_dem_get_counts(b, &cb);
+        vb_dem_get_counts(c, &cc);
         double d = state_diff(a, b, ga, gb);
         if (!(d <= worst)) worst = d;
+        d = state_diff(a, c, ga, gb);
+        if (!(d <= worst2)) worst2 = d;
+        CHECK(vb_dem_hash(b) == vb_dem_hash(c));
+        CHECK(cb.grain_steps == cc.grain_steps && cb.flights == cc.flights);
+        CHECK(ca.collisions_gg == cc.collisions_gg && ca.rebuilds == cc.rebuilds);
         CHECK(ca.collisions_gg == cb.collisions_gg);
         CHECK(ca.impacts_floor == cb.impacts_floor);
         CHECK(ca.impacts_ceil == cb.impacts_ceil);
@@ -85,18 +97,23 @@ static void compare_run(long N, double phi, int contact) {
         CHECK(ca.contacts_floor == cb.contacts_floor);
     }
     CHECK(worst == 0);
+    CHECK(worst2 == 0);
+    if (N >= 1000) CHECK(cc.split_steps > spp); /* the halves did step apart */
     CHECK(vb_dem_temperature(a) == vb_dem_temperature(b));
     CHECK(vb_dem_total_energy(a) == vb_dem_total_energy(b));
     CHECK(ca.impacts_floor > 0); /* plate impacts */
     if (N > 2) CHECK(ca.collisions_gg > N / 2); /* and grain impacts */
     printf("N = %ld phi = %g contact %d: identical over 3 periods (%ld grain collisions, %ld + %ld plate "
-           "impacts); %.0f steps per grain per period of %ld, %.2f flights\n",
+           "impacts); %.0f steps per grain per period of %ld, %.2f flights; on 2 threads %ld of %ld steps split, "
+           "%ld chunks redone\n",
            N, phi, contact, ca.collisions_gg, ca.impacts_floor, ca.impacts_ceil,
-           (double)cb.grain_steps / (double)N / 3.0, spp, (double)cb.flights / (double)N / 3.0);
+           (double)cb.grain_steps / (double)N / 3.0, spp, (double)cb.flights / (double)N / 3.0, cc.split_steps,
+           3 * spp, cc.redos);
     free(ga);
     free(gb);
     vb_dem_destroy(a);
     vb_dem_destroy(b);
+    vb_dem_destroy(c);
 }
 
 /* N = 2: free flights and plate impacts only (the box is 5.6 sigma wide). */
@@ -205,9 +222,11 @@ static void test_skip_threads(void) {
     CHECK(c[1].rebuilds == c[2].rebuilds && c[0].rebuilds == c[2].rebuilds);
     CHECK(c[1].rebuilds > 2 * 16); /* builds with and without a re-sort */
     CHECK(c[1].grain_steps == c[0].grain_steps && c[1].flights == c[0].flights);
+    CHECK(c[0].split_steps == 0 && c[1].split_steps > 0);
     CHECK(c[1].collisions_gg == c[2].collisions_gg && c[1].collisions_gg > N / 2);
-    printf("N = %ld, skin 0.03: 1 and 2 threads identical over 1 period, %ld list builds, %ld grain collisions\n", N,
-           c[1].rebuilds, c[1].collisions_gg);
+    printf("N = %ld, skin 0.03: 1 and 2 threads identical over 1 period, %ld list builds, %ld grain collisions, "
+           "%ld of %ld steps split, %ld chunks redone\n",
+           N, c[1].rebuilds, c[1].collisions_gg, c[1].split_steps, spp, c[1].redos);
     free(ga);
     free(gb);
     for (int r = 0; r < 3; r++) vb_dem_destroy(w[r]);

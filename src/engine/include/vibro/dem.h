@@ -184,6 +184,8 @@ typedef struct vb_dem_counts {
     long grain_steps;    ///< grain-steps actually integrated since creation (N per step without
                          ///< skipping; with dem.skip only those of grains in or near contact)
     long flights;        ///< free flights begun since creation (dem.skip; 0 without)
+    long split_steps;    ///< steps run as two halves side by side (dem.skip on 2 or more threads)
+    long redos;          ///< chunks redone whole because the halves met (dem.skip on 2 or more threads)
 } vb_dem_counts;
 void vb_dem_get_counts(const vb_dem *w, vb_dem_counts *c);
 

@@ -386,19 +386,22 @@ static int grain_phase(vb_dem *w, dem_slot *ts, size_t g0, size_t g1, long stepn
         esc |= spin_bad;
     }
     /* plate forces where a grain touches a plate or just left one: a few grains in a hundred,
-     * found eight flags at a time */
+     * found eight flags at a time (whole words inside the range only: the flags beyond it are
+     * the next thread's, written meanwhile) */
     {
         const unsigned char *near = w->near;
         size_t i = g0;
         for (; i < g1 && (i & 7); i++)
             if (near[i]) plate_grain(w, i, zb, vw, ts);
-        for (; i < g1; i += 8) {
+        for (; i + 8 <= g1; i += 8) {
             uint64_t m;
             memcpy(&m, near + i, 8);
             if (!m) continue;
-            for (size_t q = i; q < i + 8 && q < g1; q++)
+            for (size_t q = i; q < i + 8; q++)
                 if (near[q]) plate_grain(w, q, zb, vw, ts);
         }
+        for (; i < g1; i++)
+            if (near[i]) plate_grain(w, i, zb, vw, ts);
     }
     return (moved ? DEM_FLAG_MOVED : 0) | (esc || ts->bad != LONG_MAX ? DEM_FLAG_ERR : 0);
 }

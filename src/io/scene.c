@@ -124,8 +124,8 @@ static const field fields[] = {
     {"dem.skip", T_BOOL, OFF(dem.skip), 0, 0, 0, 0, 0, 0, SEC_DEM, "-", NULL,
      "free-flight skipping: grains touching nothing advance in one jump to the first step a contact could "
      "begin; the same numbers as the stepped engine, bit for bit; used where a period has >= 5000 steps "
-     "(it pays there); one thread steps, further threads (an explicit run.threads; automatic gives one) "
-     "share its neighbour-list builds"},
+     "(it pays there); further threads (an explicit run.threads; automatic gives one) step the cell's two "
+     "halves side by side while they cannot meet and share the neighbour-list builds, with the same numbers"},
     {"dem.contact", T_ENUM, OFF(dem.contact), SZ(dem.contact), 0, 0, 0, 0, 0, SEC_DEM, "-", "vibro|lammps",
      "contact law and integration: vibro's own (second order in dt) or what LAMMPS 29Sep2021 computes for "
      "this cell (pair granular + fix wall/gran + fix nve/sphere, term by term; docs/dem_lammps.md)"},

@@ -94,9 +94,10 @@ static double time_vibro(long N, int threads, double E, int contact, long warm, 
 /* Free-flight skipping (dem.skip) at packing fraction phi: warm periods from the start, then
  * periods timed (wall time returned, CPU time into *cpu); *steps_pg: grain-steps actually taken
  * per grain per period in the timed window, *flights_pg: free flights begun per grain per
- * period, *T: T at the end. */
+ * period, *T: T at the end; split_frac (when not NULL): the fraction of the window's steps run
+ * as two halves side by side (2 threads) and *redos the chunks redone. */
 static double time_skip(long N, int threads, double phi, double warm, double periods, double *steps_pg,
-                        double *flights_pg, double *T, double *cpu) {
+                        double *flights_pg, double *T, double *cpu, double *split_frac, long *redos) {
     vb_dem_params p = bench_params(N, threads);
     p.phi = phi;
     p.skip = 1;
@@ -126,7 +127,8 @@ static double time_skip(long N, int threads, double phi, double warm, double per
     *steps_pg = (double)(c1.grain_steps - c0.grain_steps) / (double)N / periods;
     *flights_pg = (double)(c1.flights - c0.flights) / (double)N / periods;
     *T = vb_dem_temperature(w);
-    (void)spp;
+    if (split_frac) *split_frac = (double)(c1.split_steps - c0.split_steps) / ((double)spp * periods);
+    if (redos) *redos = c1.redos - c0.redos;
     vb_dem_destroy(w);
     return el;
 }
@@ -307,9 +309,10 @@ int main(int argc, char **argv) {
      * CPU time per flight, s (the skipping run's CPU time less its grain-steps at the stepped
      * engine's CPU cost per grain-step, over its flights), cpu_s = T at the end. At N = 20000,
      * phi = 0.3 a
-     * 2-thread skipping run joins the interleaved runs (the calling thread steps, the team shares
-     * the neighbour-list builds): row "vibro-skip-phi0.3" with threads = 2, ratio_vs_1thread =
-     * its speed over the 1-thread skipping run's (both medians of the same repetitions). */
+     * 2-thread skipping run joins the interleaved runs (the two halves of the cell step side by
+     * side while no border grain is active, and the team shares the neighbour-list builds): row
+     * "vibro-skip-phi0.3" with threads = 2, ratio_vs_1thread = its speed over the 1-thread
+     * skipping run's (both medians of the same repetitions). */
     {
         const double phis[6] = {0.1, 0.3, 0.5, 0.3, 0.1, 0.5};
         const long Ns[6] = {1000, 1000, 1000, 20000, 20000, 20000};
@@ -323,12 +326,13 @@ int main(int argc, char **argv) {
             const double per = quick ? 1.0 : (big ? 1.0 : 4.0);
             const long steps_v1 = quick || big ? 10000 : 40000, steps_l1 = quick ? 5000 / (big ? 5 : 1) : (big ? 2000 : 20000);
             double ts[20], tv[20], tl[20], cs[20], cv[20], cl[20], spg[20], fpg[20], Tend[20];
-            double t2[20], c2[20], d0, d1, d2;
+            double t2[20], c2[20], sf[20], d0, d1, d2;
+            long rd[20];
             bench_phi = phis[f];
             long spp = 0;
             for (int r = 0; r < reps; r++) {
-                ts[r] = time_skip(N, 1, phis[f], warm, per, &spg[r], &fpg[r], &Tend[r], &cs[r]);
-                if (two) t2[r] = time_skip(N, 2, phis[f], warm, per, &d0, &d1, &d2, &c2[r]);
+                ts[r] = time_skip(N, 1, phis[f], warm, per, &spg[r], &fpg[r], &Tend[r], &cs[r], NULL, NULL);
+                if (two) t2[r] = time_skip(N, 2, phis[f], warm, per, &d0, &d1, &d2, &c2[r], &sf[r], &rd[r]);
                 vb_dem_info info;
                 tv[r] = time_vibro(N, 1, 0, VB_DEM_CONTACT_VIBRO, 2000, steps_v1, &info, &cv[r]);
                 spp = info.steps_per_period;
@@ -361,9 +365,12 @@ int main(int argc, char **argv) {
                                         "vibro-skip-phi%.1f,%ld,2,%ld,%.4g,%.4g,%.3f,%.3f,%.4g,%.4g,%.3f,%.2f\n", phis[f],
                                         N, (long)(spp * per), m2, r2, r2 / rl, msk / m2, q2, ge / q2, (ge / q2) / (gl / ql),
                                         load);
+                long nrd = 0;
+                for (int r = 0; r < reps; r++) nrd += rd[r];
                 fprintf(stderr, "bench_dem: phi = %.1f, N = %ld: skipping on 2 threads %.3g effective grain-steps/s = %.2fx "
-                                "1 thread (CPU %.3g s against %.3g s)\n",
-                        phis[f], N, r2, msk / m2, q2, qs);
+                                "1 thread (CPU %.3g s against %.3g s); %.0f %% of the steps split, %ld chunks redone in %d "
+                                "runs\n",
+                        phis[f], N, r2, msk / m2, q2, qs, 100 * median(sf, reps), nrd, reps);
             }
             fprintf(stderr,
                     "bench_dem: phi = %.1f, N = %ld: skipping %.3g effective grain-steps/s = %.1fx LAMMPS (%.3g), %.1fx the "

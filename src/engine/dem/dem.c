@@ -137,10 +137,12 @@ vb_dem *vb_dem_create(const vb_dem_params *p, vb_err *err) {
     w->nthreads = 1;
 #endif
     int skip = p->skip && spp >= VB_DEM_SKIP_MIN_STEPS;
-    /* A skipping cell steps on the calling thread; further threads only share its neighbour-list
-     * builds (a third of the time at N = 20000, phi = 0.3), measured 1.17x one thread at best and
-     * 0.87x with the machine's other jobs taking the cores (bench_dem --skip-only): the
-     * automatic count gives it one thread, an explicit dem.threads / run.threads is honoured. */
+    /* A skipping cell on a team steps its two halves side by side while they cannot meet (90 %
+     * of the steps at N = 20000, phi = 0.3) and shares the neighbour-list builds; from its
+     * parts' CPU times (halves, builds, the steps taken whole) that gives ~1.5x one thread on two
+     * idle cores, not yet measured there, and with the machine's other jobs taking the cores
+     * every hand-over waits for a time slice (slower than one thread): the automatic count gives
+     * it one thread, an explicit dem.threads / run.threads is honoured. */
     if (skip && p->threads <= 0) w->nthreads = 1;
 
     /* Damping calibrated at the engine's dimensionless step dtau = dt / t0 (dem_contact.c). */

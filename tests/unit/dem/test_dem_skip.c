@@ -183,21 +183,22 @@ static void test_skip_snapshot_resume(void) {
     vb_bytes_free(&snap);
 }
 
-/* The same state for 1 and 2 threads: with skipping the calling thread steps and the team
- * shares the neighbour-list builds (dem_freeflight.c ff_rebuild_team). N = 2000 at a small skin
- * (0.03 sigma), so that one period has dozens of builds, re-sorts among them (every 16th
- * build renumbers the grains); compared every 1/16 period: the 2-thread skipping run's hash
- * (grains, contacts and the scheduler's arrays) equals the 1-thread one's, and its grains equal
- * the stepped engine's, bit for bit. */
+/* The same state for 1, 2 and 3 threads: with a team the two halves of the cell step side by
+ * side while no border grain is active, and the team shares the neighbour-list builds
+ * (dem_freeflight.c). N = 2000 at a small skin (0.03 sigma), so that one period has dozens of
+ * builds, re-sorts among them (every 16th build renumbers the grains); compared every 1/16
+ * period: the 2- and 3-thread skipping runs' hashes (grains, contacts and the scheduler's
+ * arrays) equal the 1-thread one's, and the 2-thread run's grains equal the stepped engine's,
+ * bit for bit; the 2-thread run did split (most of its steps). */
 static void test_skip_threads(void) {
     const long N = 2000;
-    vb_dem *w[3];
+    vb_dem *w[4];
     vb_err err;
-    for (int r = 0; r < 3; r++) {
+    for (int r = 0; r < 4; r++) {
         vb_dem_params p = scene(N, 0.3, VB_DEM_CONTACT_VIBRO);
         p.skin = 0.03;
-        p.skip = r < 2;         /* 0: skipping, 1 thread; 1: skipping, 2 threads; 2: stepped */
-        p.threads = r == 1 ? 2 : 1;
+        p.skip = r != 2; /* 0: skipping, 1 thread; 1: skipping, 2 threads; 2: stepped; 3: skipping, 3 threads */
+        p.threads = r == 1 ? 2 : r == 3 ? 3 : 1;
         w[r] = vb_dem_create(&p, &err);
         CHECK(w[r] != NULL);
         if (!w[r]) return;
@@ -206,13 +207,15 @@ static void test_skip_threads(void) {
     vb_dem_get_info(w[1], &info);
     CHECK(info.skip == 1);
     CHECK(vb_dem_threads(w[1]) == 2);
+    CHECK(vb_dem_threads(w[3]) == 3);
     vb_dem_grain *ga = malloc((size_t)N * sizeof *ga), *gb = malloc((size_t)N * sizeof *gb);
     long spp = vb_dem_steps_per_period(w[0]);
     double worst = 0;
     for (int s = 1; s <= 16; s++) {
         long k = spp * s / 16 - spp * (s - 1) / 16;
-        for (int r = 0; r < 3; r++) CHECK(vb_dem_step(w[r], k, &err) == VB_OK);
+        for (int r = 0; r < 4; r++) CHECK(vb_dem_step(w[r], k, &err) == VB_OK);
         CHECK(vb_dem_hash(w[0]) == vb_dem_hash(w[1]));
+        CHECK(vb_dem_hash(w[0]) == vb_dem_hash(w[3]));
         double d = state_diff(w[1], w[2], ga, gb);
         if (!(d <= worst)) worst = d;
     }
@@ -222,14 +225,14 @@ static void test_skip_threads(void) {
     CHECK(c[1].rebuilds == c[2].rebuilds && c[0].rebuilds == c[2].rebuilds);
     CHECK(c[1].rebuilds > 2 * 16); /* builds with and without a re-sort */
     CHECK(c[1].grain_steps == c[0].grain_steps && c[1].flights == c[0].flights);
-    CHECK(c[0].split_steps == 0 && c[1].split_steps > 0);
+    CHECK(c[0].split_steps == 0 && c[1].split_steps > spp / 2);
     CHECK(c[1].collisions_gg == c[2].collisions_gg && c[1].collisions_gg > N / 2);
-    printf("N = %ld, skin 0.03: 1 and 2 threads identical over 1 period, %ld list builds, %ld grain collisions, "
+    printf("N = %ld, skin 0.03: 1, 2 and 3 threads identical over 1 period, %ld list builds, %ld grain collisions, "
            "%ld of %ld steps split, %ld chunks redone\n",
            N, c[1].rebuilds, c[1].collisions_gg, c[1].split_steps, spp, c[1].redos);
     free(ga);
     free(gb);
-    for (int r = 0; r < 3; r++) vb_dem_destroy(w[r]);
+    for (int r = 0; r < 4; r++) vb_dem_destroy(w[r]);
 }
 
 /* What skipping saves: in a dilute cell (phi = 0.1) a grain is stepped a few tens of steps per

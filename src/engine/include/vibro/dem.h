@@ -62,8 +62,9 @@ typedef struct vb_dem_params {
     int skip;           ///< free-flight skipping where it pays: a grain touching nothing advances in
                         ///< one jump to the first step at which a contact could begin
                         ///< (dem_freeflight.c); the same numbers as the stepped engine, bit for bit;
-                        ///< the calling thread steps, further threads (threads > 0; automatic
-                        ///< gives one) share the neighbour-list builds; used when a period has at least
+                        ///< further threads (threads > 0; automatic gives one) step the two halves
+                        ///< of the cell side by side while they cannot meet and share the
+                        ///< neighbour-list builds, with the same numbers; used when a period has at least
                         ///< VB_DEM_SKIP_MIN_STEPS steps (info.skip says); default 0 here, on in
                         ///< scenes (dem.skip)
 } vb_dem_params;

@@ -31,20 +31,24 @@
  * are visited changes none either (forces are summed per pair and then in pair order).
  * Threads: a team of two or more steps the cell as two halves side by side. Grains are kept in
  * cell order, so the halves [0, n/2) and [n/2, n) are two bands of the box; the border grains
- * are those with a pair across the halves (known at every list build). While no border grain
- * is active, each half's grains interact only with each other: its active grains' pairs, its
- * candidates' neighbours and its wake-ups all stay inside it. So from such a step on, the halves
- * are stepped apart (thread 0 and thread 1, each with its own heap, active list and slot) up to
- * the first step at which they may need each other: the earliest wake of a free border grain
- * or the earliest possible list build (the lowest rebuild check), within the chunk. A half that
- * would still reach beyond itself before that step (a border grain's wake moved earlier by a
- * neighbour's new flight, a border grain touched, a list build due to an active grain, an
- * error) stops; the chunk is then redone from the last checkpoint, whole (dem_step.c): measured
- * at N = 20 000, phi = 0.3, 90 % of the steps are split, in ~190 intervals a period, and one
- * chunk in ~6 periods is redone. Each grain sees exactly the operations of the whole step, so
- * the results are the same, bit for bit, for 1 thread (which never splits) and for 2. The team
- * also shares each neighbour-list build (ff_rebuild_team), with results that do not depend on
- * the thread count. */
+ * are those with a pair across the halves (known at every list build). While no pair across has
+ * an active grain at both ends and the free border grains stay free, a half reads the other
+ * half's grains only on their flights and changes none of them: its active grains' pairs, its
+ * candidates' neighbours and its wake-ups stay inside it (the earlier wakes that freeing one of
+ * its border grains gives grains across are kept and applied when the halves join). So from
+ * such a step on, the halves are stepped apart (thread 0 and thread 1, each with its own heap,
+ * active list and slot) up to the first step at which they may need each other: the earliest
+ * wake of a free border grain, the earliest possible list build (the lowest rebuild check), the
+ * step before an active border grain could reach a grain across at a closing speed bound, and
+ * the chunk's end. A border grain's wake brought inside the interval (by a neighbour's new
+ * flight) ends the interval there for both halves; a half that has already passed it, or that
+ * would reach across otherwise (touch a grain across or a free border grain, owe a grain across
+ * a wake inside the interval, a list build due to an active grain, an error), makes the chunk be
+ * redone whole from the last checkpoint (dem_step.c). Measured at N = 20 000, phi = 0.3: 95 % of
+ * the steps split, in ~230 intervals a period, 2-3 chunks redone in 6 periods. Each grain sees
+ * exactly the operations of the whole step, so the results are the same, bit for bit, for
+ * 1 thread (which never splits) and for 2. The team also shares each neighbour-list build
+ * (ff_rebuild_team), with results that do not depend on the thread count. */
 #include "dem_contact.h"
 
 #include <limits.h>
@@ -109,6 +113,8 @@ void dem_ff_free(vb_dem *w) {
         free(F->heap[h].hg);
         free(F->hal[h]);
         free(F->hcand[h]);
+        free(F->xj[h]);
+        free(F->xt[h]);
     }
     free(F->bord);
     free(F->blist);
@@ -396,6 +402,24 @@ void dem_ff_flush(vb_dem *w) {
     F->dirty = 1;
 }
 
+/* What one stepper works on: the whole cell (h = -1: both heaps, the cell's active list, slot 0)
+ * or one half of it during a split interval (h = 0, 1: its heap, its own active list and
+ * candidates, slot h; end: the interval's end; the wake-time updates its freed border grains
+ * owe the other half's grains, applied when the halves join). */
+typedef struct ff_ctx {
+    int h;
+    int *al;
+    size_t na;
+    int *cand;
+    dem_slot *ts;
+    long next_move;
+    long grain_steps, flights;
+    long end, done;
+    int *xj;
+    long *xt;
+    size_t nx, xcap;
+} ff_ctx;
+
 /* ---------------------------------------------------------------- freeing */
 
 static int cmp_int(const void *a, const void *b) {
@@ -405,8 +429,9 @@ static int cmp_int(const void *a, const void *b) {
 
 /* Active grain i after step m: free it when it has no contact, no plate contact, no pending
  * velocity prediction and a predicted flight of at least FF_MIN_FLIGHT steps. 1 when freed, -1
- * when out of memory. */
-static int ff_try_free(vb_dem *w, size_t i, long m, long *next_move, long *flights) {
+ * when out of memory, -2 (a half) when a grain of the other half would wake inside the
+ * interval. */
+static int ff_try_free(vb_dem *w, size_t i, long m, ff_ctx *C) {
     dem_ff *F = &w->ff;
     const dem_pairs *P = &w->pairs;
     if (w->wall[i] || w->pvx[i] != 0 || w->pvy[i] != 0 || w->pvz[i] != 0 || w->pwx[i] != 0 || w->pwy[i] != 0 ||
@@ -435,19 +460,36 @@ static int ff_try_free(vb_dem *w, size_t i, long m, long *next_move, long *fligh
     F->wake[i] = wk;
     if (heap_push(w, wk, (int)i) != 0) return -1;
     F->mstep[i] = ff_move_step(w, i, m);
-    if (F->mstep[i] < *next_move) *next_move = F->mstep[i];
-    /* free neighbours now have a free partner: their wake times may come earlier */
+    if (F->mstep[i] < C->next_move) C->next_move = F->mstep[i];
+    /* free neighbours now have a free partner: their wake times may come earlier (a grain of the
+     * other half: at the join, as its half does not look at it before the interval's end) */
     for (int q = F->adj_off[i]; q < F->adj_off[i + 1]; q++) {
         size_t k = (size_t)F->adj[q];
         size_t j = (size_t)(P->i[k] == (int)i ? P->j[k] : P->i[k]);
         if (F->act[j]) continue;
         long t = ff_pair_wake(w, k, m);
+        if (C->h >= 0 && ff_owner(w, j) != C->h) {
+            if (t < C->end) return -2;
+            if (C->nx == C->xcap) {
+                size_t cap = C->xcap ? 2 * C->xcap : 64;
+                int *xj = realloc(C->xj, cap * sizeof *xj);
+                if (!xj) return -1;
+                C->xj = xj;
+                long *xt = realloc(C->xt, cap * sizeof *xt);
+                if (!xt) return -1;
+                C->xt = xt;
+                C->xcap = cap;
+            }
+            C->xj[C->nx] = (int)j;
+            C->xt[C->nx++] = t;
+            continue;
+        }
         if (t < F->wake[j]) {
             F->wake[j] = t;
             if (heap_push(w, t, (int)j) != 0) return -1;
         }
     }
-    (*flights)++;
+    C->flights++;
     return 1;
 }
 
@@ -598,19 +640,6 @@ static int ff_rebuild_team(vb_dem *w, int tid, int nt, dem_barrier *bar, long m)
 
 /* ---------------------------------------------------------------- steps, whole and split */
 
-/* What one stepper works on: the whole cell (h = -1: both heaps, the cell's active list, slot 0)
- * or one half of it during a split interval (h = 0, 1: its heap, its own active list and
- * candidates, slot h). */
-typedef struct ff_ctx {
-    int h;
-    int *al;
-    size_t na;
-    int *cand;
-    dem_slot *ts;
-    long next_move;
-    long grain_steps, flights;
-} ff_ctx;
-
 /* The rebuild checks of the free grains in [g0, g1) due at step m: has one really moved skin / 2?
  * Resets the checks of those that have not to the next step's; *nm: their lowest. */
 static int ff_moved_due(vb_dem *w, size_t g0, size_t g1, long m, long *nm) {
@@ -631,12 +660,15 @@ static int ff_moved_due(vb_dem *w, size_t g0, size_t g1, long m, long *nm) {
 static int ff_rebuild(vb_dem *w, long m);
 
 /* Outcomes of a step. */
-enum { FF_OK, FF_STOP, FF_MEET };
+enum { FF_OK, FF_STOP, FF_MEET, FF_EDGE };
 
 /* Step m for C (the stepped engine's step, on the active grains). The whole cell: FF_STOP when
  * the chunk ends here (an error, filled into the job, or a plate overlap to resolve). A half:
- * FF_MEET when the step would reach beyond the half (wake or touch a border grain), rebuild the
- * list, or fail: the chunk is then redone whole (dem_ff_body). */
+ * FF_EDGE when a border grain is due to wake at m (the half is still as after step m - 1, but
+ * for grains woken at m before it, which the whole step would wake alike: the interval can end
+ * there); FF_MEET when the step would otherwise reach beyond the half (touch a border grain,
+ * owe the other half an earlier wake), rebuild the list, or fail: the chunk is then redone
+ * whole (dem_ff_body). */
 static int ff_step(vb_dem *w, ff_ctx *C, long m) {
     dem_job *J = &w->job;
     dem_ff *F = &w->ff;
@@ -657,7 +689,7 @@ static int ff_step(vb_dem *w, ff_ctx *C, long m) {
                 heap_pop(H);
                 continue;
             }
-            if (half && F->bord[g]) return FF_MEET;
+            if (half && F->bord[g]) return FF_EDGE;
             heap_pop(H);
             ff_materialize(w, (size_t)g, m - 1);
             F->act[g] = 1;
@@ -793,8 +825,11 @@ static int ff_step(vb_dem *w, ff_ctx *C, long m) {
     }
     if (nc > 1) qsort(C->cand, nc, sizeof *C->cand, cmp_int);
     int oom = 0;
-    for (size_t q = 0; q < nc; q++)
-        if (ff_try_free(w, (size_t)C->cand[q], m, &C->next_move, &C->flights) < 0) oom = 1;
+    for (size_t q = 0; q < nc; q++) {
+        int rc = ff_try_free(w, (size_t)C->cand[q], m, C);
+        if (rc == -2) return FF_MEET;
+        if (rc < 0) oom = 1;
+    }
     for (size_t q = 0; q < C->na; q++)
         if (F->act[C->al[q]]) C->al[na++] = C->al[q];
     C->na = na;
@@ -808,10 +843,25 @@ static int ff_step(vb_dem *w, ff_ctx *C, long m) {
 }
 
 /* Steps [m0, m1) of half h (its context in the cell's scratch); 0, or FF_MEET. */
-static int ff_run_half(vb_dem *w, ff_ctx *H, long m0, long m1) {
-    for (long m = m0; m < m1; m++)
-        if (ff_step(w, H, m) != FF_OK) return FF_MEET;
-    return FF_OK;
+/* The steps of half H from m0 until the interval's end (F->split_end, which either half may
+ * bring forward to a border grain's wake); H->done: the last step completed. FF_OK or FF_MEET. */
+static int ff_run_half(vb_dem *w, ff_ctx *H, long m0) {
+    dem_ff *F = &w->ff;
+    for (long m = m0;; m++) {
+        long end = atomic_load(&F->split_end);
+        if (m >= end) {
+            H->done = m - 1;
+            return FF_OK;
+        }
+        int rc = ff_step(w, H, m);
+        if (rc == FF_EDGE) {
+            while (m < end && !atomic_compare_exchange_weak(&F->split_end, &end, m)) {
+            }
+            H->done = m - 1;
+            return FF_OK;
+        }
+        if (rc != FF_OK) return FF_MEET;
+    }
 }
 
 /* Thread tid >= 1 of the team during a chunk of free-flight skipping: sleep until thread 0 sends
@@ -829,7 +879,7 @@ void dem_ff_helper(vb_dem *w, int tid) {
         if (!cmd) break;
         if (cmd == 2) {
             ff_ctx *H = (ff_ctx *)F->cmd_ctx;
-            if (tid == 1) F->hstat[1] = ff_run_half(w, H, m, F->cmd_end);
+            if (tid == 1) F->hstat[1] = ff_run_half(w, H, m);
             team_barrier(bar);
         } else {
             ff_rebuild_team(w, tid, w->nthreads, bar, m);
@@ -861,18 +911,44 @@ static void ff_helpers_done(vb_dem *w) {
 /* Split intervals shorter than this (steps) are stepped whole. */
 #define FF_MIN_SPLIT 16
 
-/* After step m - 1, with no border grain active: the first step at which the two halves may
- * interact or need each other (a border grain's wake, the next possible list build), bounded by
- * the chunk's end `last` + 1; 0 when a border grain is active. */
-static long ff_split_end(const vb_dem *w, const ff_ctx *C, long last) {
+/* After step m - 1: the first step at which the two halves may interact or need each other,
+ * bounded by the chunk's end `last` + 1, or 0 when they may already. Active border grains are
+ * allowed when every pair of theirs across the halves has a free partner: the step before such
+ * a pair could close its gap at the closing speed bound below sets the end too (a bound in
+ * practice, not a proof: a half that meets the other one anyway stops, and the chunk is redone
+ * whole). Otherwise the end is the earliest wake of a free border grain or the next possible
+ * list build (the lowest rebuild check). */
+static long ff_split_end(const vb_dem *w, const ff_ctx *C, long m, long last) {
     const dem_ff *F = &w->ff;
-    for (size_t q = 0; q < C->na; q++)
-        if (F->bord[C->al[q]]) return 0;
+    const dem_pairs *P = &w->pairs;
     long e = last + 1;
     if (C->next_move < e) e = C->next_move;
     for (size_t q = 0; q < F->nb; q++) {
         int i = F->blist[q];
         if (!F->act[i] && F->wake[i] < e) e = F->wake[i];
+    }
+    /* closing speed bound of a pair across: both speeds, the active grain's once more (a kick may
+     * reverse it), twice the plate's top speed and 1 sigma f */
+    const double vplate = 2.0 * TWO_PI * w->A + 1.0;
+    for (size_t q = 0; q < C->na; q++) {
+        size_t a = (size_t)C->al[q];
+        if (!F->bord[a]) continue;
+        double va = sqrt(w->vx[a] * w->vx[a] + w->vy[a] * w->vy[a] + w->vz[a] * w->vz[a]);
+        for (int r = F->adj_off[a]; r < F->adj_off[a + 1]; r++) {
+            size_t k = (size_t)F->adj[r];
+            size_t o = (size_t)(P->i[k] == (int)a ? P->j[k] : P->i[k]);
+            if (ff_owner(w, o) == ff_owner(w, a)) continue;
+            if (F->act[o]) return 0;
+            double xo, yo, zo, vzo;
+            ff_flight(w, o, m - 1, &xo, &yo, &zo, &vzo);
+            double sg = (size_t)P->i[k] == a ? 1.0 : -1.0;
+            double dx = sg * (w->x[a] - xo) + P->sx[k], dy = sg * (w->y[a] - yo) + P->sy[k], dz = w->z[a] - zo;
+            double gap = sqrt(dx * dx + dy * dy + dz * dz) - 1.0 - FF_GAP_TOL;
+            double vo = sqrt(w->vx[o] * w->vx[o] + w->vy[o] * w->vy[o] + vzo * vzo);
+            double steps = 0.5 * gap / ((2.0 * va + vo + vplate) * w->dt) - 2.0; /* (a wake comes a step early) */
+            if (!(steps > 1.0)) return 0;
+            if (steps < (double)(e - m)) e = m + (long)steps;
+        }
     }
     return e;
 }
@@ -889,8 +965,9 @@ static void split_list(const vb_dem *w, int *a, size_t *na, int *b, size_t *nb, 
     *na = k;
 }
 
-/* Split the whole context C (slot 0) into the halves' contexts H[0], H[1] (slots 0 and 1). */
-static void ff_split(vb_dem *w, const ff_ctx *C, ff_ctx H[2]) {
+/* Split the whole context C (slot 0) into the halves' contexts H[0], H[1] (slots 0 and 1) for
+ * an interval that ends at step e. */
+static void ff_split(vb_dem *w, const ff_ctx *C, ff_ctx H[2], long e) {
     dem_ff *F = &w->ff;
     dem_slot *s0 = &w->slots[0], *s1 = &w->slots[1];
     for (int h = 0; h < 2; h++) {
@@ -901,6 +978,11 @@ static void ff_split(vb_dem *w, const ff_ctx *C, ff_ctx H[2]) {
         H[h].ts = &w->slots[h];
         H[h].next_move = C->next_move;
         H[h].grain_steps = H[h].flights = 0;
+        H[h].end = e;
+        H[h].xj = F->xj[h];
+        H[h].xt = F->xt[h];
+        H[h].xcap = F->xcap[h];
+        H[h].nx = 0;
     }
     for (size_t q = 0; q < C->na; q++) {
         int i = C->al[q];
@@ -915,9 +997,21 @@ static void ff_split(vb_dem *w, const ff_ctx *C, ff_ctx H[2]) {
     s1->bad = LONG_MAX;
 }
 
-/* Join the halves back into the whole context C (slot 0): contacts in pair order. */
-static void ff_join(vb_dem *w, ff_ctx *C, ff_ctx H[2]) {
+/* Join the halves back into the whole context C (slot 0): contacts in pair order, and the wake
+ * times the halves' freed border grains owe the other half (all at or after the interval's end,
+ * so the same heap pops as if applied at once). -1 when out of memory. */
+static int ff_join(vb_dem *w, ff_ctx *C, ff_ctx H[2]) {
+    dem_ff *F = &w->ff;
     dem_slot *s0 = &w->slots[0], *s1 = &w->slots[1];
+    for (int h = 0; h < 2; h++)
+        for (size_t q = 0; q < H[h].nx; q++) {
+            int j = H[h].xj[q];
+            long t = H[h].xt[q];
+            if (t < F->wake[j]) {
+                F->wake[j] = t;
+                if (heap_push(w, t, j) != 0) return -1;
+            }
+        }
     C->na = 0;
     for (int h = 0; h < 2; h++) {
         for (size_t q = 0; q < H[h].na; q++) C->al[C->na++] = H[h].al[q];
@@ -935,6 +1029,7 @@ static void ff_join(vb_dem *w, ff_ctx *C, ff_ctx H[2]) {
     s0->nimp_ceil += s1->nimp_ceil;
     s1->ncoll = s1->nimp_floor = s1->nimp_ceil = 0;
     s1->nact = s1->nbl = s1->npl = 0;
+    return 0;
 }
 
 void dem_ff_body(vb_dem *w) {
@@ -953,34 +1048,47 @@ void dem_ff_body(vb_dem *w) {
     w->slots[1].nact = w->slots[1].nbl = w->slots[1].npl = 0;
     w->slots[1].ncoll = w->slots[1].nimp_floor = w->slots[1].nimp_ceil = 0;
     w->slots[1].bad = LONG_MAX;
-    ff_ctx C = {-1, F->al, F->na, F->cand, &w->slots[0], F->next_move, 0, 0};
+    ff_ctx C = {.h = -1, .al = F->al, .na = F->na, .cand = F->cand, .ts = &w->slots[0], .next_move = F->next_move};
     ff_ctx H[2];
     while (s < nsteps) {
         const long m = step0 + s + 1;
         /* a split interval: the halves step apart until they may meet */
-        long e = w->nthreads > 1 && m > F->serial_until ? ff_split_end(w, &C, last) : 0;
+        long e = w->nthreads > 1 && m > F->serial_until ? ff_split_end(w, &C, m, last) : 0;
         if (e - m >= FF_MIN_SPLIT) {
-            ff_split(w, &C, H);
+            ff_split(w, &C, H, e);
             if (w->nthreads > 1) {
                 F->cmd = 2;
                 F->cmd_step = m;
-                F->cmd_end = e;
                 F->cmd_ctx = &H[1];
+                atomic_store(&F->split_end, e);
                 dem_barrier_wait_idle(&w->pool.bar);
-                F->hstat[0] = ff_run_half(w, &H[0], m, e);
+                F->hstat[0] = ff_run_half(w, &H[0], m);
                 team_barrier(&w->pool.bar);
             } else {
-                F->hstat[0] = ff_run_half(w, &H[0], m, e);
-                F->hstat[1] = ff_run_half(w, &H[1], m, e);
+                atomic_store(&F->split_end, e);
+                F->hstat[0] = ff_run_half(w, &H[0], m);
+                F->hstat[1] = ff_run_half(w, &H[1], m);
             }
-            if (F->hstat[0] != FF_OK || F->hstat[1] != FF_OK) {
+            for (int h = 0; h < 2; h++) { /* the deferred updates' storage, grown or not */
+                F->xj[h] = H[h].xj;
+                F->xt[h] = H[h].xt;
+                F->xcap[h] = H[h].xcap;
+            }
+            /* both halves must have stopped at the same step: one that ran past an end brought
+             * forward by the other has stepped too far */
+            e = atomic_load(&F->split_end);
+            if (F->hstat[0] != FF_OK || F->hstat[1] != FF_OK || H[0].done != e - 1 || H[1].done != e - 1) {
                 /* they met: the chunk is redone whole from the last checkpoint (dem_step.c) */
                 J->redo = 1;
                 F->serial_until = last;
                 F->redos++;
                 break;
             }
-            ff_join(w, &C, H);
+            if (ff_join(w, &C, H) != 0) {
+                J->fail = 1;
+                J->rebuild_fail = 1;
+                break;
+            }
             F->splits++;
             F->split_steps += e - m;
             s += e - m;

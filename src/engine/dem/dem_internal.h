@@ -166,13 +166,17 @@ typedef struct dem_ff {
     long *pt;                 /* npairs: scratch of a list build, the pair wake of two free grains */
     size_t ptcap;
     int cmd;                  /* to the helper threads: 1 = join a list build at step cmd_step, 2 = run half 1
-                                 over the steps [cmd_step, cmd_end), 0 = chunk done */
-    long cmd_step, cmd_end;
+                                 from step cmd_step to split_end, 0 = chunk done */
+    long cmd_step;
+    _Atomic long split_end;   /* the current split interval's end (brought forward by a half that meets a border wake) */
     void *cmd_ctx;            /* half 1's context (dem_freeflight.c) */
     unsigned char *bord;      /* n: the grain has a pair with a grain of the other half (derived from the list) */
     int *blist;               /* the border grains (nb) */
     size_t nb;
     int *hal[2], *hcand[2];   /* n each: the halves' active lists and candidates during a split interval */
+    int *xj[2];               /* a half's deferred wake-time updates of the other half's grains (grain, step) */
+    long *xt[2];
+    size_t xcap[2];
     int hstat[2];             /* a half's result: 0 done, 1 it met something the halves cannot do apart */
     long serial_until;        /* no split intervals before this step (a chunk redone after such a meeting) */
     long splits, split_steps, redos; /* counters since creation (not part of the state) */

@@ -124,7 +124,12 @@ static void test_same_contacts_n20(void) {
     compare_run(20, 0.3, VB_DEM_CONTACT_LAMMPS);
 }
 
-static void test_same_contacts_n1000(void) { compare_run(1000, 0.3, VB_DEM_CONTACT_VIBRO); }
+/* phi = 0.5 as well: there the 2-thread run's intervals often end early at a border grain's wake
+ * (measured: 6 in 3 periods, and the chunk redone when the other half had already passed it). */
+static void test_same_contacts_n1000(void) {
+    compare_run(1000, 0.3, VB_DEM_CONTACT_VIBRO);
+    compare_run(1000, 0.5, VB_DEM_CONTACT_VIBRO);
+}
 
 /* Snapshot and resume with skipping: the cell restored (1 and 2 threads) runs on to the same
  * state, scheduler included, hash for hash; sampling T, frames and grains on the way (as the

@@ -137,7 +137,7 @@ vb_dem *vb_dem_create(const vb_dem_params *p, vb_err *err) {
     w->nthreads = 1;
 #endif
     int skip = p->skip && spp >= VB_DEM_SKIP_MIN_STEPS;
-    /* A skipping cell on a team steps its two halves side by side while they cannot meet (90 %
+    /* A skipping cell on a team steps its two halves side by side while they cannot meet (95 %
      * of the steps at N = 20000, phi = 0.3) and shares the neighbour-list builds; from its
      * parts' CPU times (halves, builds, the steps taken whole) that gives ~1.5x one thread on two
      * idle cores, not yet measured there, and with the machine's other jobs taking the cores

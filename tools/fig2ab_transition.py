@@ -81,6 +81,31 @@ def report(s):
              float(r.get("wall_s", math.nan)), r.get("status", "?"), r.get("evidence", "")))
 
 
+def compare(s, ref):
+    """Print scan s against its reference (vibro's law, N = 1000) at the same (h, A): phi_c, the
+    verdicts, and the seed-mean T_ss of each start at every phi both scans ran, with the difference
+    in combined errors (the errors are the seed means' standard errors; absorbed runs count as 0)."""
+    r, q = s["res"], ref["res"]
+    pc, pe, qc, qe = (float(x.get(k, math.nan)) for x in (r, q) for k in ("phi_c", "phi_c_err"))
+    print("  against vibro's law, N = 1000 (tol %g): phi_c %.4f +- %.4f against %.4f +- %.4f, difference %+.4f +- %.4f "
+          "(bracket half-widths added in quadrature); %s against %s"
+          % (ref["tol"], pc, pe, qc, qe, pc - qc, math.hypot(pe, qe), r.get("order", "?"), q.get("order", "?")))
+    v, w, key = s["vals"], ref["vals"], s["key"]
+    for start, name in ((0, "hot"), (1, "cold")):
+        for i in np.argsort(v[key]):
+            if v["start"][i] != start:
+                continue
+            j = np.nonzero((w["start"] == start) & np.isclose(w[key], v[key][i]))[0]
+            if not len(j):
+                continue
+            j = j[0]
+            a, ae, b, be = v["T_mean"][i], v["T_err"][i], w["T_mean"][j], w["T_err"][j]
+            ce = math.hypot(ae, be)
+            print("    %s phi = %.5g: T_ss %.4g +- %.2g (%d/%d active) against %.4g +- %.2g (%d/%d): %+.4g, %s"
+                  % (name, v[key][i], a, ae, v["n_active"][i], v["n"][i], b, be, w["n_active"][j], w["n"][j], a - b,
+                     "%.1f combined errors" % (abs(a - b) / ce) if ce > 0 else "both 0"))
+
+
 def curve(ax, s, c, lw, label, grey):
     v, key = s["vals"], s["key"]
     for start, ls in ((0, "-"), (1, "--")):
@@ -123,6 +148,8 @@ def main(argv):
         ref = refs.get((s["h"], s["A"]))
         if ref is not None:
             n_ref += 1
+            print("h = %.2f  A = %.3f  N = %d  contact %s  tol %g:" % (s["h"], s["A"], s["N"], s["contact"], s["tol"]))
+            compare(s, ref)
             curve(ax, ref, "0.55", 0.8, "A = %.3f, vibro's law, N = 1000: %s" % (s["A"], ref["res"].get("order", "?")), True)
         curve(ax, s, c, 1, "A = %.3f: %s" % (s["A"], s["res"].get("order", "?")), False)
         pc, pe = float(s["res"].get("phi_c", math.nan)), float(s["res"].get("phi_c_err", math.nan))

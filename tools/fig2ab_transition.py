@@ -11,7 +11,8 @@ transition outputs; a stem's .csv is preferred to its .h5; the reader is tools/t
 _N<n>: N grains (else 1000); _lammps: the LAMMPS-equivalent contact mode (dem.contact = lammps);
 _tol<digits>: the scan refined to that tol (else 0.0125); a point is drawn at its finest tol.
 --contact and --N choose which scans are drawn (default: vibro's contact law, N = 1000);
---reference draws the default scans (vibro's law, N = 1000) at the same (h, A) in grey beside them.
+--reference draws the default scans (vibro's law, N = 1000) at the same (h, A) beside them (faint,
+x and + markers) and prints the comparison.
 
   /usr/bin/python3 tools/fig2ab_transition.py docs/data/fig2ab_transition -o media/fig2ab_transition.png
   /usr/bin/python3 tools/fig2ab_transition.py docs/data/fig2ab_transition --contact lammps --reference \\
@@ -111,8 +112,8 @@ def curve(ax, s, c, lw, label, grey):
     for start, ls in ((0, "-"), (1, "--")):
         m = v["start"] == start
         o = np.argsort(v[key][m])
-        ax.errorbar(v[key][m][o], v["T_mean"][m][o], yerr=v["T_err"][m][o], color=c, ls=ls, marker="os"[start],
-                    mfc=c if start == 0 else "none", ms=3 if grey else 5, capsize=2, lw=lw, alpha=0.6 if grey else 1,
+        ax.errorbar(v[key][m][o], v["T_mean"][m][o], yerr=v["T_err"][m][o], color=c, ls=ls, marker="x+"[start] if grey else "os"[start],
+                    mfc=c if start == 0 else "none", ms=4 if grey else 5, capsize=2, lw=lw, alpha=0.35 if grey else 1,
                     label=label if start == 0 else None)
 
 
@@ -123,7 +124,7 @@ def main(argv):
     ap.add_argument("--contact", default="vibro", choices=("vibro", "lammps"), help="the scans drawn: this contact law")
     ap.add_argument("--N", type=int, default=1000, help="the scans drawn: this N")
     ap.add_argument("--reference", action="store_true",
-                    help="also draw the scans of vibro's law at N = 1000 at the same (h, A), grey")
+                    help="also draw the scans of vibro's law at N = 1000 at the same (h, A), faint, and print the comparison")
     a = ap.parse_args(argv)
     loaded = load(a.work)
     every = finest(loaded)
@@ -150,7 +151,7 @@ def main(argv):
             n_ref += 1
             print("h = %.2f  A = %.3f  N = %d  contact %s  tol %g:" % (s["h"], s["A"], s["N"], s["contact"], s["tol"]))
             compare(s, ref)
-            curve(ax, ref, "0.55", 0.8, "A = %.3f, vibro's law, N = 1000: %s" % (s["A"], ref["res"].get("order", "?")), True)
+            curve(ax, ref, c, 0.8, "A = %.3f, vibro's law, N = 1000: %s" % (s["A"], ref["res"].get("order", "?")), True)
         curve(ax, s, c, 1, "A = %.3f: %s" % (s["A"], s["res"].get("order", "?")), False)
         pc, pe = float(s["res"].get("phi_c", math.nan)), float(s["res"].get("phi_c_err", math.nan))
         if math.isfinite(pc):
@@ -165,7 +166,7 @@ def main(argv):
     law = "vibro's contact law" if a.contact == "vibro" else "LAMMPS-equivalent contacts (dem.contact = lammps)"
     fig.suptitle("DEM, steel E = 200 GPa, N = %d, %s, vibro transition per path point\nhot starts filled/solid, cold "
                  "(v0 = 0.02 sigma f) open/dashed; bars below 0: phi_c (hot) +- error%s"
-                 % (a.N, law, "; grey: vibro's law at N = 1000" if n_ref else ""), fontsize=8)
+                 % (a.N, law, "; faint, x/+: vibro's law at N = 1000 at the same point" if n_ref else ""), fontsize=8)
     fig.tight_layout()
     fig.savefig(a.out, dpi=130)
     print("wrote %s (%d scans%s)" % (a.out, len(scans), ", %d reference scans" % n_ref if n_ref else ""))

@@ -168,9 +168,16 @@ if n_merged:
     print("\n(%d runs taken from %s)" % (n_merged, os.environ["MERGE"]))
 if os.environ.get("CSV"):
     with open(os.environ["CSV"], "w") as out:
-        out.write("# tools/lammps_validate.sh (tools/lammps_validate.py; default steel E = 200 GPa, nu 0.3, e 0.9, "
-                  "mu 0.3, 200 periods unless the run column says otherwise; code vibro = default contact, "
-                  "lammps = dem.contact lammps, lmp = Debian's LAMMPS 29Sep2021): one row per run\n")
+        try:
+            import subprocess
+            commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
+        except OSError:
+            commit = "?"
+        out.write("# tools/lammps_validate.sh (tools/lammps_validate.py at %s%s): one row per run; default steel "
+                  "(E = 200 GPa, nu 0.3, e 0.9, mu 0.3) unless the run column names E; run = N, periods, dt_per_tc "
+                  "(N1000_P200_dt30: N = 1000, 200 periods, t_c/30); code vibro = default contact, lammps = "
+                  "dem.contact lammps, lmp = Debian's LAMMPS 29Sep2021\n" % (
+                      commit, ", rows merged with " + os.environ["MERGE"] if os.environ.get("MERGE") else ""))
         out.write("h,A,phi,code,seed,run,T_51_100,T_101_200,t_abs,decay_per_period\n")
         for key, r in merged.items() if os.environ.get("MERGE") else ((k, merged[k]) for k in csv_rows):
             out.write("%s,%s,%s,%s,%s,%s,%.6g,%.6g,%.6g,%.6g\n" % (key + tuple(r[k] for k in KEYS)))
@@ -195,7 +202,7 @@ for pt in points:
         m2, e2, n2 = mean_se([r[key] for r in table[(pt, "lmp")]])
         if n1 == 0 and n2 == 0:
             cells.append("- (neither)")
-        elif key[0] == "T" and all(r[key] < T_ABS for c in ("lammps", "lmp") for r in table[(pt, c)]):
+        elif key[0] == "T" and all(r[key] < T_ABS for c in ("lammps", "lmp") for r in table[(pt, c)] if not math.isnan(r[key])):
             cells.append("- (absorbed)")  # decay remnants: t_abs and decay measure them
         elif n2 == 1 and n1 >= 3:
             # one LAMMPS seed: its scatter estimated by the mode's seed-to-seed spread

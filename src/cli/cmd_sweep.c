@@ -55,6 +55,7 @@ static const char *sweep_usage =
     "summaries (T_ss, T_ss_err, absorbing as 0/1, collisions_per_s, ...; NaN where a point lacks it).\n"
     "/results: status, n_points, n_done, n_failed, wall_s. The file is written atomically, also after\n"
     "Ctrl-C (then with the points that had finished and status \"interrupted\", exit status 130).\n"
+    "Ctrl-Z (SIGTSTP) stops the running points with the sweep; fg or kill -CONT continues them.\n"
     "\n"
     "Example: vibro sweep scenes/fig3_cg.cfg --vary cg.phi=0.1:0.6:0.05 --vary cg.tau_s=inf,10 -j 2\n"
     "         mpirun -np 8 vibro sweep scenes/fig3_cg.cfg --vary cg.phi=0.1:0.6:0.01 --mpi\n";

@@ -157,6 +157,7 @@ static pid_t launch(vb_pool *p, vb_pool_task *t, long i) {
     if (pid == 0) {
         signal(SIGINT, SIG_DFL);
         signal(SIGTERM, SIG_DFL);
+        signal(SIGTSTP, SIG_DFL);
         sigprocmask(SIG_SETMASK, &old, NULL);
         setpgid(0, 0);
         prctl(PR_SET_PDEATHSIG, SIGTERM);
@@ -285,6 +286,31 @@ static void fmt_eta(char *buf, size_t n, double s) {
         snprintf(buf, n, "%02ld:%02ld", (long)s / 60, (long)s % 60);
 }
 
+/* Job control. Each point runs in a process group of its own, so a terminal's Ctrl-C or
+ * Ctrl-Z reaches only this process, which stops its points in order. While points run, the pool
+ * therefore catches SIGTSTP (Ctrl-Z, `kill -TSTP`): it stops every running point's group, stops
+ * itself (SIGSTOP), and once continued (`fg`, `kill -CONT`) continues them. The handler only
+ * sets a flag; the scheduler loop, which polls every POLL_S, does the rest. */
+static volatile sig_atomic_t tstp_pending;
+
+static void on_tstp(int sig) {
+    (void)sig;
+    tstp_pending = 1;
+}
+
+static void suspend_points(const vb_pool *p, const vb_pool_task *t, long n) {
+    tstp_pending = 0;
+    long k = 0;
+    for (long i = 0; i < n; i++)
+        if (t[i].state == VB_TASK_RUNNING && kill(-t[i].pid, SIGSTOP) == 0) k++;
+    if (!p->quiet) fprintf(stderr, "%s: suspended (%ld running point%s stopped); continue with fg or kill -CONT %ld\n", p->name, k,
+                           k == 1 ? "" : "s", (long)getpid());
+    raise(SIGSTOP); /* returns on SIGCONT */
+    for (long i = 0; i < n; i++)
+        if (t[i].state == VB_TASK_RUNNING) kill(-t[i].pid, SIGCONT);
+    if (!p->quiet) fprintf(stderr, "%s: continued\n", p->name);
+}
+
 /* The usual name of the signals a crashed child dies of. */
 static const char *signal_name(int sig) {
     switch (sig) {
@@ -306,9 +332,16 @@ int vb_pool_run(vb_pool *p, vb_pool_task *t, long n, long *finished_io, long tot
     long next = 0, running = 0, fin0 = finished_io ? *finished_io : 0, finished = fin0;
     int killed = 0, launch_failed = 0;
     double t_start = vb_wall_time(), t_kill = 0;
+    struct sigaction tstp, tstp_old;
+    memset(&tstp, 0, sizeof tstp);
+    tstp.sa_handler = on_tstp;
+    sigemptyset(&tstp.sa_mask);
+    tstp_pending = 0;
+    sigaction(SIGTSTP, &tstp, &tstp_old);
     if (total_mine <= 0)
         for (long i = 0; i < n; i++) total_mine += vb_pool_mine(p, i) && t[i].state != VB_TASK_DONE;
     while (1) {
+        if (tstp_pending) suspend_points(p, t, n);
         if (vb_cancel_requested() && !killed) {
             killed = 1;
             t_kill = vb_wall_time();
@@ -378,6 +411,11 @@ int vb_pool_run(vb_pool *p, vb_pool_task *t, long n, long *finished_io, long tot
             if (sig) fprintf(stderr, "%s%s: point %ld crashed: killed by signal %d (%s)\n", p->name, who, i, sig, signal_name(sig));
             if (q->status != 0) show_stderr_tail(p, q, i);
         }
+    }
+    sigaction(SIGTSTP, &tstp_old, NULL);
+    if (tstp_pending) { /* a Ctrl-Z as the last point ended: no point left to stop */
+        tstp_pending = 0;
+        raise(SIGSTOP);
     }
     if (finished_io) *finished_io = finished;
     return killed || launch_failed ? 1 : 0;

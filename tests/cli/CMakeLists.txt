@@ -1,5 +1,5 @@
 # Command-line tests (label cli): each case runs vibro in a fresh temporary directory.
-foreach(c version usage small_things help_topics bad_scene bad_set syntax_error print_scene no_overwrite json_summary sigint_movie two_engine_movie failure_state resume startup_signal sweep_crash full_disk movie_write_failure concurrent dem_startup_signal png_sequence output_dir resume_beside stop_absorbed syncmap_contact)
+foreach(c version usage small_things help_topics bad_scene bad_set syntax_error print_scene no_overwrite json_summary sigint_movie two_engine_movie failure_state resume startup_signal sweep_crash sweep_suspend full_disk movie_write_failure concurrent dem_startup_signal png_sequence output_dir resume_beside stop_absorbed syncmap_contact)
   add_test(NAME cli.${c} COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE:vibro> ${c})
   set_tests_properties(cli.${c} PROPERTIES LABELS "cli;unit" TIMEOUT 300)
 endforeach()

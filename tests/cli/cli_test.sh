@@ -402,6 +402,38 @@ CFG
     expect_err "point 0 crashed: killed by signal 11 (SIGSEGV)"
     expect_err "0 ok, 1 failed, interrupted, of 1 points"
     ;;
+  sweep_suspend)
+    # Ctrl-Z (SIGTSTP) on a sweep stops its running point too, though the point runs in a
+    # process group of its own, and SIGCONT continues both; then SIGTERM ends the sweep as an
+    # interrupted one. Each state is polled (ps), never waited for by a fixed delay.
+    cat > sw.cfg <<'CFG'
+engine = "cg";
+run = { label = "sws"; duration = 1e6; sample_dt = 1.0; };
+cg = { N = 400; phi = 0.3; };
+CFG
+    "$vibro" sweep sw.cfg --vary cg.phi=0.3 -o sw.h5 > out.txt 2> err.txt &
+    spid=$!
+    child=""
+    wait_for $spid 'child=$(pgrep -P $spid); [ -n "$child" ]'
+    wait_for $spid 'ls sw.h5.runs/*/sws.h5.tmp-* > /dev/null 2>&1'
+    state() { ps -o stat= -p "$1" | cut -c1; }
+    # poll STATE of PID up to 3000 times (60 s, far above the 20 ms the pool takes to react)
+    poll_state() { local k=0; while [ $k -lt 3000 ] && [ "$(state $1)" != "$2" ]; do sleep 0.02; k=$((k + 1)); done; [ "$(state $1)" = "$2" ]; }
+    kill -TSTP $spid
+    poll_state $spid T || { echo "FAIL: the sweep did not stop on SIGTSTP (state $(state $spid))"; fail=1; }
+    poll_state $child T || { echo "FAIL: the running point did not stop with the sweep (state $(state $child))"; fail=1; }
+    kill -CONT $spid
+    running() { local k=0; while [ $k -lt 3000 ] && [ "$(state $1)" = T ]; do sleep 0.02; k=$((k + 1)); done; [ "$(state $1)" != T ]; }
+    running $spid || { echo "FAIL: the sweep did not continue on SIGCONT"; fail=1; }
+    running $child || { echo "FAIL: the running point was not continued with the sweep"; fail=1; }
+    kill -TERM $spid
+    wait $spid
+    st=$?
+    [ $st -eq 130 ] || { echo "FAIL: sweep exit status $st after SIGTERM, expected 130"; cat err.txt; fail=1; }
+    expect_err "suspended (1 running point stopped)"
+    expect_err "continued"
+    expect_err "0 ok, 0 failed, interrupted, of 1 points"
+    ;;
   full_disk)
     # the results file cannot be written whole (a file size limit: writes fail with EFBIG, as on
     # a full disk): exit 1, status "failed" in the JSON, no crash, and the temporary file kept and named

@@ -10,6 +10,19 @@ expect_no_files() { # nothing but our own files in the directory
   extra=$(ls -A | grep -vE '^(out.txt|err.txt|.*\.cfg)$' || true)
   if [ -n "$extra" ]; then echo "FAIL: files were written: $extra"; fail=1; fi
 }
+start_long_sweep() { # a one-point cg sweep far from its end in the background: its pid in spid,
+  # returned once its point (pid in child) is a running 'vibro run', i.e. its results file exists
+  cat > sw.cfg <<'CFG'
+engine = "cg";
+run = { label = "sw"; duration = 1e6; sample_dt = 1.0; };
+cg = { N = 400; phi = 0.3; };
+CFG
+  "$vibro" sweep sw.cfg --vary cg.phi=0.3 -o sw.h5 > out.txt 2> err.txt &
+  spid=$!
+  child=""
+  wait_for $spid 'child=$(pgrep -P $spid); [ -n "$child" ]'
+  wait_for $spid 'ls sw.h5.runs/*/sw.h5.tmp-* > /dev/null 2>&1'
+}
 
 case "$case_name" in
   version)
@@ -380,19 +393,9 @@ CFG
     # a point that dies of a signal is a failed point, named with its signal, also when the sweep
     # is being interrupted: the sweep is stopped (SIGSTOP), its child killed with SIGSEGV, then the
     # sweep gets SIGTERM and goes on (SIGCONT), so it reaps the crashed child while stopping
-    cat > sw.cfg <<'CFG'
-engine = "cg";
-run = { label = "swc"; duration = 1e6; sample_dt = 1.0; };
-cg = { N = 400; phi = 0.3; };
-CFG
     # (a sanitizer build would catch the SIGSEGV and exit or abort instead of dying of it)
     export ASAN_OPTIONS="${ASAN_OPTIONS:+$ASAN_OPTIONS:}handle_segv=0"
-    "$vibro" sweep sw.cfg --vary cg.phi=0.3 -o sw.h5 > out.txt 2> err.txt &
-    spid=$!
-    child=""
-    wait_for $spid 'child=$(pgrep -P $spid); [ -n "$child" ]'
-    # the child is a running 'vibro run' once its results file exists
-    wait_for $spid 'ls sw.h5.runs/*/swc.h5.tmp-* > /dev/null 2>&1'
+    start_long_sweep
     kill -STOP $spid; kill -SEGV $child
     wait_for $child '[ "$(ps -o stat= -p $child | cut -c1)" = Z ]'
     kill -TERM $spid; kill -CONT $spid
@@ -406,16 +409,7 @@ CFG
     # Ctrl-Z (SIGTSTP) on a sweep stops its running point too, though the point runs in a
     # process group of its own, and SIGCONT continues both; then SIGTERM ends the sweep as an
     # interrupted one. Each state is polled (ps), never waited for by a fixed delay.
-    cat > sw.cfg <<'CFG'
-engine = "cg";
-run = { label = "sws"; duration = 1e6; sample_dt = 1.0; };
-cg = { N = 400; phi = 0.3; };
-CFG
-    "$vibro" sweep sw.cfg --vary cg.phi=0.3 -o sw.h5 > out.txt 2> err.txt &
-    spid=$!
-    child=""
-    wait_for $spid 'child=$(pgrep -P $spid); [ -n "$child" ]'
-    wait_for $spid 'ls sw.h5.runs/*/sws.h5.tmp-* > /dev/null 2>&1'
+    start_long_sweep
     state() { ps -o stat= -p "$1" | cut -c1; }
     # poll STATE of PID up to 3000 times (60 s, far above the 20 ms the pool takes to react)
     poll_state() { local k=0; while [ $k -lt 3000 ] && [ "$(state $1)" != "$2" ]; do sleep 0.02; k=$((k + 1)); done; [ "$(state $1)" = "$2" ]; }

@@ -411,15 +411,16 @@ CFG
     # interrupted one. Each state is polled (ps), never waited for by a fixed delay.
     start_long_sweep
     state() { ps -o stat= -p "$1" | cut -c1; }
-    # poll STATE of PID up to 3000 times (60 s, far above the 20 ms the pool takes to react)
-    poll_state() { local k=0; while [ $k -lt 3000 ] && [ "$(state $1)" != "$2" ]; do sleep 0.02; k=$((k + 1)); done; [ "$(state $1)" = "$2" ]; }
     kill -TSTP $spid
-    poll_state $spid T || { echo "FAIL: the sweep did not stop on SIGTSTP (state $(state $spid))"; fail=1; }
-    poll_state $child T || { echo "FAIL: the running point did not stop with the sweep (state $(state $child))"; fail=1; }
+    # (each wait also ends if the process ends, or for the point, once it is a zombie)
+    wait_for $spid '[ "$(state $spid)" = T ]'
+    [ "$(state $spid)" = T ] || { echo "FAIL: the sweep did not stop on SIGTSTP (state $(state $spid))"; fail=1; }
+    wait_for $child 'case "$(state $child)" in T|Z|"") true ;; *) false ;; esac'
+    [ "$(state $child)" = T ] || { echo "FAIL: the running point did not stop with the sweep (state $(state $child))"; fail=1; }
     kill -CONT $spid
-    running() { local k=0; while [ $k -lt 3000 ] && [ "$(state $1)" = T ]; do sleep 0.02; k=$((k + 1)); done; [ "$(state $1)" != T ]; }
-    running $spid || { echo "FAIL: the sweep did not continue on SIGCONT"; fail=1; }
-    running $child || { echo "FAIL: the running point was not continued with the sweep"; fail=1; }
+    wait_for $spid '[ "$(state $spid)" != T ]'
+    wait_for $child '[ "$(state $child)" != T ]'
+    case "$(state $child)" in T|Z|"") echo "FAIL: the running point was not continued with the sweep (state $(state $child))"; fail=1 ;; esac
     kill -TERM $spid
     wait $spid
     st=$?

@@ -47,9 +47,7 @@ static int mode_drift(long N, double phi, double max_coll, unsigned long seed) {
     vb_cg_params p = vb_cg_params_default();
     p.N = N;
     p.phi = phi;
-    p.alpha = 1;
-    p.delta = 0;
-    p.gamma = 0;
+    bench_cg_elastic(&p);
     p.T0 = 1.2385;
     p.seed = seed;
     vb_err err;

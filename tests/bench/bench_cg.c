@@ -52,10 +52,7 @@ static int measure(long N, double phi, int active, vb_cg_neighbour nb, double ta
         p.tau_s = INFINITY;
         p.T0 = 1.0; /* cools towards T_ss; at phi = 0.05 towards the absorbing state */
     } else {
-        p.alpha = 1;
-        p.delta = 0;
-        p.gamma = 0;
-        p.T0 = 1;
+        bench_cg_elastic(&p);
     }
     vb_err err;
     vb_cg *w = vb_cg_create(&p, &err);
@@ -168,9 +165,7 @@ static vb_cg *state_create(long N, double phi, state_kind kind, double x, vb_err
     p.seed = 2024;
     p.melt = N > 100000 ? 2 : 20; /* (melting 1e6 disks for 20 collisions each takes ~20 s) */
     if (kind == ST_HOT || kind == ST_COLD) {
-        p.alpha = 1;
-        p.delta = 0;
-        p.gamma = 0;
+        bench_cg_elastic(&p);
         p.T0 = kind == ST_HOT ? 1.0 : x;
     } else {
         p.alpha = 0.95;

@@ -33,10 +33,7 @@ int main(int argc, char **argv) {
     double window = argc > 2 ? atof(argv[2]) : 0.3;
     p.phi = argc > 3 ? atof(argv[3]) : 0.5;
     p.seed = 12345;
-    p.alpha = 1;
-    p.delta = 0;
-    p.gamma = 0;
-    p.T0 = 1;
+    bench_cg_elastic(&p);
     vb_err err;
     vb_cg *w = vb_cg_create(&p, &err);
     if (!w) {

@@ -14,6 +14,14 @@ static inline double cpu_seconds(void) {
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
+/* The elastic hard-disk layer the cost rows time: no restitution loss, kick or drag, T0 = 1. */
+static inline void bench_cg_elastic(vb_cg_params *p) {
+    p->alpha = 1;
+    p->delta = 0;
+    p->gamma = 0;
+    p->T0 = 1;
+}
+
 /* Warms a coarse-grained layer of N disks at packing fraction phi up to 2.5 collisions per disk
  * (or until it is absorbing), in steps of half a mean free time (Enskog) at its current
  * temperature. Returns the time reached; an engine error ends the warm-up early. */
